@@ -1,0 +1,17 @@
+"""hetswarm: evolve heterogeneous robot swarms on a CPU (van Diggelen et al., GECCO '24)."""
+
+from hetswarm.errors import UserError
+from hetswarm.model.arenas import ARENAS, Arena, arena, arena_from_array, arena_from_file
+from hetswarm.model.controllers import Reservoirs, draw_reservoirs, split_genome
+from hetswarm.model.regulator import Regulator, regulator_preset
+from hetswarm.model.robot import RobotParams
+from hetswarm.model.sensors import observe
+from hetswarm.model.task import Task
+from hetswarm.sim.batch import BatchResult, load_trace, run_batch, save_trace
+
+__version__ = "0.1.0"
+__all__ = [
+    "ARENAS", "Arena", "BatchResult", "Regulator", "Reservoirs", "RobotParams", "Task", "UserError",
+    "arena", "arena_from_array", "arena_from_file", "draw_reservoirs", "load_trace", "observe",
+    "regulator_preset", "run_batch", "save_trace", "split_genome",
+]

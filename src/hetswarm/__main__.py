@@ -1,0 +1,3 @@
+from hetswarm.cli import main
+
+main()

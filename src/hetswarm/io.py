@@ -1,0 +1,82 @@
+"""Atomic, pickle-free file writes and checked reads (.npz, .json, text)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.errors import UserError
+
+
+def _atomic(path: Path, write) -> None:
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"cannot write {str(path)!r}: it is a directory")
+    if not path.parent.is_dir():
+        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_bytes(path, data: bytes) -> None:
+    """Write `data` to `path` atomically (temp file + os.replace)."""
+    _atomic(Path(path), lambda h: h.write(data))
+
+
+def write_text(path, text: str) -> None:
+    write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path, obj) -> None:
+    write_text(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+def save_npz(path, compressed: bool = True, **arrays) -> None:
+    """Save arrays to `path` (.npz) atomically; object arrays are refused (no pickle)."""
+    for name, value in arrays.items():
+        if np.asarray(value).dtype == object:
+            raise TypeError(f"array {name!r} has dtype object; only plain arrays are saved")
+    saver = np.savez_compressed if compressed else np.savez
+    _atomic(Path(path), lambda h: saver(h, **arrays))
+
+
+def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """All arrays of an .npz file, checking that `required` ones are there."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise UserError(f"{str(path)!r} is not an .npz archive")
+            arrays = {name: data[name] for name in data.files}
+    except UserError:
+        raise
+    except Exception as exc:
+        raise UserError(f"cannot read {str(path)!r} as .npz: {exc}") from None
+    missing = [name for name in required if name not in arrays]
+    if missing:
+        raise UserError(f"{str(path)!r} lacks required arrays: {', '.join(missing)}")
+    return arrays
+
+
+def read_json(path) -> object:
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"file {str(path)!r} does not exist")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"cannot read {str(path)!r} as JSON: {exc}") from None

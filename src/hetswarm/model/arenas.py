@@ -1,0 +1,184 @@
+"""Light fields, sources and spawn rules of the arenas (SPEC §1, §2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hetswarm.errors import UserError
+
+CELL = 0.04  # §1: side of a grid cell, metres
+SIDE = 30.0  # §1: L, the built-in arenas' side, metres
+CENTRE = (15.0, 15.0)  # §2: C
+
+
+def wrap(angle):
+    """Wrap angles (scalar or array) to [-π, π) (SPEC: units)."""
+    return angle - 2.0 * math.pi * np.floor((angle + math.pi) / (2.0 * math.pi))
+
+
+@dataclass(frozen=True, eq=False)
+class Arena:
+    """A light field on a grid of `cell`-sized squares, its source and its spawn rule.
+
+    `grid` has shape (rows, cols) = (y, x); cell (r, c) holds G at its centre (§1).
+    """
+
+    name: str
+    grid: np.ndarray = field(repr=False)
+    cell: float
+    spawn_centre: Callable[[np.random.Generator, float], np.ndarray] = field(repr=False)
+
+    @property
+    def side(self) -> float:
+        """Width of the arena along x, metres."""
+        return self.grid.shape[1] * self.cell
+
+    @property
+    def source(self) -> np.ndarray:
+        """(x, y) of the brightest cell's centre; ties go to the cell nearest the arena centre."""
+        rows, cols = np.nonzero(self.grid == self.grid.max())
+        xs, ys = (cols + 0.5) * self.cell, (rows + 0.5) * self.cell
+        mid = np.array(self.grid.shape[::-1]) * self.cell / 2.0
+        k = np.argmin(np.hypot(xs - mid[0], ys - mid[1]))  # argmin: first (row-major) on ties
+        return np.array([xs[k], ys[k]])
+
+    def light(self, points) -> np.ndarray:
+        """G at each point of an (M, 2) array of positions; 0 outside the arena (§1)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        c = np.floor(p[:, 0] / self.cell)  # §1: floor, not ceil (§11)
+        r = np.floor(p[:, 1] / self.cell)
+        rows, cols = self.grid.shape
+        inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
+        out = np.zeros(len(p))
+        out[inside] = self.grid[r[inside].astype(np.int64), c[inside].astype(np.int64)]
+        return out
+
+
+def cell_centres(side: float = SIDE, cell: float = CELL) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of every cell centre as (rows, cols) arrays."""
+    n = int(round(side / cell))
+    centres = (np.arange(n) + 0.5) * cell
+    return np.meshgrid(centres, centres)  # x varies along columns, y along rows
+
+
+def _circle_field(x, y):
+    return 255.0 * np.maximum(0.0, 1.0 - np.hypot(x - 15.0, y - 15.0) / 15.0)
+
+
+def _linear_field(x, y):
+    return 255.0 * (1.0 - x / 30.0)
+
+
+def _bimodal_field(x, y):
+    g = np.exp(-np.hypot(x - 15.0, y - 7.5) / 7.5) + np.exp(-np.hypot(x - 15.0, y - 22.5) / 7.5)
+    return 255.0 * (g - g.min()) / (g.max() - g.min())
+
+
+def _banana_field(x, y):
+    u = -2.0 + 4.0 * x / 30.0
+    v = -1.0 + 4.0 * y / 30.0
+    f = (1.0 - u) ** 2 + 100.0 * (v - u**2) ** 2
+    return 255.0 * (1.0 - np.log1p(f) / np.log1p(f.max()))
+
+
+def _spawn_circle(rng: np.random.Generator, r_dist: float) -> np.ndarray:
+    alpha = rng.uniform(0.0, 2.0 * math.pi)  # §2: p0 = C + 12·r_dist·(cos α, sin α)
+    return np.array(CENTRE) + 12.0 * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
+
+
+def _spawn_top_edge(rng: np.random.Generator, r_dist: float) -> np.ndarray:
+    return np.array([15.0 + 24.0 * r_dist * (rng.random() - 0.5), 27.0])  # §2 linear, bimodal
+
+
+def _spawn_banana(rng: np.random.Generator, r_dist: float) -> np.ndarray:
+    return rng.uniform(15.0, 27.0, size=2)  # §2: p0 ~ U([15, 27]²), r_dist unused
+
+
+_BUILTIN = {
+    "circle": (_circle_field, _spawn_circle),
+    "linear": (_linear_field, _spawn_top_edge),
+    "bimodal": (_bimodal_field, _spawn_top_edge),
+    "banana": (_banana_field, _spawn_banana),
+}
+ARENAS = tuple(_BUILTIN)
+_cache: dict[str, Arena] = {}
+
+
+def arena(name: str | Arena) -> Arena:
+    """The built-in arena called `name` (see ARENAS), or a field file given as 'PATH:SIDE'."""
+    if isinstance(name, Arena):
+        return name
+    if name in _cache:
+        return _cache[name]
+    if name in _BUILTIN:
+        field_fn, spawn = _BUILTIN[name]
+        x, y = cell_centres()
+        grid = field_fn(x, y)
+        grid.setflags(write=False)
+        _cache[name] = Arena(name, grid, CELL, spawn)
+        return _cache[name]
+    if ":" in name and not name.startswith(":"):
+        path, _, side = name.rpartition(":")
+        try:
+            side_m = float(side)
+        except ValueError:
+            side_m = None
+        if side_m is not None:
+            return arena_from_file(path, side_m)
+    raise UserError(
+        f"unknown arena {name!r}; valid: {', '.join(ARENAS)}, or a field file as PATH.npy:SIDE / PATH.png:SIDE"
+    )
+
+
+def arena_from_array(values, side: float, name: str = "custom") -> Arena:
+    """An arena from a 2-D array of light values (rows = y) covering `side` metres along x."""
+    grid = np.array(values, dtype=np.float64)
+    if grid.ndim != 2 or min(grid.shape) < 1:
+        raise UserError(f"field {name!r} must be a 2-D array, got shape {grid.shape}")
+    if not np.all(np.isfinite(grid)):
+        raise UserError(f"field {name!r} contains NaN or infinite values")
+    if grid.min() < 0 or grid.max() > 255:
+        raise UserError(f"field {name!r} has values in [{grid.min():g}, {grid.max():g}]; they must lie in [0, 255]")
+    if not (math.isfinite(side) and side > 0):
+        raise UserError(f"field side must be a positive number of metres, got {side!r}")
+    grid.setflags(write=False)
+    cell = side / grid.shape[1]
+    made = Arena(name, grid, cell, lambda rng, r: None)
+    source = made.source
+    radius = 0.4 * side  # like `circle`: 12 m of a 30 m arena, around the field's source
+
+    def spawn(rng: np.random.Generator, r_dist: float) -> np.ndarray:
+        alpha = rng.uniform(0.0, 2.0 * math.pi)
+        return source + radius * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
+
+    return Arena(name, grid, cell, spawn)
+
+
+def arena_from_file(path: str | Path, side: float) -> Arena:
+    """An arena from a `.npy` array or a greyscale PNG whose width spans `side` metres (§2)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"field file {str(path)!r} does not exist")
+    try:
+        if path.suffix.lower() == ".npy":
+            values = np.load(path, allow_pickle=False)
+        elif path.suffix.lower() == ".png":
+            from PIL import Image
+
+            with Image.open(path) as img:
+                if img.mode not in ("L", "I", "I;16", "F"):
+                    raise UserError(f"field image {str(path)!r} is not greyscale (mode {img.mode})")
+                # image row 0 is the top; our row 0 is y = 0 (bottom)
+                values = np.asarray(img, dtype=np.float64)[::-1]
+        else:
+            raise UserError(f"field file {str(path)!r} must be .npy or .png")
+    except UserError:
+        raise
+    except Exception as exc:  # unreadable or corrupt file
+        raise UserError(f"cannot read field file {str(path)!r}: {exc}") from None
+    return arena_from_array(values, side, name=path.stem)

@@ -1,0 +1,77 @@
+"""The readable NumPy reference of one episode, line by line as SPEC §3–§6 say.
+
+Clarity lives here; speed lives in `hetswarm.sim.kernel`. Tests hold the two to each other.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from hetswarm.model.controllers import Reservoirs, forward, split_genome
+from hetswarm.model.metrics import G_MAX, group_means, order_per_robot
+from hetswarm.model.regulator import Regulator
+from hetswarm.model.robot import resolve_collisions, unicycle_step, wheel_commands
+from hetswarm.model.sensors import neighbours, observe
+from hetswarm.model.task import Task
+
+
+def run_episode(
+    task: Task,
+    reservoirs: Reservoirs,
+    genome: np.ndarray,
+    positions: np.ndarray,
+    headings: np.ndarray,
+    regulator_draws: np.ndarray | None = None,
+    regulator: Regulator | None = None,
+    trace_every: int = 0,
+) -> dict:
+    """One episode from a given spawn; returns the metrics of §6 and, if `trace_every`, the trace.
+
+    `regulator_draws` (updates, N) are the U[0, 1) numbers of the adaptive controller (§8.4).
+    """
+    arena, params = task.field, task.robot
+    w_out = split_genome(genome, reservoirs)
+    k = reservoirs.n_groups
+    pos, head = positions.astype(np.float64).copy(), headings.astype(np.float64).copy()
+    network = task.groups.copy()
+    period = regulator.period_steps(params.control_dt) if regulator is not None else 0
+    light = arena.light(pos)
+    steps = task.n_steps
+    l_t, l_t_group = np.empty(steps), np.empty((steps, k))
+    phi_t, phi_t_group = np.empty(steps), np.empty((steps, k))
+    frames = [] if trace_every else None
+    if trace_every:
+        frames.append((pos.copy(), head.copy(), network.copy(), light.copy()))
+
+    for t in range(steps):
+        if regulator is not None and t % period == 0:
+            # §8.4: each robot independently expresses group 0's network with P_green(ℓ)
+            network = np.where(regulator_draws[t // period] < regulator.probability(light), 0, 1)
+        inputs = observe(pos, head, arena, params)  # §4: sensed at the start of the period
+        u, omega = wheel_commands(forward(reservoirs, w_out, inputs, network), params)
+        for _ in range(params.substeps):  # §3: exact arcs, then one collision pass
+            pos, head = unicycle_step(pos, head, u, omega, params.substep_dt)
+            resolve_collisions(pos, params.contact_distance)
+        # §6: metrics on the state after the move
+        light = arena.light(pos)
+        phi = order_per_robot(head, neighbours(pos, params.sense_range))
+        l_t[t], l_t_group[t] = light.mean(), group_means(light, network, k)
+        phi_t[t], phi_t_group[t] = phi.mean(), group_means(phi, network, k)
+        if trace_every and (t + 1) % trace_every == 0:
+            frames.append((pos.copy(), head.copy(), network.copy(), light.copy()))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an empty group's mean is NaN (§6)
+        result = {
+            "fitness": l_t.mean() / G_MAX,
+            "group_fitness": np.nanmean(l_t_group, axis=0) / G_MAX if steps else np.full(k, np.nan),
+            "order": phi_t.mean(),
+            "group_order": np.nanmean(phi_t_group, axis=0),
+        }
+    if trace_every:
+        result["frames"] = frames
+        result["swarm_light"], result["group_light"] = l_t, l_t_group
+        result["order_t"], result["group_order_t"] = phi_t, phi_t_group
+    return result

@@ -1,0 +1,33 @@
+"""Seeds keyed by what an episode is, never by when or where it runs (SPEC §9)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hetswarm.errors import UserError
+
+# second-level keys under an episode's own seed
+SPAWN, REGULATOR = 0, 1
+
+
+def seed_sequence(seed, *key: int) -> np.random.SeedSequence:
+    """The SeedSequence of `seed` (an int or a SeedSequence) extended by `key`.
+
+    `seed_sequence(s, a, b)` is the child that `SeedSequence(s).spawn` would give at path a → b,
+    built without mutating anything, so it is the same whoever asks for it and in what order.
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.SeedSequence(seed.entropy, spawn_key=tuple(seed.spawn_key) + tuple(int(k) for k in key))
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UserError(f"seed must be a non-negative integer, got {seed!r}")
+    return np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key))
+
+
+def generator(seed, *key: int) -> np.random.Generator:
+    """A private PCG64 Generator for `seed` extended by `key`."""
+    return np.random.Generator(np.random.PCG64(seed_sequence(seed, *key)))
+
+
+def seed_label(seed: np.random.SeedSequence) -> str:
+    """A printable name of an episode seed: 'entropy/k1/k2/…'."""
+    return "/".join(str(x) for x in (seed.entropy, *seed.spawn_key))

@@ -1,0 +1,173 @@
+"""The batch API: a task, reservoirs, genomes and episode seeds in; metrics and traces out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hetswarm.errors import UserError
+from hetswarm.model.controllers import Reservoirs, split_genome
+from hetswarm.model.reference import run_episode
+from hetswarm.model.regulator import Regulator
+from hetswarm.model.spawn import spawn
+from hetswarm.model.task import Task
+from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
+from hetswarm.sim.kernel import robot_vector, run_kernel
+
+ENGINES = ("kernel", "reference")
+
+
+@dataclass
+class BatchResult:
+    """Per-episode metrics of §6: fitness (E,), group_fitness (E, K), order (E,), group_order (E, K)."""
+
+    fitness: np.ndarray
+    group_fitness: np.ndarray
+    order: np.ndarray
+    group_order: np.ndarray
+    trace: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+
+def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
+    """Spawn positions (E, N, 2) and headings (E, N), each from its episode's own seed (§2, §9)."""
+    pos = np.empty((len(seeds), task.n_robots, 2))
+    head = np.empty((len(seeds), task.n_robots))
+    for e, seed in enumerate(seeds):
+        pos[e], head[e] = spawn(task.field, task.n_robots, task.r_dist, generator(seed, SPAWN))
+    return pos, head
+
+
+def regulator_draws(task: Task, regulator: Regulator, seeds) -> np.ndarray:
+    """The adaptive controller's U[0, 1) numbers (E, updates, N), from each episode's seed (§8.4)."""
+    period = regulator.period_steps(task.robot.control_dt)
+    updates = -(-task.n_steps // period)
+    return np.stack([generator(s, REGULATOR).random((updates, task.n_robots)) for s in seeds])
+
+
+def _check(task: Task, reservoirs: Reservoirs, genomes, seeds, regulator):
+    seeds = [seed_sequence(s) for s in seeds]
+    if not seeds:
+        raise UserError("a batch needs at least one episode seed")
+    genomes = np.asarray(genomes, dtype=np.float64)
+    if genomes.ndim == 1:
+        genomes = np.broadcast_to(genomes, (len(seeds), genomes.size))
+    if genomes.ndim != 2 or genomes.shape[0] != len(seeds):
+        raise UserError(f"genomes must be (episodes, length) with one row per seed; got {genomes.shape} for {len(seeds)} seeds")
+    w_out = np.stack([split_genome(g, reservoirs) for g in genomes]) if len(genomes) else None
+    if regulator is not None:
+        if reservoirs.n_groups != 2:
+            raise UserError(f"the adaptive controller switches between 2 networks; these reservoirs have {reservoirs.n_groups}")
+    elif reservoirs.n_groups != task.n_groups:
+        raise UserError(f"the task has {task.n_groups} groups but the reservoirs {reservoirs.n_groups}")
+    return seeds, genomes, w_out
+
+
+def run_batch(
+    task: Task,
+    reservoirs: Reservoirs,
+    genomes,
+    seeds,
+    *,
+    regulator: Regulator | None = None,
+    trace: bool = False,
+    trace_every: int = 1,
+    engine: str = "kernel",
+) -> BatchResult:
+    """Run one episode per seed with the genome of the same row (a single genome serves all).
+
+    With a `regulator`, every robot carries both networks and switches between them (§8.4);
+    `task.counts` then only fixes N. With `trace=True` the result carries the trace of §6,
+    one frame every `trace_every` control periods (plus the spawn).
+    """
+    if engine not in ENGINES:
+        raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
+    if trace and (int(trace_every) != trace_every or trace_every < 1):
+        raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
+    seeds, genomes, w_out = _check(task, reservoirs, genomes, seeds, regulator)
+    pos0, head0 = initial_states(task, seeds)
+    draws = regulator_draws(task, regulator, seeds) if regulator is not None else np.zeros((len(seeds), 0, task.n_robots))
+    if engine == "reference":
+        return _run_reference(task, reservoirs, genomes, pos0, head0, draws, regulator, trace_every if trace else 0)
+
+    e, n, k, steps = len(seeds), task.n_robots, reservoirs.n_groups, task.n_steps
+    every = int(trace_every) if trace else 0
+    frames = steps // every + 1 if trace else 0
+    tr_pos = np.zeros((e if trace else 0, frames, n, 2), dtype=np.float32)
+    tr_head = np.zeros((e if trace else 0, frames, n), dtype=np.float32)
+    tr_net = np.zeros((e if trace else 0, frames, n), dtype=np.int8)
+    tr_light = np.zeros((e if trace else 0, frames, n), dtype=np.float32)
+    tr_lt = np.zeros((e if trace else 0, steps if trace else 0, k + 1), dtype=np.float32)
+    tr_phi = np.zeros_like(tr_lt)
+    out = BatchResult(np.empty(e), np.empty((e, k)), np.empty(e), np.empty((e, k)))
+    thresholds = np.asarray(regulator.thresholds if regulator else (), dtype=np.float64)
+    p_green = np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64)
+    period = regulator.period_steps(task.robot.control_dt) if regulator else 0
+    run_kernel(
+        np.ascontiguousarray(task.field.grid, dtype=np.float64), float(task.field.cell), pos0, head0,
+        task.groups.astype(np.int64), reservoirs.w1, reservoirs.w2, np.ascontiguousarray(w_out),
+        steps, robot_vector(task.robot), thresholds, p_green, period, draws, every,
+        tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+        out.fitness, out.group_fitness, out.order, out.group_order,
+    )
+    if trace:
+        out.trace = _trace_arrays(task, regulator, every, out, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi)
+    return out
+
+
+def _run_reference(task, reservoirs, genomes, pos0, head0, draws, regulator, trace_every) -> BatchResult:
+    runs = [
+        run_episode(task, reservoirs, genomes[e], pos0[e], head0[e], draws[e], regulator, trace_every)
+        for e in range(len(genomes))
+    ]
+    out = BatchResult(
+        np.array([r["fitness"] for r in runs]),
+        np.array([r["group_fitness"] for r in runs]),
+        np.array([r["order"] for r in runs]),
+        np.array([r["group_order"] for r in runs]),
+    )
+    if trace_every:
+        stack = lambda i, dtype: np.array([[f[i] for f in r["frames"]] for r in runs], dtype=dtype)  # noqa: E731
+        tr_lt = np.array([np.column_stack([r["swarm_light"], r["group_light"]]) for r in runs], dtype=np.float32)
+        tr_phi = np.array([np.column_stack([r["order_t"], r["group_order_t"]]) for r in runs], dtype=np.float32)
+        out.trace = _trace_arrays(task, regulator, trace_every, out, stack(0, np.float32), stack(1, np.float32),
+                                  stack(2, np.int8), stack(3, np.float32), tr_lt, tr_phi)
+    return out
+
+
+def _trace_arrays(task, regulator, every, out, pos, head, net, light, lt, phi) -> dict[str, np.ndarray]:
+    """The trace of §6 as plain arrays, ready for `save_trace` and the viewer."""
+    dt = task.robot.control_dt
+    arena = task.field
+    return {
+        "positions": pos, "headings": head, "network": net, "light": light,
+        "time": (np.arange(pos.shape[1]) * every * dt).astype(np.float32),
+        "groups": task.groups.astype(np.int8),
+        "counts": np.asarray(task.counts, dtype=np.int64),
+        "adaptive": np.asarray(regulator is not None),
+        "swarm_light": lt[..., 0], "group_light": lt[..., 1:],
+        "order": phi[..., 0], "group_order": phi[..., 1:],
+        "metric_time": (np.arange(1, lt.shape[1] + 1) * dt).astype(np.float32),
+        "fitness": out.fitness, "group_fitness": out.group_fitness,
+        "field": arena.grid.astype(np.float32), "cell": np.asarray(arena.cell),
+        "source": arena.source, "arena": np.asarray(arena.name),
+        "dt": np.asarray(dt), "sense_range": np.asarray(task.robot.sense_range),
+        "radius": np.asarray(task.robot.radius), "r_dist": np.asarray(task.r_dist),
+    }
+
+
+TRACE_REQUIRED = ("positions", "headings", "network", "time", "groups", "swarm_light", "order", "field", "cell")
+
+
+def save_trace(path, trace: dict[str, np.ndarray]) -> None:
+    """Write a trace as a compressed .npz (no pickle), atomically."""
+    from hetswarm.io import save_npz
+
+    save_npz(path, **trace)
+
+
+def load_trace(path) -> dict[str, np.ndarray]:
+    """Read a trace written by `save_trace`, checking the arrays a viewer needs."""
+    from hetswarm.io import load_npz
+
+    return load_npz(path, required=TRACE_REQUIRED)

@@ -1,0 +1,317 @@
+"""The fast numba kernel: a whole batch of episodes, parallel over episodes (SPEC §3–§6).
+
+Sense → act → move → metrics are fused in one time loop without allocation. Sensing after a
+move serves twice: it gives the metrics of step t and the inputs of step t + 1. Every
+floating-point expression mirrors `hetswarm.model` so that trajectories agree to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# indices into the robot-parameter vector built by `robot_vector`
+RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
+TWO_PI = 2.0 * math.pi
+QUARTER = math.pi / 4.0
+THREE_QUARTERS = 3.0 * math.pi / 4.0
+
+
+def robot_vector(params) -> np.ndarray:
+    return np.array(
+        [params.radius, params.axle, params.wheel_max, params.speed_offset, params.speed_scale,
+         params.turn_scale, params.control_dt, params.substeps, params.sense_range, params.empty_distance],
+        dtype=np.float64,
+    )
+
+
+@njit(cache=True, inline="always")
+def _wrap(a):
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@njit(cache=True)
+def _light(grid, cell, x, y):
+    c = math.floor(x / cell)  # §1: floor; 0 outside the arena
+    r = math.floor(y / cell)
+    if c < 0 or r < 0 or c >= grid.shape[1] or r >= grid.shape[0]:
+        return 0.0
+    return grid[int(r), int(c)]
+
+
+@njit(cache=True, inline="always")
+def _quadrant(fx, fy):
+    """§4 quadrant of a neighbour at (fx, fy) in my frame (x ahead, y to my left), without atan2.
+
+    Same cut as the bearing β = atan2(fy, fx): front [−π/4, π/4) = 0, left [π/4, 3π/4) = 1,
+    back = 2, right [−3π/4, −π/4) = 3. `below` is the side of the line y = x that holds front
+    and right, `above` the side of y = −x that holds front and left; each ray of a diagonal
+    goes to the quadrant whose interval starts there. Branch-free: the bearings are random.
+    """
+    below = (fy < fx) | ((fy == fx) & (fx < 0.0))
+    above = (fy > -fx) | ((fy == -fx) & (fx > 0.0))
+    return np.int64(below) * (3 - 3 * np.int64(above)) + (1 - np.int64(below)) * (2 - np.int64(above))
+
+
+@njit(cache=True)
+def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen):
+    """§4 inputs, §1 light and §6 φ of every robot for the current state.
+
+    One pass over pairs i < j serves both robots of a pair; robot i meets its neighbours in
+    increasing index order either way (j < i from earlier rows, then j > i), so a strict
+    comparison keeps the lower index on ties. Nearest is found on squared distance, which
+    orders like the distance; sqrt is taken only where it decides the range or is read.
+    """
+    n = x.shape[0]
+    rng = p[RANGE]
+    surely_in = rng * rng * (1.0 - 1e-9)
+    surely_out = rng * rng * (1.0 + 1e-9)
+    for i in range(n):
+        cos_h[i] = math.cos(h[i])
+        sin_h[i] = math.sin(h[i])
+        sum_c[i] = cos_h[i]
+        sum_s[i] = sin_h[i]
+        seen[i] = 0
+        for q in range(4):
+            best_q[i, q] = math.inf
+            best_j[i, q] = -1
+    for i in range(n - 1):
+        xi = x[i]
+        yi = y[i]
+        ci = cos_h[i]
+        si = sin_h[i]
+        for j in range(i + 1, n):
+            dx = x[j] - xi
+            dy = y[j] - yi
+            q2 = dx * dx + dy * dy
+            if q2 >= surely_out:
+                continue
+            if q2 >= surely_in and not math.sqrt(q2) < rng:  # §4: the range is strict
+                continue
+            seen[i] += 1
+            seen[j] += 1
+            sum_c[i] += cos_h[j]
+            sum_s[i] += sin_h[j]
+            sum_c[j] += ci
+            sum_s[j] += si
+            qi = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
+            if q2 < best_q[i, qi]:
+                best_q[i, qi] = q2
+                best_j[i, qi] = j
+            cj = cos_h[j]
+            sj = sin_h[j]
+            qj = _quadrant(-dx * cj - dy * sj, dx * sj - dy * cj)
+            if q2 < best_q[j, qj]:
+                best_q[j, qj] = q2
+                best_j[j, qj] = i
+    for i in range(n):
+        for q in range(4):
+            j = best_j[i, q]
+            if j < 0:  # §4: an empty quadrant reads 2.01 and 0
+                inputs[i, q] = p[EMPTY] - 1.0
+                inputs[i, 4 + q] = 0.0
+            else:
+                inputs[i, q] = math.sqrt(best_q[i, q]) - 1.0
+                inputs[i, 4 + q] = _wrap(h[j] - h[i]) / math.pi
+        light[i] = _light(grid, cell, x[i], y[i])
+        inputs[i, 8] = light[i] / 127.5 - 1.0
+        phi[i] = math.sqrt(sum_c[i] * sum_c[i] + sum_s[i] * sum_s[i]) / (seen[i] + 1) if seen[i] > 0 else 0.0
+
+
+@njit(cache=True)
+def _act(inputs, network, w1, w2, w_out, p, u, omega, hid1, hid2):
+    """§5 network of each robot, then §3 wheel mapping and clipping."""
+    n = inputs.shape[0]
+    n_hidden = w1.shape[1]
+    n_in = w1.shape[2]
+    for i in range(n):
+        k = network[i]
+        for a in range(n_hidden):
+            acc = 0.0
+            for b in range(n_in):
+                acc += w1[k, a, b] * inputs[i, b]
+            hid1[a] = acc if acc > 0.0 else 0.0
+        for a in range(n_hidden):
+            acc = 0.0
+            for b in range(n_hidden):
+                acc += w2[k, a, b] * hid1[b]
+            hid2[a] = acc if acc > 0.0 else 0.0
+        v = 0.0
+        w = 0.0
+        for a in range(n_hidden):
+            v += w_out[k, 0, a] * hid2[a]
+            w += w_out[k, 1, a] * hid2[a]
+        v = math.tanh(v)
+        w = math.tanh(w)
+        u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * v
+        om = p[TURN_SCALE] * w
+        half = om * p[AXLE] / 2.0
+        vmax = p[WHEEL_MAX]
+        vl = min(max(u0 - half, -vmax), vmax)
+        vr = min(max(u0 + half, -vmax), vmax)
+        u[i] = (vl + vr) / 2.0
+        omega[i] = (vr - vl) / p[AXLE]
+
+
+@njit(cache=True)
+def _move(x, y, h, u, omega, dt, contact):
+    """§3: one exact unicycle arc per robot, then one collision pass over pairs i < j."""
+    n = x.shape[0]
+    for i in range(n):
+        nh = h[i] + omega[i] * dt
+        if abs(omega[i]) >= 1e-9:
+            x[i] = x[i] + u[i] / omega[i] * (math.sin(nh) - math.sin(h[i]))
+            y[i] = y[i] + -u[i] / omega[i] * (math.cos(nh) - math.cos(h[i]))
+        else:
+            x[i] = x[i] + u[i] * math.cos(h[i]) * dt
+            y[i] = y[i] + u[i] * math.sin(h[i]) * dt
+        h[i] = _wrap(nh)
+    contact2 = contact * contact * (1.0 + 1e-9)
+    for i in range(n - 1):
+        for j in range(i + 1, n):
+            dx = x[j] - x[i]
+            if abs(dx) >= contact:
+                continue
+            dy = y[j] - y[i]
+            q = dx * dx + dy * dy
+            if q >= contact2:
+                continue
+            d = math.sqrt(q)
+            if not d < contact:
+                continue
+            if d > 0.0:
+                nx = dx / d
+                ny = dy / d
+            else:  # §3: coincident centres separate along +x
+                nx = 1.0
+                ny = 0.0
+            push = 0.5 * (contact - d)
+            x[i] -= push * nx
+            y[i] -= push * ny
+            x[j] += push * nx
+            y[j] += push * ny
+
+
+@njit(cache=True)
+def _episode(e, grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
+             thresholds, p_green, period, draws, trace_every,
+             tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+             fitness, group_fitness, order, group_order):
+    n = head0.shape[1]
+    k = w1.shape[0]
+    n_hidden = w1.shape[1]
+    adaptive = period > 0
+    x = pos0[e, :, 0].copy()
+    y = pos0[e, :, 1].copy()
+    h = head0[e].copy()
+    network = groups.copy()
+    inputs = np.empty((n, w1.shape[2]))
+    light = np.empty(n)
+    phi = np.empty(n)
+    cos_h = np.empty(n)
+    sin_h = np.empty(n)
+    u = np.empty(n)
+    omega = np.empty(n)
+    hid1 = np.empty(n_hidden)
+    hid2 = np.empty(n_hidden)
+    best_q = np.empty((n, 4))
+    best_j = np.empty((n, 4), dtype=np.int64)
+    sum_c = np.empty(n)
+    sum_s = np.empty(n)
+    seen = np.empty(n, dtype=np.int64)
+    g_light = np.zeros(k)
+    g_phi = np.zeros(k)
+    g_count = np.zeros(k, dtype=np.int64)
+    g_light_acc = np.zeros(k)
+    g_phi_acc = np.zeros(k)
+    g_steps = np.zeros(k, dtype=np.int64)
+    substeps = int(p[SUBSTEPS])
+    dt = p[CONTROL_DT] / substeps
+    contact = 2.0 * p[RADIUS]
+    light_acc = 0.0
+    phi_acc = 0.0
+    _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+    frame = 0
+    if trace_every > 0:
+        for i in range(n):
+            tr_pos[e, 0, i, 0] = x[i]
+            tr_pos[e, 0, i, 1] = y[i]
+            tr_head[e, 0, i] = h[i]
+            tr_net[e, 0, i] = network[i]
+            tr_light[e, 0, i] = light[i]
+        frame = 1
+    for t in range(n_steps):
+        if adaptive and t % period == 0:
+            row = t // period
+            for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
+                band = 0
+                for b in range(thresholds.shape[0]):
+                    if light[i] <= thresholds[b]:
+                        band += 1
+                network[i] = 0 if draws[e, row, i] < p_green[band] else 1
+        _act(inputs, network, w1, w2, w_out[e], p, u, omega, hid1, hid2)
+        for _ in range(substeps):
+            _move(x, y, h, u, omega, dt, contact)
+        _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+        # §6 metrics of the state after the move, swarm and per group
+        s_light = 0.0
+        s_phi = 0.0
+        for g in range(k):
+            g_light[g] = 0.0
+            g_phi[g] = 0.0
+            g_count[g] = 0
+        for i in range(n):
+            s_light += light[i]
+            s_phi += phi[i]
+            g = network[i]
+            g_light[g] += light[i]
+            g_phi[g] += phi[i]
+            g_count[g] += 1
+        l_t = s_light / n
+        phi_t = s_phi / n
+        light_acc += l_t
+        phi_acc += phi_t
+        for g in range(k):
+            if g_count[g] > 0:
+                g_light_acc[g] += g_light[g] / g_count[g]
+                g_phi_acc[g] += g_phi[g] / g_count[g]
+                g_steps[g] += 1
+        if trace_every > 0:
+            tr_lt[e, t, 0] = l_t
+            tr_phi[e, t, 0] = phi_t
+            for g in range(k):
+                tr_lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
+                tr_phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
+            if (t + 1) % trace_every == 0:
+                for i in range(n):
+                    tr_pos[e, frame, i, 0] = x[i]
+                    tr_pos[e, frame, i, 1] = y[i]
+                    tr_head[e, frame, i] = h[i]
+                    tr_net[e, frame, i] = network[i]
+                    tr_light[e, frame, i] = light[i]
+                frame += 1
+    fitness[e] = light_acc / n_steps / 255.0
+    order[e] = phi_acc / n_steps
+    for g in range(k):
+        group_fitness[e, g] = g_light_acc[g] / g_steps[g] / 255.0 if g_steps[g] > 0 else np.nan
+        group_order[e, g] = g_phi_acc[g] / g_steps[g] if g_steps[g] > 0 else np.nan
+
+
+@njit(cache=True, parallel=True)
+def run_kernel(grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
+               thresholds, p_green, period, draws, trace_every,
+               tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+               fitness, group_fitness, order, group_order):
+    """Run E episodes; results go into the `fitness` … `group_order` and trace arrays.
+
+    pos0 (E, N, 2), head0 (E, N), groups (N,), w1 (K, H, 9), w2 (K, H, H), w_out (E, K, 2, H).
+    `period` > 0 switches on the adaptive controller with `draws` (E, updates, N).
+    `trace_every` > 0 fills tr_* (E, frames, N, …) and tr_lt, tr_phi (E, T, K + 1).
+    """
+    for e in prange(head0.shape[0]):
+        _episode(e, grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
+                 thresholds, p_green, period, draws, trace_every,
+                 tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+                 fitness, group_fitness, order, group_order)
