@@ -31,9 +31,15 @@ COMMAND_MODULES = [
 ]
 
 
+_registered = False
+
+
 def _register() -> None:
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(app)
+    global _registered
+    if not _registered:  # main() may run many times in one process (tests)
+        for name in COMMAND_MODULES:
+            importlib.import_module(name).register(app)
+        _registered = True
 
 
 def fail(message: str) -> None:

@@ -54,13 +54,14 @@ def _check(task: Task, reservoirs: Reservoirs, genomes, seeds, regulator):
         genomes = np.broadcast_to(genomes, (len(seeds), genomes.size))
     if genomes.ndim != 2 or genomes.shape[0] != len(seeds):
         raise UserError(f"genomes must be (episodes, length) with one row per seed; got {genomes.shape} for {len(seeds)} seeds")
-    w_out = np.stack([split_genome(g, reservoirs) for g in genomes]) if len(genomes) else None
+    for g in genomes:
+        split_genome(g, reservoirs)  # wrong length or NaN → UserError before anything runs
     if regulator is not None:
         if reservoirs.n_groups != 2:
             raise UserError(f"the adaptive controller switches between 2 networks; these reservoirs have {reservoirs.n_groups}")
     elif reservoirs.n_groups != task.n_groups:
         raise UserError(f"the task has {task.n_groups} groups but the reservoirs {reservoirs.n_groups}")
-    return seeds, genomes, w_out
+    return seeds, genomes
 
 
 def run_batch(
@@ -84,20 +85,46 @@ def run_batch(
         raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
     if trace and (int(trace_every) != trace_every or trace_every < 1):
         raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
-    seeds, genomes, w_out = _check(task, reservoirs, genomes, seeds, regulator)
+    seeds, genomes = _check(task, reservoirs, genomes, seeds, regulator)
     pos0, head0 = initial_states(task, seeds)
-    draws = regulator_draws(task, regulator, seeds) if regulator is not None else np.zeros((len(seeds), 0, task.n_robots))
+    draws = regulator_draws(task, regulator, seeds) if regulator is not None else None
+    return simulate_states(task, reservoirs, genomes, pos0, head0, regulator=regulator, draws=draws,
+                           trace=trace, trace_every=trace_every, engine=engine)
+
+
+def simulate_states(
+    task: Task,
+    reservoirs: Reservoirs,
+    genomes: np.ndarray,
+    pos0: np.ndarray,
+    head0: np.ndarray,
+    *,
+    regulator: Regulator | None = None,
+    draws: np.ndarray | None = None,
+    trace: bool = False,
+    trace_every: int = 1,
+    engine: str = "kernel",
+) -> BatchResult:
+    """Like `run_batch`, from given spawns pos0 (E, N, 2), head0 (E, N) and regulator draws (E, updates, N)."""
+    e, n, k, steps = len(pos0), task.n_robots, reservoirs.n_groups, task.n_steps
+    genomes = np.broadcast_to(np.asarray(genomes, dtype=np.float64), (e, reservoirs.genome_length))
+    w_out = np.stack([split_genome(g, reservoirs) for g in genomes])
+    if pos0.shape != (e, n, 2) or head0.shape != (e, n):
+        raise UserError(f"spawn arrays must be (E, {n}, 2) and (E, {n}); got {pos0.shape} and {head0.shape}")
+    if draws is None:
+        draws = np.zeros((e, 0, n))
+    pos0 = np.ascontiguousarray(pos0, dtype=np.float64)
+    head0 = np.ascontiguousarray(head0, dtype=np.float64)
     if engine == "reference":
         return _run_reference(task, reservoirs, genomes, pos0, head0, draws, regulator, trace_every if trace else 0)
-
-    e, n, k, steps = len(seeds), task.n_robots, reservoirs.n_groups, task.n_steps
     every = int(trace_every) if trace else 0
     frames = steps // every + 1 if trace else 0
-    tr_pos = np.zeros((e if trace else 0, frames, n, 2), dtype=np.float32)
-    tr_head = np.zeros((e if trace else 0, frames, n), dtype=np.float32)
-    tr_net = np.zeros((e if trace else 0, frames, n), dtype=np.int8)
-    tr_light = np.zeros((e if trace else 0, frames, n), dtype=np.float32)
-    tr_lt = np.zeros((e if trace else 0, steps if trace else 0, k + 1), dtype=np.float32)
+    e_tr = e if trace else 0
+    tr_pos = np.zeros((e_tr, frames, n, 2), dtype=np.float32)
+    tr_head = np.zeros((e_tr, frames, n), dtype=np.float32)
+    tr_net = np.zeros((e_tr, frames, n), dtype=np.int8)
+    tr_light = np.zeros((e_tr, frames, n), dtype=np.float32)
+    tr_lt = np.zeros((e_tr, steps if trace else 0, k + 1), dtype=np.float32)
     tr_phi = np.zeros_like(tr_lt)
     out = BatchResult(np.empty(e), np.empty((e, k)), np.empty(e), np.empty((e, k)))
     thresholds = np.asarray(regulator.thresholds if regulator else (), dtype=np.float64)
@@ -106,8 +133,8 @@ def run_batch(
     run_kernel(
         np.ascontiguousarray(task.field.grid, dtype=np.float64), float(task.field.cell), pos0, head0,
         task.groups.astype(np.int64), reservoirs.w1, reservoirs.w2, np.ascontiguousarray(w_out),
-        steps, robot_vector(task.robot), thresholds, p_green, period, draws, every,
-        tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+        steps, robot_vector(task.robot), thresholds, p_green, period, np.ascontiguousarray(draws, dtype=np.float64),
+        every, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
         out.fitness, out.group_fitness, out.order, out.group_order,
     )
     if trace:

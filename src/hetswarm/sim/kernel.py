@@ -96,13 +96,19 @@ def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, bes
             sum_s[i] += sin_h[j]
             sum_c[j] += ci
             sum_s[j] += si
-            qi = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
+            if q2 == 0.0:  # coincident centres: atan2(0, 0) = 0, so β = wrap(−h), as in the reference
+                qi = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
+            else:
+                qi = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
             if q2 < best_q[i, qi]:
                 best_q[i, qi] = q2
                 best_j[i, qi] = j
             cj = cos_h[j]
             sj = sin_h[j]
-            qj = _quadrant(-dx * cj - dy * sj, dx * sj - dy * cj)
+            if q2 == 0.0:
+                qj = _quadrant(math.cos(-h[j]), math.sin(-h[j]))
+            else:
+                qj = _quadrant(-dx * cj - dy * sj, dx * sj - dy * cj)
             if q2 < best_q[j, qj]:
                 best_q[j, qj] = q2
                 best_j[j, qj] = i
@@ -315,3 +321,21 @@ def run_kernel(grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
                  thresholds, p_green, period, draws, trace_every,
                  tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
                  fitness, group_fitness, order, group_order)
+
+
+@njit(cache=True)
+def _sense_once(x, y, h, grid, cell, p):
+    n = x.shape[0]
+    inputs = np.empty((n, 9))
+    light = np.empty(n)
+    phi = np.empty(n)
+    _sense(x, y, h, grid, cell, p, inputs, light, phi, np.empty(n), np.empty(n), np.empty((n, 4)),
+           np.empty((n, 4), dtype=np.int64), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64))
+    return inputs, light, phi
+
+
+def sense(positions, headings, arena, params):
+    """The kernel's (N, 9) inputs, (N,) light and (N,) φ for one swarm state (for tests and checks)."""
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    return _sense_once(pos[:, 0].copy(), pos[:, 1].copy(), np.ascontiguousarray(headings, dtype=np.float64),
+                       np.ascontiguousarray(arena.grid, dtype=np.float64), float(arena.cell), robot_vector(params))
