@@ -13,7 +13,7 @@ from hetswarm.seeds import generator, seed_sequence
 from hetswarm.sim.batch import run_batch
 
 # (name, episodes, robots): one CMA-ES generation of the paper (30 × 3), and the same with 50 robots
-WORKLOADS = (("generation: 90 episodes × 20 robots × 600 s", 90, 20), ("90 episodes × 50 robots × 600 s", 90, 50))
+WORKLOADS = (("generation 90 × 20 robots", 90, 20), ("90 × 50 robots", 90, 50))  # episodes of 600 s
 BENCH_SEED = 2024
 
 

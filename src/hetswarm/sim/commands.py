@@ -145,7 +145,7 @@ def bench(
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"hetswarm bench ({report['threads']} numba threads, median of {repeats})")
+    table = Table(title=f"hetswarm bench: 600 s episodes, {report['threads']} numba threads, median of {repeats}")
     for col in ("workload", "kernel s", "kernel Mrcp/s", "reference Mrcp/s", "speed-up"):
         table.add_column(col, justify="right" if col != "workload" else "left")
     for row in report["workloads"]:
