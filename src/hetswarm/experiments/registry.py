@@ -1,0 +1,158 @@
+"""The validation experiments of SPEC §8, by name, with stable ids for their episode seeds (§9)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from hetswarm.errors import UserError
+
+RATIO_SHARES = (1.0, 0.75, 0.5, 0.25, 0.0)  # §8.2: group 0's share, 20:0 … 0:20
+R_DISTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)  # §8.2
+PERIODS = (1.0, 5.0, 10.0, 30.0, 60.0, 100.0)  # §8.4: period sweep, seconds
+SWARM_SIZES = (10, 20, 50)  # §8.5
+ROBUSTNESS_ARENAS = ("bimodal", "linear", "banana")  # §8.6
+RATIO_ROBOTS = 20  # §8.2, §8.6: N
+
+
+@dataclass(frozen=True)
+class Training:
+    """The training task a controller was evolved on (SavedController.task) and the episode length."""
+
+    arena: str = "circle"
+    n_robots: int = 20
+    counts: tuple[int, int] = (10, 10)
+    r_dist: float = 1.0
+    duration: float = 600.0
+
+    @classmethod
+    def from_task(cls, task: dict, duration: float | None = None) -> "Training":
+        t = cls(
+            arena=str(task.get("arena", "circle")), n_robots=int(task.get("n_robots", 20)),
+            counts=tuple(int(c) for c in task.get("counts", (10, 10))), r_dist=float(task.get("r_dist", 1.0)),
+            duration=float(task.get("duration", 600.0)),
+        )
+        if len(t.counts) != 2:
+            raise UserError(f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(t.counts)}")
+        return t if duration is None else cls(t.arena, t.n_robots, t.counts, t.r_dist, float(duration))
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One configuration × controller variant: `config` keys the spawn seeds, so variants of one
+    configuration (fixed vs adaptive, or the periods) share their spawns (paired, §9)."""
+
+    experiment: str
+    config: int
+    arena: str
+    n_robots: int
+    counts: tuple[int, int]
+    r_dist: float
+    controller: str = "fixed"  # "fixed" or "adaptive" (§8.4)
+    regulator: str = ""  # adaptive only: 'derived', a preset name or a regulator file's stem
+    period: float = math.nan  # adaptive only, seconds
+
+    @property
+    def name(self) -> str:
+        """Stable, unique id of the condition inside its experiment (the resume key)."""
+        what = f"{self.counts[0]}:{self.counts[1]}" if self.controller == "fixed" else f"adaptive[{self.regulator},{self.period:g}s]"
+        return f"{self.arena}|N={self.n_robots}|r_dist={self.r_dist:g}|{what}"
+
+    @property
+    def counts_label(self) -> str:
+        return f"{self.counts[0]}:{self.counts[1]}" if self.controller == "fixed" else "adaptive"
+
+
+def split(n: int, share: float) -> tuple[int, int]:
+    n0 = int(round(n * share))
+    return (n0, n - n0)
+
+
+def _retest(t: Training, regs: dict) -> list[Condition]:
+    return [Condition("retest", 0, t.arena, t.n_robots, t.counts, t.r_dist)]
+
+
+def _ratios(t: Training, regs: dict) -> list[Condition]:
+    return [Condition("ratios", i, t.arena, RATIO_ROBOTS, split(RATIO_ROBOTS, s), r)
+            for i, r in enumerate(R_DISTS) for s in RATIO_SHARES]
+
+
+def _adaptive_variants(exp, config, arena, n, r, regs, period=None):
+    return [Condition(exp, config, arena, n, split(n, 0.5), r, "adaptive", label, period or reg.period)
+            for label, reg in regs.items()]
+
+
+def _adaptive(t: Training, regs: dict) -> list[Condition]:
+    # §8.4: fixed 1:1 split vs every regulator at hand (derived, the `paper` preset, a user file)
+    fixed = Condition("adaptive", 0, t.arena, t.n_robots, split(t.n_robots, 0.5), t.r_dist)
+    return [fixed] + _adaptive_variants("adaptive", 0, t.arena, t.n_robots, t.r_dist, regs)
+
+
+def _periods(t: Training, regs: dict) -> list[Condition]:
+    label, reg = next(iter(regs.items()))  # the main regulator
+    return [c for p in PERIODS for c in _adaptive_variants("periods", 0, t.arena, t.n_robots, t.r_dist, {label: reg}, p)]
+
+
+def _fixed_vs_main(exp: str, configs) -> Callable:
+    def build(t: Training, regs: dict) -> list[Condition]:
+        main = dict([next(iter(regs.items()))])
+        out = []
+        for i, (arena, n) in enumerate(configs(t)):
+            out.append(Condition(exp, i, arena, n, split(n, 0.5), t.r_dist))
+            out += _adaptive_variants(exp, i, arena, n, t.r_dist, main)
+        return out
+    return build
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A validation experiment: its seed id (§9), the conditions it runs and what it needs first."""
+
+    name: str
+    id: int
+    title: str
+    section: str
+    conditions: Callable[[Training, dict], list[Condition]] | None = None
+    needs: tuple[str, ...] = ()
+    uses_regulator: bool = False
+
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
+    Experiment("retest", 1, "Re-test of the best controller", "§8.1", _retest),
+    Experiment("ratios", 2, "Ratio × distance", "§8.2", _ratios),
+    Experiment("regulator", 3, "Regulator derivation", "§8.3", None, needs=("ratios",)),
+    Experiment("adaptive", 4, "Adaptive controller", "§8.4", _adaptive, needs=("regulator",), uses_regulator=True),
+    Experiment("periods", 5, "Regulator period sweep", "§8.4", _periods, needs=("regulator",), uses_regulator=True),
+    Experiment("scalability", 6, "Scalability", "§8.5",
+               _fixed_vs_main("scalability", lambda t: [(t.arena, n) for n in SWARM_SIZES]),
+               needs=("regulator",), uses_regulator=True),
+    Experiment("robustness", 7, "Robustness", "§8.6",
+               _fixed_vs_main("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
+               needs=("regulator",), uses_regulator=True),
+    Experiment("aggregate", 8, "Aggregate of scalability and robustness", "§8.7", None,
+               needs=("scalability", "robustness")),
+)}
+
+
+def parse_only(text: str | None) -> list[str]:
+    """`--only a,b` → the experiment names, checked against the registry (all of them when None)."""
+    if text is None:
+        return list(EXPERIMENTS)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in EXPERIMENTS]
+    if bad or not names:
+        raise UserError(f"unknown experiment {', '.join(map(repr, bad)) or repr(text)} in --only; valid: {', '.join(EXPERIMENTS)}")
+    return names
+
+
+def with_needs(names: list[str], have) -> list[str]:
+    """`names` plus the experiments they need whose results `have(name)` says are missing, in registry order."""
+    wanted = set(names)
+    stack = list(names)
+    while stack:
+        for need in EXPERIMENTS[stack.pop()].needs:
+            if need not in wanted and not have(need):
+                wanted.add(need)
+                stack.append(need)
+    return [n for n in EXPERIMENTS if n in wanted]

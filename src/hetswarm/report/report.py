@@ -1,0 +1,205 @@
+"""`report.md` and a self-contained `report.html` of a run directory: evolution + validation (SPEC §7, §8, §10)."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import datetime as _dt
+import html
+import re
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.errors import UserError
+from hetswarm.experiments.findings import findings
+from hetswarm.experiments.tidy import markdown_table
+from hetswarm.io import read_json, write_text
+
+TITLE = "Emergence of specialized Collective Behaviors in Evolving Heterogeneous Swarms — reproduction report"
+
+
+def evolution_numbers(runs_dir: Path) -> dict | None:
+    """Per run, from progress.csv: best of generation 0, final best-so-far, and when 90 % of it was reached."""
+    out = {}
+    for path in sorted((runs_dir / "runs").glob("run_*/progress.csv")):
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+        if not rows:
+            continue
+        best = np.array([float(r["best_so_far"]) for r in rows])
+        first = float(rows[0]["best"])
+        reach = int(np.argmax(best >= first + 0.9 * (best[-1] - first))) if best[-1] > first else 0
+        out[path.parent.name] = {"first": first, "final": float(best[-1]), "generations": len(rows), "reach90": reach}
+    return out or None
+
+
+def evolution_figure(runs_dir: Path, stem: Path) -> list[Path]:
+    """Figure 5 from the evolution engineer's plotting code, when it is installed (else nothing)."""
+    try:
+        from hetswarm.report.evolution_figure import plot_evolution as plot
+    except ImportError:
+        return []
+    if not (runs_dir / "runs").is_dir():
+        return []
+    result = plot(runs_dir, stem)
+    paths = [Path(p) for p in (result if isinstance(result, (list, tuple)) else [result]) if p is not None]
+    return [p for p in paths if p.is_file()]
+
+
+def _img(path: Path, base: Path, caption: str) -> str:
+    return f"![{caption}]({path.relative_to(base).as_posix()})\n\n*{caption}*\n\n"
+
+
+def _section(title: str, body: str) -> str:
+    return f"## {title}\n\n{body.strip()}\n\n"
+
+
+def _table_md(path: Path) -> str:
+    """A summary.md without its heading line."""
+    text = path.read_text(encoding="utf-8")
+    return "\n".join(line for line in text.splitlines() if not line.startswith("# ")).strip() + "\n"
+
+
+def build_markdown(runs_dir: Path, val: Path) -> str:
+    """The report as Markdown; images are paths relative to `runs_dir`."""
+    parts = [f"# {TITLE}\n\n",
+             f"Run directory `{runs_dir}`, validation `{val}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
+             "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
+             "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n"]
+    parts.append(_section("Configuration", _configuration(runs_dir, val)))
+    found = findings(val, runs_dir)
+    if found:
+        body = markdown_table(["finding (paper)", "paper", "this run", "holds?"],
+                              [[f["claim"], f["paper"], f["ours"], f"**{f['verdict']}**"] for f in found])
+        parts.append(_section("Findings of the paper, checked against this run", body +
+                              "\nEach verdict is computed from this run's data by the rule stated in docs/validation.md.\n"))
+    figs = val / "figures"
+    evo = evolution_numbers(runs_dir)
+    ev_body = ""
+    ev_figs = evolution_figure(runs_dir, figs / "evolution") if figs.is_dir() else []
+    for p in ev_figs:
+        if p.suffix == ".png":
+            ev_body += _img(p, runs_dir, "Figure 5: best fitness and genotype variation over generations")
+    if evo:
+        ev_body += markdown_table(["run", "generations", "best of gen. 0 (paper ≈ 0.3)", "final best-so-far",
+                                   "generation reaching 90 % of the gain"],
+                                  [[k, v["generations"], f"{v['first']:.3f}", f"{v['final']:.3f}", v["reach90"]] for k, v in evo.items()])
+    if ev_body:
+        parts.append(_section("Evolution (§7, Figure 5)", ev_body))
+    parts += _validation_sections(runs_dir, val, figs)
+    return "".join(parts)
+
+
+def _configuration(runs_dir: Path, val: Path) -> str:
+    body = ""
+    manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
+    if isinstance(manifest, dict) and manifest:
+        c = manifest.get("controller", {})
+        t = manifest.get("training", {})
+        body += (f"- Best controller: run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}, "
+                 f"training fitness {c.get('fitness', float('nan')):.4f} (median of its episodes)\n"
+                 f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
+                 f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
+                 f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
+                 f"main regulator `{manifest.get('regulator', {}).get('label')}`\n")
+    timings = read_json(val / "timings.json") if (val / "timings.json").is_file() else {}
+    if isinstance(timings, dict) and timings:
+        body += f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — " + \
+                ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()) + "\n"
+    cfg = runs_dir / "config.toml"
+    if cfg.is_file():
+        body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{cfg.read_text(encoding='utf-8').strip()}\n```\n"
+    return body or "No configuration recorded.\n"
+
+
+def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
+    out = []
+    fig = lambda name, cap: _img(figs / f"{name}.png", runs_dir, cap) if (figs / f"{name}.png").is_file() else ""  # noqa: E731
+    if (val / "retest" / "summary.md").is_file():
+        body = _table_md(val / "retest" / "summary.md") + "\n"
+        body += fig("retest", "Figure 7: light l_t (top) and order Φ_t (bottom), swarm (black) and per group; dotted lines at the snapshot times")
+        body += fig("snapshots", "Figure 6: snapshots at the dotted times (field as background, group 0 green, group 1 red, source marked)")
+        still = figs / "retest_still.png"
+        if not still.is_file() and (val / "retest" / "trace.npz").is_file():
+            try:
+                from hetswarm.report.snapshots import render_still
+                from hetswarm.sim.batch import load_trace
+
+                render_still(load_trace(val / "retest" / "trace.npz"), still)
+            except ImportError:
+                pass
+        body += fig("retest_still", "The re-test's last frame, with trails")
+        if (val / "retest" / "replay.html").is_file():
+            body += f"\n[Replay of the re-test episode (HTML, opens offline)]({(val / 'retest' / 'replay.html').relative_to(runs_dir).as_posix()})\n"
+        out.append(_section("Re-test (§8.1, Figures 6 and 7)", body))
+    for exp, title, figure, cap in (
+        ("ratios", "Ratio × distance (§8.2, Table 3)", "ratios", "Table 3 as a heat-map: solid box best of the row, dashed not significantly different"),
+        ("regulator", "Regulator derived from the ratio table (§8.3)", None, ""),
+        ("adaptive", "Adaptive controller at the training configuration (§8.4)", None, ""),
+        ("periods", "Regulator period sweep (§8.4)", "periods", "Mean fitness ± sd against the regulator period"),
+        ("scalability", "Scalability (§8.5)", "scalability", "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test"),
+        ("robustness", "Robustness (§8.6)", "robustness", "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test"),
+        ("aggregate", "Aggregate of scalability and robustness (§8.7)", None, ""),
+    ):
+        path = val / exp / "summary.md"
+        if not path.is_file():
+            continue
+        body = _table_md(path)
+        if exp == "regulator" and (val / "regulator" / "regulator.toml").is_file():
+            body += f"\n```toml\n{(val / 'regulator' / 'regulator.toml').read_text(encoding='utf-8').strip()}\n```\n"
+        if figure:
+            body += "\n" + fig(figure, cap)
+        out.append(_section(title, body))
+    return out
+
+
+def _embed_images(page: str, base: Path) -> str:
+    """Replace every local <img src> by a base64 data URL, so the page needs nothing else."""
+    def repl(match):
+        src = html.unescape(match.group(1))
+        path = base / src
+        if src.startswith("data:") or not path.is_file():
+            return match.group(0)
+        kind = "png" if path.suffix == ".png" else path.suffix.lstrip(".")
+        data = base64.b64encode(path.read_bytes()).decode()
+        return f'src="data:image/{kind};base64,{data}"'
+    return re.sub(r'src="([^"]+)"', repl, page)
+
+
+CSS = """body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem;
+line-height:1.45;color:#111}table{border-collapse:collapse;margin:0.8rem 0;font-size:0.9rem}th,td{border:1px solid #bbb;
+padding:0.25rem 0.55rem;text-align:left}th{background:#f2f2f2}img{max-width:100%}pre{background:#f6f6f6;padding:0.7rem;
+overflow-x:auto;font-size:0.8rem}em{color:#444}"""
+
+
+def markdown_to_html(text: str, base: Path) -> str:
+    """A self-contained HTML page of the Markdown report (no scripts, no network, images inline)."""
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(text)
+    page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(TITLE)}</title>"
+            f"<style>{CSS}</style></head><body>\n{body}</body></html>\n")
+    return _embed_images(page, base)
+
+
+def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
+    """Write RUNS_DIR/report.md and RUNS_DIR/report.html from the run and its validation; return both paths."""
+    runs_dir = Path(runs_dir)
+    if not runs_dir.is_dir():
+        raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
+    val = Path(validation_dir) if validation_dir is not None else runs_dir / "validation"
+    if not (val / "manifest.json").is_file():
+        raise UserError(f"no validation results in {str(val)!r}; run `hetswarm validate {runs_dir}` first")
+    try:
+        val.resolve().relative_to(runs_dir.resolve())
+    except ValueError:
+        raise UserError(f"the validation directory {str(val)!r} must lie inside {str(runs_dir)!r} for the report's links") from None
+    from hetswarm.report.validation_figures import make_figures
+
+    make_figures(val)  # figures follow the data, also after a resumed or partial validation
+    text = build_markdown(runs_dir, val)
+    md, page = runs_dir / "report.md", runs_dir / "report.html"
+    write_text(md, text)
+    write_text(page, markdown_to_html(text, runs_dir))
+    return md, page
