@@ -1,0 +1,228 @@
+"""One experiment in one TOML file: task, controller, optimiser, runs and seed (SPEC §7), validated.
+
+`load_config("quick")` reads a built-in preset (`src/hetswarm/presets/*.toml`), `load_config("my.toml")`
+a file; `overrides` set single values (`{"generations": 5}` or `{"optimiser.generations": 5}`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from hetswarm.errors import UserError
+from hetswarm.model.task import Task
+
+
+class _Section(BaseModel):
+    # unknown keys and wrong types are errors (no silent coercion of "10" to 10)
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class TaskConfig(_Section):
+    """The training task (§6): arena, swarm size N, robots per sub-group, spawn distance, seconds."""
+
+    arena: str = "circle"
+    n_robots: int = Field(20, ge=1)
+    counts: list[int] = Field(default_factory=lambda: [10, 10], min_length=1)
+    r_dist: float = Field(1.0, ge=0.0)
+    duration: float = Field(600.0, gt=0.0)
+
+
+class ControllerConfig(_Section):
+    """K sub-groups, each with its own reservoir network of `hidden` units per layer (§5)."""
+
+    n_groups: int = Field(2, ge=1)
+    hidden: int = Field(9, ge=1)
+
+
+class OptimiserConfig(_Section):
+    """CMA-ES settings (§7): λ, σ0, box bounds, generations, repetitions per candidate."""
+
+    popsize: int = Field(30, ge=2)
+    sigma0: float = Field(1.0, gt=0.0)
+    bounds: list[float] = Field(default_factory=lambda: [-5.0, 5.0], min_length=2, max_length=2)
+    generations: int = Field(100, ge=1)
+    reps: int = Field(3, ge=1)
+
+    @field_validator("bounds")
+    @classmethod
+    def _low_below_high(cls, bounds: list[float]) -> list[float]:
+        low, high = bounds
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise ValueError("bounds must be [low, high] with finite low < high")
+        return bounds
+
+    @field_validator("sigma0")
+    @classmethod
+    def _finite(cls, value: float) -> float:
+        if not math.isfinite(value):
+            raise ValueError(f"sigma0 must be finite, got {value}")
+        return value
+
+
+class ExperimentConfig(_Section):
+    """A whole evolutionary experiment: `runs` independent CMA-ES runs from experiment seed `seed`."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=100)
+    seed: int = Field(0, ge=0)
+    runs: int = Field(1, ge=1)
+    task: TaskConfig = Field(default_factory=TaskConfig)
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "ExperimentConfig":
+        if len(self.task.counts) != self.controller.n_groups:
+            raise ValueError(
+                f"task.counts {self.task.counts} lists {len(self.task.counts)} groups but "
+                f"controller.n_groups is {self.controller.n_groups}"
+            )
+        self.to_task()  # arena name, counts summing to N, duration a multiple of 0.1 s: Task checks them
+        return self
+
+    def to_task(self) -> Task:
+        """The training task as the simulator's `Task`."""
+        t = self.task
+        return Task(arena=t.arena, n_robots=t.n_robots, counts=tuple(t.counts), r_dist=t.r_dist, duration=t.duration)
+
+    @property
+    def genome_length(self) -> int:
+        """18 per group for the paper's networks (§5)."""
+        return self.controller.n_groups * 2 * self.controller.hidden
+
+    @property
+    def episodes_per_generation(self) -> int:
+        return self.optimiser.popsize * self.optimiser.reps
+
+    def task_dict(self) -> dict:
+        """The training task's settings as SavedController records them."""
+        t = self.task
+        return {"arena": t.arena, "n_robots": t.n_robots, "counts": list(t.counts), "r_dist": t.r_dist, "duration": t.duration}
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(self.model_dump())
+
+
+SECTIONS = {"task": TaskConfig, "controller": ControllerConfig, "optimiser": OptimiserConfig}
+TOP_LEVEL = ("name", "seed", "runs")
+
+
+def presets() -> tuple[str, ...]:
+    """Names of the built-in presets (one TOML file each in hetswarm/presets)."""
+    folder = resources.files("hetswarm") / "presets"
+    return tuple(sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+def _read_source(source: str | Path) -> tuple[dict, str]:
+    """The raw TOML table of a preset name or a file path, and a name for messages."""
+    if isinstance(source, str) and source in presets():
+        text = (resources.files("hetswarm") / "presets" / f"{source}.toml").read_text(encoding="utf-8")
+        where = f"preset {source!r}"
+    else:
+        path = Path(source)
+        if not path.is_file():
+            hint = "" if path.suffix == ".toml" else f"; built-in presets: {', '.join(presets())}"
+            raise UserError(f"config {str(source)!r} is neither a preset nor an existing TOML file{hint}")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise UserError(f"cannot read config {str(path)!r}: {exc}") from None
+        where = f"config {str(path)!r}"
+    try:
+        return tomllib.loads(text), where
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{where} is not valid TOML: {exc}") from None
+
+
+def _resolve_key(key: str) -> tuple[str, ...]:
+    """'generations' or 'optimiser.generations' → ('optimiser', 'generations')."""
+    parts = tuple(key.split("."))
+    if len(parts) == 1:
+        if key in TOP_LEVEL:
+            return parts
+        owners = [name for name, model in SECTIONS.items() if key in model.model_fields]
+        if len(owners) == 1:
+            return (owners[0], key)
+    elif len(parts) == 2 and parts[0] in SECTIONS and parts[1] in SECTIONS[parts[0]].model_fields:
+        return parts
+    valid = list(TOP_LEVEL) + [f"{s}.{f}" for s, m in SECTIONS.items() for f in m.model_fields]
+    raise UserError(f"unknown config setting {key!r}; valid: {', '.join(valid)}")
+
+
+def even_counts(n_robots: int, n_groups: int) -> list[int]:
+    """n_robots split as evenly as possible over n_groups, larger groups first."""
+    base, extra = divmod(n_robots, n_groups)
+    return [base + (1 if k < extra else 0) for k in range(n_groups)]
+
+
+def _apply(raw: dict, overrides: dict) -> dict:
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
+    touched = set()
+    for key, value in overrides.items():
+        if value is None:
+            continue
+        path = _resolve_key(key)
+        touched.add(path[-1])
+        if len(path) == 1:
+            data[path[0]] = value
+        else:
+            section = data.setdefault(path[0], {})
+            if not isinstance(section, dict):
+                raise UserError(f"config section {path[0]!r} must be a table, got {section!r}")
+            section[path[1]] = value
+    task, ctrl = data.get("task", {}), data.get("controller", {})
+    if isinstance(task, dict) and isinstance(ctrl, dict):
+        # a new K or N without explicit counts means an even split; new counts without K set K
+        if "counts" in touched and "n_groups" not in touched and isinstance(task.get("counts"), list):
+            ctrl["n_groups"] = len(task["counts"])
+            data["controller"] = ctrl
+        elif "counts" not in touched and touched & {"n_groups", "n_robots"}:
+            n = task.get("n_robots", TaskConfig.model_fields["n_robots"].default)
+            k = ctrl.get("n_groups", ControllerConfig.model_fields["n_groups"].default)
+            if isinstance(n, int) and isinstance(k, int) and n >= 1 and k >= 1:
+                task["counts"] = even_counts(n, k)
+                data["task"] = task
+    return data
+
+
+def _describe(exc: ValidationError, where: str) -> str:
+    problems = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        if err["type"] == "extra_forbidden":
+            problems.append(f"unknown key {loc!r}")
+            continue
+        msg = err["msg"].removeprefix("Value error, ")
+        shown = "" if isinstance(err.get("input"), dict) or err["type"] == "missing" else f" (got {err.get('input')!r})"
+        problems.append(f"{loc}: {msg}{shown}" if loc else msg)
+    return f"{where}: " + "; ".join(problems)
+
+
+def load_config(source: str | Path, overrides: dict | None = None) -> ExperimentConfig:
+    """The validated experiment of a preset name or TOML path, with single values overridden."""
+    raw, where = _read_source(source)
+    data = _apply(raw, overrides or {})
+    try:
+        return ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(_describe(exc, where)) from None
+
+
+def differences(old: ExperimentConfig, new: ExperimentConfig) -> list[str]:
+    """'key: old → new' for every setting that differs (dotted keys)."""
+
+    def flat(d: dict, prefix: str = "") -> dict[str, Any]:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    a, b = flat(old.model_dump()), flat(new.model_dump())
+    return [f"{k}: {a.get(k)!r} → {b.get(k)!r}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]

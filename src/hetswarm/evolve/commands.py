@@ -1,0 +1,75 @@
+"""`hetswarm evolve` and `hetswarm plot evolution`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hetswarm.errors import UserError
+
+# other areas may add their figures to this group: `from hetswarm.evolve.commands import plot_app`
+plot_app = typer.Typer(name="plot", help="Figures from a run directory.", no_args_is_help=True)
+
+
+def _groups(text: str) -> dict:
+    """--groups K (an even split of N) or --groups 10,10 (robots per group)."""
+    from hetswarm.model.task import parse_counts
+
+    text = text.strip()
+    if "," in text:
+        return {"counts": list(parse_counts(text))}
+    if not text.isdigit() or int(text) < 1:
+        raise UserError(f"--groups must be a number of groups ≥ 1 (e.g. 2) or counts like 10,10, got {text!r}")
+    return {"n_groups": int(text)}
+
+
+def evolve(
+    config: Optional[str] = typer.Argument(None, help="Experiment TOML file, or a preset name (paper, quick, smoke)."),
+    preset: Optional[str] = typer.Option(None, help="Built-in preset: paper, quick or smoke."),
+    generations: Optional[int] = typer.Option(None, help="CMA-ES generations per run."),
+    runs: Optional[int] = typer.Option(None, help="Independent runs (seeds, reservoirs)."),
+    popsize: Optional[int] = typer.Option(None, help="CMA-ES population size λ."),
+    reps: Optional[int] = typer.Option(None, help="Episodes per candidate; its fitness is their median."),
+    groups: Optional[str] = typer.Option(None, help="Sub-groups: K (N split evenly) or robots per group, e.g. 10,10."),
+    duration: Optional[float] = typer.Option(None, help="Episode length in seconds."),
+    seed: Optional[int] = typer.Option(None, help="Experiment seed."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
+    dask: Optional[str] = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
+    dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or log lines; one summary line per run."),
+) -> None:
+    """Evolve swarm controllers with CMA-ES (SPEC §7); run again on the same --out to resume."""
+    from hetswarm.config import load_config
+    from hetswarm.evolve.loop import run_experiment
+
+    if config is not None and preset is not None:
+        raise UserError("give either a config file or --preset, not both")
+    source = preset if preset is not None else config
+    if source is None:
+        raise UserError("give a config TOML file or --preset (paper, quick, smoke)")
+    overrides = {"generations": generations, "runs": runs, "popsize": popsize, "reps": reps,
+                 "duration": duration, "seed": seed}
+    if groups is not None:
+        overrides.update(_groups(groups))
+    experiment = load_config(source, overrides)
+    out_dir = out if out is not None else Path("runs") / experiment.name
+    run_experiment(experiment, out_dir, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
+
+
+@plot_app.command("evolution")
+def plot_evolution_command(
+    run_dir: Path = typer.Argument(..., help="A run directory written by `hetswarm evolve`."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output STEM: writes STEM.png and STEM.pdf (default DIR/evolution)."),
+) -> None:
+    """Figure 5 of the paper: population fitness over generations, and genotype sd per group."""
+    from hetswarm.report.evolution_figure import plot_evolution
+
+    for path in plot_evolution(run_dir, out if out is not None else Path(run_dir) / "evolution"):
+        typer.echo(str(path))
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(evolve)
+    app.add_typer(plot_app, name="plot")

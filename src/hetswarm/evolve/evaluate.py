@@ -1,0 +1,121 @@
+"""Evaluating a generation: λ × reps episodes, locally in one kernel call or in chunks over Dask (§7, §9).
+
+`episode_fitness` is the unit of work on both paths: plain arguments in (task settings, reservoir
+arrays, genomes, the experiment seed and each episode's key path), fitness out. Per-episode
+results do not depend on the batch they are in (§9), so any chunking gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import uuid
+
+import numpy as np
+
+from hetswarm.errors import UserError
+from hetswarm.model.controllers import Reservoirs
+from hetswarm.model.task import Task
+from hetswarm.seeds import seed_sequence
+
+from hetswarm.evolve.cmaes import EPISODE_KEY
+
+
+def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarray:
+    """(λ·reps, 6) key paths (run, 3, generation, candidate, repetition), candidate-major (§7)."""
+    cand, rep = np.divmod(np.arange(popsize * reps), reps)
+    return np.column_stack([
+        np.full_like(cand, run), np.full_like(cand, EPISODE_KEY), np.full_like(cand, generation), cand, rep,
+    ]).astype(np.int64)
+
+
+def episode_fitness(task: dict, w1: np.ndarray, w2: np.ndarray, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
+    """Fitness (E,) of one episode per row of `genomes` (E, L), seeded by seed_sequence(seed, *keys[e])."""
+    from hetswarm.sim.batch import run_batch
+
+    sim_task = Task(arena=task["arena"], n_robots=task["n_robots"], counts=tuple(task["counts"]),
+                    r_dist=task["r_dist"], duration=task["duration"])
+    seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
+    return run_batch(sim_task, Reservoirs(w1, w2), genomes, seeds).fitness
+
+
+class LocalEvaluator:
+    """The whole generation in one `run_batch` call; numba threads use the cores."""
+
+    name = "local"
+
+    def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+        return episode_fitness(task, reservoirs.w1, reservoirs.w2, genomes, seed, keys)
+
+    def close(self) -> None:
+        pass
+
+
+class DaskEvaluator:
+    """Chunks of a generation mapped over a `distributed` cluster; a lost chunk is retried elsewhere."""
+
+    name = "dask"
+
+    def __init__(self, client, cluster=None, retries: int = 3):
+        self.client, self.cluster, self.retries = client, cluster, retries
+        self.token = uuid.uuid4().hex[:12]  # keys unique to this evolve call, per run and generation
+
+    def n_chunks(self, episodes: int) -> int:
+        # two chunks per worker thread: balances load and bounds the work a dead worker loses
+        threads = sum(self.client.nthreads().values()) or 1
+        return max(1, min(episodes, 2 * threads))
+
+    def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+        parts = np.array_split(np.arange(len(genomes)), self.n_chunks(len(genomes)))
+        futures = [
+            self.client.submit(
+                episode_fitness, task, reservoirs.w1, reservoirs.w2, genomes[idx], int(seed), keys[idx],
+                key=f"hetswarm-{self.token}-{label}-chunk{i}", pure=False, retries=self.retries,
+            )
+            for i, idx in enumerate(parts)
+        ]
+        return np.concatenate(self.client.gather(futures))
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def parse_dask(spec: str) -> tuple[str, int | str]:
+    """'local:N' → ('local', N); anything else → ('address', spec)."""
+    spec = spec.strip()
+    if spec == "local" or spec.startswith("local:"):
+        count = spec.partition(":")[2] or str(os.cpu_count() or 1)
+        if not count.isdigit() or int(count) < 1:
+            raise UserError(f"--dask local:N needs a positive number of workers, got {spec!r}")
+        return "local", int(count)
+    if not spec:
+        raise UserError("--dask needs a scheduler address (tcp://HOST:PORT) or local:N")
+    return "address", spec
+
+
+def make_evaluator(dask: str | None, timeout: float = 10.0):
+    """LocalEvaluator, or a DaskEvaluator on a new LocalCluster ('local:N') or a running scheduler."""
+    if dask is None:
+        return LocalEvaluator()
+    kind, value = parse_dask(dask)
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if kind == "local":
+        # one numba thread per worker process unless the cores allow more (no oversubscription)
+        threads = str(max(1, (os.cpu_count() or 1) // value))
+        cluster = LocalCluster(
+            n_workers=value, threads_per_worker=1, processes=True, dashboard_address=None,
+            silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": threads},
+        )
+        return DaskEvaluator(Client(cluster), cluster)
+    started = time.monotonic()
+    try:
+        client = Client(value, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        waited = time.monotonic() - started
+        raise UserError(f"cannot reach Dask scheduler at {value!r} (gave up after {waited:.0f} s: {type(exc).__name__})") from None
+    return DaskEvaluator(client)

@@ -1,0 +1,124 @@
+"""The evolutionary loop (§7): ask → one batch of λ × reps episodes → median → tell, checkpointed."""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.config import ExperimentConfig
+from hetswarm.errors import UserError
+
+from hetswarm.evolve import cmaes, rundir
+from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, make_evaluator
+from hetswarm.evolve.progress import EvolutionProgress
+
+
+@dataclass
+class RunSummary:
+    """What one run did in this call; `eval_s` is the time spent evaluating episodes."""
+
+    run: int
+    generations: int
+    new_generations: int
+    best: tuple[int, int, float]
+    wall_s: float
+    eval_s: float
+
+    def line(self, out_dir: Path) -> str:
+        g, c, f = self.best
+        where = rundir.run_path(out_dir, self.run) / rundir.BEST
+        if self.new_generations == 0:
+            return f"run {self.run}: already finished, best fitness {f:.4f} (generation {g}, candidate {c}) → {where}"
+        rate = self.new_generations / max(self.wall_s, 1e-9)
+        return (f"run {self.run}: best fitness {f:.4f} (generation {g}, candidate {c}) after {self.generations} "
+                f"generations; {self.new_generations} in {self.wall_s:.1f} s ({rate:.2f} generations/s, "
+                f"{100 * (1 - self.eval_s / max(self.wall_s, 1e-9)):.1f} % outside evaluation) → {where}")
+
+
+def evaluate_generation(evaluator, config: ExperimentConfig, reservoirs, genomes: np.ndarray, run: int, generation: int) -> np.ndarray:
+    """(λ, reps) fitness: every candidate in `reps` independent episodes, all in one batch (§7)."""
+    lam, reps = config.optimiser.popsize, config.optimiser.reps
+    keys = episode_keys(run, generation, lam, reps)
+    rows = np.repeat(genomes, reps, axis=0)  # candidate-major, matching the keys
+    fit = evaluator.evaluate(config.task_dict(), reservoirs, rows, config.seed, keys, f"run{run}-gen{generation}")
+    return np.asarray(fit, dtype=np.float64).reshape(lam, reps)
+
+
+def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progress: EvolutionProgress) -> RunSummary:
+    """Run (or resume) run `run` to the configured number of generations."""
+    started = time.perf_counter()
+    total = config.optimiser.generations
+    reservoirs, history = rundir.open_run(out_dir, config, run)
+    es = cmaes.new_strategy(config, run)
+    where = str(rundir.run_path(out_dir, run) / rundir.HISTORY)
+    cmaes.replay(es, history.genomes, history.fitness, where)  # resume: replayed asks must equal the record
+    run_dir = rundir.start_run(out_dir, config, run, reservoirs)
+    done_before = history.generations
+    if done_before:
+        rundir.checkpoint(run_dir, config, reservoirs, history, run)  # heal files a crash left one generation behind
+    progress.start(run, done_before, total)
+    eval_s = 0.0
+    for generation in range(done_before, total):
+        candidates = cmaes.ask(es)
+        genomes = np.asarray(candidates, dtype=np.float64)
+        t0 = time.perf_counter()
+        fitness_reps = evaluate_generation(evaluator, config, reservoirs, genomes, run, generation)
+        dt = time.perf_counter() - t0
+        eval_s += dt
+        fitness = np.median(fitness_reps, axis=1)  # §7: a candidate's fitness is the median of its repetitions
+        cmaes.tell(es, candidates, fitness)
+        history = history.append(genomes, fitness_reps, fitness)
+        rundir.checkpoint(run_dir, config, reservoirs, history, run)
+        progress.generation(run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9))
+    return RunSummary(run, total, total - done_before, history.best(), time.perf_counter() - started, eval_s)
+
+
+def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None = None, quiet: bool = False,
+                   dask_timeout: float = 10.0, evaluator=None) -> Path:
+    """Run or resume every run of `config` in `out_dir`; return `out_dir` (§7).
+
+    `dask`: None (numba threads here), 'local:N' (a LocalCluster of N processes) or a scheduler
+    address. With Dask the runs go concurrently, each generation in chunks; results are the same.
+    """
+    out_dir = Path(out_dir)
+    rundir.check_out_dir(out_dir, config)  # all refusals before the first write
+    for run in range(config.runs):
+        if rundir.run_path(out_dir, run).exists():
+            rundir.open_run(out_dir, config, run)  # a corrupted run is reported before anything runs
+    own = evaluator is None
+    evaluator = make_evaluator(dask, dask_timeout) if own else evaluator
+    lock = threading.Lock()
+    summaries: list[RunSummary] = []
+    try:
+        rundir.create_out_dir(out_dir, config)
+        with EvolutionProgress(quiet) as progress:
+
+            def one(run: int) -> RunSummary:
+                summary = run_one(config, out_dir, run, evaluator, progress)
+                with lock:
+                    progress.summary(summary.line(out_dir))
+                    rundir.write_overall_best(out_dir, config)
+                    summaries.append(summary)
+                return summary
+
+            if isinstance(evaluator, LocalEvaluator) or config.runs == 1:
+                for run in range(config.runs):
+                    one(run)
+            else:
+                with ThreadPoolExecutor(max_workers=config.runs, thread_name_prefix="hetswarm-run") as pool:
+                    for future in [pool.submit(one, run) for run in range(config.runs)]:
+                        future.result()
+    finally:
+        if own:
+            evaluator.close()
+    best = rundir.write_overall_best(out_dir, config)
+    if best is None:
+        raise UserError(f"no run of {str(out_dir)!r} finished")
+    progress.summary(f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
+                     f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}")
+    return out_dir

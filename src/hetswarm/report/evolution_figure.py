@@ -1,0 +1,78 @@
+"""Figure 5 of the paper: population fitness over generations (all runs), genotype sd of the best run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.errors import UserError
+
+
+def evolution_curves(run_dir) -> dict[str, np.ndarray]:
+    """The figure's numbers from a run directory's histories (generations 1 … G, runs that have any).
+
+    mean, sd, best (G,): the population's mean and sd of median fitness and its maximum, each averaged
+    over the runs that reached that generation; genotype_sd (G_best, K + 1) of the best run, whose index
+    is `best_run`.
+    """
+    from hetswarm.evolve import rundir
+
+    run_dir = Path(run_dir)
+    config = rundir.saved_config(run_dir)
+    histories = {}
+    for run in range(config.runs):
+        path = rundir.run_path(run_dir, run) / rundir.HISTORY
+        if path.exists():
+            history = rundir.load_history(path, config)
+            if history.generations:
+                histories[run] = history
+    if not histories:
+        raise UserError(f"{str(run_dir)!r} has no generation recorded yet; nothing to plot")
+    longest = max(h.generations for h in histories.values())
+    stats = np.full((3, len(histories), longest), np.nan)
+    for i, h in enumerate(histories.values()):
+        g = h.generations
+        stats[0, i, :g], stats[1, i, :g], stats[2, i, :g] = h.fitness.mean(1), h.fitness.std(1), h.fitness.max(1)
+    best_run = max(histories, key=lambda r: (histories[r].best()[2], -r))
+    return {
+        "generation": np.arange(1, longest + 1),
+        "mean": np.nanmean(stats[0], axis=0), "sd": np.nanmean(stats[1], axis=0), "best": np.nanmean(stats[2], axis=0),
+        "runs": np.array([np.sum(~np.isnan(stats[0, :, g])) for g in range(longest)]),
+        "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, config.controller.n_groups),
+        "best_run": np.asarray(best_run),
+    }
+
+
+def plot_evolution(run_dir, stem) -> list[Path]:
+    """Write Figure 5 as STEM.png and STEM.pdf; return the two paths."""
+    from hetswarm.report import style
+
+    curves = evolution_curves(run_dir)
+    stem = Path(stem)
+    if not stem.parent.is_dir():
+        raise UserError(f"cannot write the figure: directory {str(stem.parent)!r} does not exist")
+    style.apply()
+    import matplotlib.pyplot as plt
+
+    gen, mean, sd = curves["generation"], curves["mean"], curves["sd"]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.0, 5.2), sharex=True, constrained_layout=True)
+    n_runs = int(curves["runs"].max())
+    top.fill_between(gen, mean - sd, mean + sd, color=style.SWARM_COLOUR, alpha=0.15, linewidth=0, label="± sd")
+    top.plot(gen, mean, color=style.SWARM_COLOUR, label="population mean")
+    top.plot(gen, curves["best"], "o", color=style.group_colour(2), markersize=3, label="generation maximum")
+    top.set_ylabel("fitness")
+    top.set_title(f"Population fitness, averaged over {n_runs} run{'s' if n_runs > 1 else ''}")
+    top.legend(loc="lower right")
+    gsd = curves["genotype_sd"]
+    g_best = np.arange(1, gsd.shape[0] + 1)
+    for k in range(gsd.shape[1] - 1):
+        bottom.plot(g_best, gsd[:, k], color=style.group_colour(k), label=f"group {k}")
+    bottom.plot(g_best, gsd[:, -1], color=style.SWARM_COLOUR, linestyle="--", label="all")
+    bottom.set_ylabel("genotype sd")
+    bottom.set_xlabel("generation")
+    bottom.set_title(f"Genotype variation of the best run (run {int(curves['best_run'])})")
+    bottom.legend(loc="upper right")
+    paths = style.save(fig, stem)
+    plt.close(fig)
+    return paths
