@@ -18,7 +18,8 @@ COLUMNS = (
     "experiment", "condition", "arena", "n_robots", "counts", "r_dist", "controller", "regulator", "period",
     "duration", "repetition", "episode_seed", "fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1",
 )
-NUMERIC = ("n_robots", "r_dist", "period", "duration", "repetition", "fitness", "fitness_g0", "fitness_g1",
+INTEGER = ("n_robots", "repetition")
+NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1",
            "order", "order_g0", "order_g1")
 
 
@@ -55,7 +56,7 @@ def write_rows(path, rows: list[dict]) -> None:
 
 
 def read_rows(path) -> list[dict]:
-    """The rows of a tidy CSV (numbers as float), or [] when the file does not exist."""
+    """The rows of a tidy CSV (counts of robots and repetitions as int, metrics as float), or [] if there is no file."""
     path = Path(path)
     if not path.is_file():
         return []
@@ -67,6 +68,8 @@ def read_rows(path) -> list[dict]:
     for row in rows:
         for c in NUMERIC:
             row[c] = float(row[c])
+        for c in INTEGER:
+            row[c] = int(row[c])
     return rows
 
 

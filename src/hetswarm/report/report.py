@@ -97,8 +97,11 @@ def _configuration(runs_dir: Path, val: Path) -> str:
     if isinstance(manifest, dict) and manifest:
         c = manifest.get("controller", {})
         t = manifest.get("training", {})
-        body += (f"- Best controller: run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}, "
-                 f"training fitness {c.get('fitness', float('nan')):.4f} (median of its episodes)\n"
+        fit = c.get("fitness")
+        fit = f", training fitness {fit:.4f} (median of its episodes)" if isinstance(fit, (int, float)) and fit == fit else ""
+        where = (f"run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}"
+                 if c.get("run", -1) >= 0 else "a controller file, not from a recorded run")
+        body += (f"- Controller validated: {where}{fit}\n"
                  f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
                  f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
                  f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
