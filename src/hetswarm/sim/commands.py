@@ -110,8 +110,12 @@ def simulate(
         weights = generator(seed, GENOME_KEY).uniform(-1.0, 1.0, res.genome_length)
     seeds = [seed_sequence(seed, EPISODE_KEY, e) for e in range(reps)]
     result = run_batch(task, res, weights, seeds, trace=trace is not None, trace_every=trace_every)
+    replay = None
     if trace is not None:
+        from hetswarm.report.viewer import write_replay
+
         save_trace(trace, result.trace)
+        replay = write_replay(result.trace, trace.with_suffix(".html"))  # episode 0, beside the trace
     if as_json:
         typer.echo(json.dumps({
             "fitness": result.fitness.tolist(),
@@ -125,6 +129,7 @@ def simulate(
         typer.echo(_summary(result, task.counts))
         if trace is not None:
             typer.echo(f"trace written to {trace}")
+            typer.echo(f"replay written to {replay}")
 
 
 def bench(

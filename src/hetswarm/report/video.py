@@ -1,0 +1,136 @@
+"""Videos of a trace episode: MP4 through imageio-ffmpeg's bundled ffmpeg, GIF through Pillow."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.errors import UserError
+from hetswarm.io import write_bytes
+from hetswarm.report.frames import EpisodeView, FramePainter, episode_view
+
+FORMATS = (".mp4", ".gif")
+GIF_MEMORY_LIMIT = 1_500_000_000  # bytes of palette frames Pillow must hold at once for a GIF
+
+
+def frame_times(view: EpisodeView, fps: float, speed: float) -> np.ndarray:
+    """Simulated seconds shown by each video frame: one every speed / fps s, spawn to end."""
+    t0, t1 = float(view.time[0]), float(view.time[-1])
+    count = int(np.floor((t1 - t0) * fps / speed + 1e-9)) + 1
+    return t0 + np.arange(count) * speed / fps
+
+
+def check_video_options(path: Path, fps: float, speed: float, size: int) -> None:
+    """Refuse bad options before anything is drawn or written."""
+    if path.suffix.lower() not in FORMATS:
+        raise UserError(f"unknown video format {path.suffix or '(none)'!r} in {str(path)!r}; valid: .mp4, .gif")
+    if not path.parent.is_dir():
+        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise UserError(f"cannot write {str(path)!r}: it is a directory")
+    if not (np.isfinite(fps) and 1 <= fps <= 120):
+        raise UserError(f"fps must be between 1 and 120, got {fps}")
+    if not (np.isfinite(speed) and speed > 0):
+        raise UserError(f"speed must be a positive speed-up (simulated s per real s), got {speed}")
+    if int(size) != size or not 64 <= size <= 4096 or size % 2:
+        raise UserError(f"size must be an even number of pixels between 64 and 4096, got {size}")
+
+
+class _Renderer:
+    """A square size × size matplotlib figure that turns frame indices into RGB arrays."""
+
+    def __init__(self, view: EpisodeView, size: int):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        from hetswarm.report import style
+
+        style.apply()
+        self.size, dpi = size, 100.0
+        self.fig = Figure(figsize=(size / dpi, size / dpi), dpi=dpi, facecolor="white")
+        FigureCanvasAgg(self.fig)
+        ax = self.fig.add_axes((0.0, 0.07, 1.0, 0.93))
+        self.painter = FramePainter(ax, view, min_radius_px=max(2.5, size / 220))
+        if size >= 240:  # below that the legend would cover the picture
+            self.painter.legend(loc="lower center", ncol=view.n_groups + 1, fontsize=max(6, size / 90),
+                                bbox_to_anchor=(0.5, 0.0))
+
+    def rgb(self, frame: int) -> np.ndarray:
+        self.painter.draw(frame)
+        self.fig.canvas.draw()
+        image = np.asarray(self.fig.canvas.buffer_rgba())[..., :3]
+        return np.ascontiguousarray(image[: self.size, : self.size])
+
+
+def _frames(view: EpisodeView, times: np.ndarray, size: int, progress: bool, label: str):
+    """Yield one RGB frame per time, with a rich progress bar on stderr."""
+    renderer = _Renderer(view, size)
+    index = np.clip(np.searchsorted(view.time, times + 1e-6, side="right") - 1, 0, len(view.time) - 1)
+    if not progress:
+        yield from (renderer.rgb(int(f)) for f in index)
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
+        task = bar.add_task(label, total=len(index))
+        for f in index:
+            yield renderer.rgb(int(f))
+            bar.advance(task)
+
+
+@contextlib.contextmanager
+def _atomic_target(path: Path):
+    """A temporary file beside `path` (same suffix) that replaces `path` only on success."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: int = 720,
+                episode: int = 0, progress: bool = True) -> Path:
+    """Render one episode as MP4 or GIF: `fps` frames per second of video, `speed` simulated
+    seconds per video second, `size` × `size` pixels. Returns the path written."""
+    path = Path(path)
+    check_video_options(path, fps, speed, size)
+    view = episode_view(trace, episode)
+    times = frame_times(view, fps, speed)
+    frames = _frames(view, times, int(size), progress, f"video {path.name}")
+    if path.suffix.lower() == ".mp4":
+        import imageio.v2 as imageio
+
+        with _atomic_target(path) as tmp:
+            # macro_block_size=1 keeps the exact size (even sides suit yuv420p)
+            writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
+                                        pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
+            try:
+                for image in frames:
+                    writer.append_data(image)
+            finally:
+                writer.close()
+        return path
+    if len(times) * size * size > GIF_MEMORY_LIMIT:
+        raise UserError(f"a GIF of {len(times)} frames of {size}×{size} px is too large to build in memory; "
+                        "raise --speed, lower --fps or --size, or write an .mp4")
+    from PIL import Image
+
+    images = [Image.fromarray(image).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for image in frames]
+    buf = io.BytesIO()
+    # GIF delays are in 1/100 s; Pillow merges identical consecutive frames into one longer frame
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=1000.0 / fps,
+                   loop=0, optimize=False, disposal=1)
+    write_bytes(path, buf.getvalue())
+    return path
