@@ -414,3 +414,24 @@ def test_evolution_curves_average_over_runs(finished):
     best_run = int(np.argmax(fits.max(axis=(1, 2))))
     assert int(curves["best_run"]) == best_run
     assert np.allclose(curves["genotype_sd"], rundir.genotype_sd(history(out, best_run)["genomes"], 2))
+
+
+def test_progress_bars_on_a_terminal_do_not_break_the_run(tmp_path):
+    """Progress: with a (forced) terminal the rich bars render; the run's results are unchanged."""
+    import io
+
+    from rich.console import Console
+
+    from hetswarm.evolve.loop import run_one
+    from hetswarm.evolve.progress import EvolutionProgress
+
+    config = tiny(runs=1)
+    run_experiment(config, tmp_path / "plain", quiet=True)
+    progress = EvolutionProgress(quiet=False)
+    buffer = io.StringIO()
+    progress.err, progress.live = Console(file=buffer, force_terminal=True, width=120), True
+    rundir.create_out_dir(tmp_path / "bars", config)
+    with progress:
+        run_one(config, tmp_path / "bars", 0, LocalEvaluator(), progress)
+    assert "run   0" in buffer.getvalue() and "3/3" in buffer.getvalue()
+    assert history(tmp_path / "bars")["genomes"].tobytes() == history(tmp_path / "plain")["genomes"].tobytes()
