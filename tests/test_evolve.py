@@ -435,3 +435,14 @@ def test_progress_bars_on_a_terminal_do_not_break_the_run(tmp_path):
         run_one(config, tmp_path / "bars", 0, LocalEvaluator(), progress)
     assert "run   0" in buffer.getvalue() and "3/3" in buffer.getvalue()
     assert history(tmp_path / "bars")["genomes"].tobytes() == history(tmp_path / "plain")["genomes"].tobytes()
+
+
+def test_a_second_evolve_on_the_same_directory_is_refused(finished):
+    """Two processes writing one run directory would interleave checkpoints: the second is refused."""
+    out, config = finished
+    held = rundir.lock(out)
+    try:
+        with pytest.raises(UserError, match="another `hetswarm evolve` is writing"):
+            run_experiment(config, out, quiet=True)
+    finally:
+        held.close()

@@ -94,8 +94,10 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None 
     evaluator = make_evaluator(dask, dask_timeout) if own else evaluator
     lock = threading.Lock()
     summaries: list[RunSummary] = []
+    held = None
     try:
         rundir.create_out_dir(out_dir, config)
+        held = rundir.lock(out_dir)
         with EvolutionProgress(quiet) as progress:
 
             def one(run: int) -> RunSummary:
@@ -114,6 +116,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None 
                     for future in [pool.submit(one, run) for run in range(config.runs)]:
                         future.result()
     finally:
+        if held is not None:
+            held.close()
         if own:
             evaluator.close()
     best = rundir.write_overall_best(out_dir, config)

@@ -23,7 +23,7 @@ from hetswarm.seeds import generator
 
 from hetswarm.evolve.cmaes import RESERVOIR_KEY
 
-CONFIG, BEST, RUNS = "config.toml", "best.json", "runs"
+CONFIG, BEST, RUNS, LOCK = "config.toml", "best.json", "runs", ".lock"
 HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progress.csv", "status.json"
 HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")
 RESTART_HINT = "move the run's folder away to start that run over"
@@ -179,6 +179,8 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservo
 def start_run(out_dir: Path, config: ExperimentConfig, run: int, reservoirs: Reservoirs) -> Path:
     run_dir = run_path(out_dir, run)
     run_dir.mkdir(parents=True, exist_ok=True)
+    for stale in run_dir.glob(".*.tmp"):  # half-written temp files of a killed process (never the real files)
+        stale.unlink(missing_ok=True)
     if not (run_dir / RESERVOIRS).exists():
         reservoirs.save(run_dir / RESERVOIRS)
     return run_dir
@@ -226,6 +228,19 @@ def create_out_dir(out_dir: Path, config: ExperimentConfig) -> None:
     (out_dir / RUNS).mkdir(parents=True, exist_ok=True)
     if not (out_dir / CONFIG).exists():
         write_text(out_dir / CONFIG, config.to_toml())
+
+
+def lock(out_dir: Path):
+    """An exclusive lock on DIR/.lock for this process (released by the OS even on SIGKILL)."""
+    import fcntl
+
+    handle = open(Path(out_dir) / LOCK, "a")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise UserError(f"another `hetswarm evolve` is writing {str(out_dir)!r}; wait for it or use another --out") from None
+    return handle
 
 
 def finished_runs(out_dir: Path, config: ExperimentConfig) -> list[int]:
