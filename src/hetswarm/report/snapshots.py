@@ -8,7 +8,7 @@ from pathlib import Path
 from hetswarm.errors import UserError
 from hetswarm.io import write_bytes
 from hetswarm.report import style
-from hetswarm.report.frames import FramePainter, episode_view, frame_at
+from hetswarm.report.frames import FramePainter, episode_view, frame_at, view_bounds
 
 PANEL_INCHES = 1.9  # width of one snapshot panel in the strip
 
@@ -56,8 +56,10 @@ def render_still(trace: dict, path, time: float | None = None, episode: int = 0)
         raise UserError(f"a still is a .png file, got {str(path)!r}")
     _check_target(path)
     style.apply()
-    fig = plt.figure(figsize=(5.0, 5.0))
-    ax = fig.add_axes((0.0, 0.06, 1.0, 0.94))
+    x0, x1, y0, y1 = view_bounds(view)
+    height = 5.0 * (y1 - y0) / (x1 - x0)  # the picture's aspect, plus a strip for the legend
+    fig = plt.figure(figsize=(5.0, height + 0.35))
+    ax = fig.add_axes((0.0, 0.35 / (height + 0.35), 1.0, height / (height + 0.35)))
     painter = FramePainter(ax, view)
     painter.draw(frame)
     painter.legend(loc="lower center", ncol=view.n_groups + 1, fontsize=8)

@@ -70,6 +70,25 @@ class _Renderer:
         return np.ascontiguousarray(image[: self.size, : self.size])
 
 
+def gif_palette():
+    """A fixed 256-colour palette: the group colours exactly, greys, and the field's colour map.
+
+    An adaptive palette per frame would drop colours that few pixels have, such as a group's.
+    """
+    import matplotlib
+    from PIL import Image
+
+    from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS
+
+    exact = [matplotlib.colors.to_rgb(c) for c in GROUP_COLOURS]
+    greys = [(g, g, g) for g in np.linspace(0.0, 1.0, 24)]
+    field = matplotlib.colormaps[FIELD_CMAP](np.linspace(0.0, 1.0, 256 - len(exact) - len(greys)))[:, :3]
+    colours = np.round(np.vstack([exact, greys, field]) * 255).astype(np.uint8)
+    image = Image.new("P", (1, 1))
+    image.putpalette(colours.ravel().tolist())
+    return image
+
+
 def _frames(view: EpisodeView, times: np.ndarray, size: int, progress: bool, label: str):
     """Yield one RGB frame per time, with a rich progress bar on stderr."""
     renderer = _Renderer(view, size)
@@ -127,7 +146,8 @@ def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: i
                         "raise --speed, lower --fps or --size, or write an .mp4")
     from PIL import Image
 
-    images = [Image.fromarray(image).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for image in frames]
+    palette = gif_palette()
+    images = [Image.fromarray(image).quantize(palette=palette, dither=Image.Dither.NONE) for image in frames]
     buf = io.BytesIO()
     # GIF delays are in 1/100 s; Pillow merges identical consecutive frames into one longer frame
     images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=1000.0 / fps,
