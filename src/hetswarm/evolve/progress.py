@@ -26,8 +26,8 @@ class EvolutionProgress:
     def __enter__(self) -> "EvolutionProgress":
         if self.live:
             self.bars = Progress(
-                TextColumn("run {task.fields[run]:>3}"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("gen · best {task.fields[best]} · mean {task.fields[mean]} · {task.fields[eps]} episodes/s"),
+                TextColumn("run {task.fields[run]:>3}"), BarColumn(bar_width=20), MofNCompleteColumn(),
+                TextColumn("best {task.fields[best]}  mean {task.fields[mean]}  {task.fields[eps]} ep/s"),
                 TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
                 console=self.err, transient=False,
             )
