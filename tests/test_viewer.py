@@ -8,6 +8,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_viewer_traces import long_trace, trace_of
 
 import hetswarm as hs
@@ -60,6 +62,24 @@ def test_embedded_positions_round_trip_to_a_millimetre(tmp_path):
     heading = decode(data["headings"], "u1").reshape(data["nFrames"], -1) / 256 * 2 * np.pi
     diff = np.angle(np.exp(1j * (heading - trace["headings"][1])))
     assert np.abs(diff).max() <= np.pi / 256 + 1e-6
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(st.floats(-200, 200), st.floats(-200, 200)), min_size=1, max_size=6))
+def test_any_position_decodes_within_half_a_quantum(points):
+    """Wherever the robots are (§1: also far outside the arena), the page's uint16 positions decode
+    to within half a step of the bounding box / 65535."""
+    trace = trace_of("one")
+    xy = np.array(points, dtype=np.float32).reshape(1, -1, 1, 2)
+    trace.update(positions=xy, headings=np.zeros(xy.shape[:3], np.float32),
+                 network=np.zeros(xy.shape[:3], np.int8), light=np.zeros(xy.shape[:3], np.float32),
+                 time=(np.arange(xy.shape[1]) * 0.1).astype(np.float32))
+    data = replay_data(episode_view(trace), "t")
+    x0, x1, y0, y1 = data["bounds"]
+    q = decode(data["positions"], "<u2").reshape(-1, 2).astype(float)
+    back = np.column_stack([x0 + q[:, 0] / 65535 * (x1 - x0), y0 + q[:, 1] / 65535 * (y1 - y0)])
+    step = np.array([x1 - x0, y1 - y0]) / 65535
+    assert (np.abs(back - xy.reshape(-1, 2)) <= step / 2 + 1e-6).all()
 
 
 def test_bounds_cover_the_arena_and_robots_outside_it():

@@ -106,6 +106,26 @@ def test_play_button_and_arrow_keys(pair):
     assert page.evaluate("window.hetswarmViewer.playing") is True
     page.click("#play")
     assert page.evaluate("window.hetswarmViewer.playing") is False
+    # the button now has focus: space must still toggle exactly once per press
+    page.keyboard.press("Space")
+    assert page.evaluate("window.hetswarmViewer.playing") is True
+    page.keyboard.press("Space")
+    assert page.evaluate("window.hetswarmViewer.playing") is False
+    # so must the slider: an arrow key steps one frame, not two
+    page.focus("#timeline")
+    frame = page.evaluate("window.hetswarmViewer.frame")
+    page.keyboard.press("ArrowRight")
+    assert page.evaluate("window.hetswarmViewer.frame") == frame + 1
+
+
+def test_clicking_a_chart_jumps_to_that_time(pair):
+    """A click in the middle of the l_t chart seeks to about half the episode."""
+    page, trace = pair
+    box = page.locator("#chart-light").bounding_box()
+    pad_left, pad_right = 34, 8  # the chart's plot area (viewer.js)
+    x = pad_left + 0.5 * (box["width"] - pad_left - pad_right)
+    page.click("#chart-light", position={"x": x, "y": box["height"] / 2})
+    assert abs(page.evaluate("window.hetswarmViewer.time") - trace["time"][-1] / 2) <= 0.15
 
 
 def test_scrub_to_end_draws_robots_at_the_last_positions(pair):
@@ -144,6 +164,12 @@ def test_clicking_a_robot_shows_its_sensing_range(pair):
     without = canvas_pixels(page)
     assert np.abs(with_range - without).sum() > 0
     page.click("#sensing")
+
+
+def test_no_console_errors(pair):
+    """Issue 5: after all the above on one page, the browser reported no error."""
+    page, _ = pair
+    assert page.errors == [], page.errors
 
 
 @pytest.mark.parametrize("kind", ["one", "three", "outside", "adaptive"])
