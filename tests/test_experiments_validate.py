@@ -73,8 +73,8 @@ def test_needs_are_added_only_when_missing():
 def test_tidy_csvs_have_one_row_per_episode_and_the_columns(validated):
     """§8: one row per episode with every condition column, the repetition, the episode seed and the metrics."""
     out, _ = validated
-    expected = {"retest": 1, "ratios": 30 * REPS, "adaptive": 3 * REPS, "periods": 6 * REPS, "scalability": 6 * REPS,
-                "robustness": 6 * REPS}
+    expected = {"retest": 1, "ratios": 30 * REPS, "adaptive": 3 * REPS, "periods": 6 * REPS, "scalability": 9 * REPS,
+                "robustness": 9 * REPS}
     for exp, n in expected.items():
         header = (out / exp / "episodes.csv").read_text().splitlines()[0].split(",")
         assert tuple(header) == COLUMNS
@@ -132,7 +132,7 @@ def test_resume_skips_finished_conditions(validated, monkeypatch):
     monkeypatch.setattr(batch, "run_batch", boom)
     lines = []
     run_validation(controller(), out, reps=REPS, seed=5, echo=lines.append)
-    assert sum("done earlier, skipped" in line for line in lines) == 1 + 30 + 3 + 6 + 6 + 6
+    assert sum("done earlier, skipped" in line for line in lines) == 1 + 30 + 3 + 6 + 9 + 9
     assert {p: p.read_bytes() for p in out.glob("*/episodes.csv")} == before
 
 

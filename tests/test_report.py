@@ -100,8 +100,9 @@ def test_adaptive_findings_follow_the_t_tests():
         for n in (10, 20, 50):
             for rep in range(10):
                 base = 0.3 + 0.01 * rep
-                out.append({"n_robots": n, "arena": "circle", "controller": "fixed", "fitness": base})
-                out.append({"n_robots": n, "arena": "circle", "controller": "adaptive", "fitness": base + gain})
+                out.append({"n_robots": n, "arena": "circle", "controller": "fixed", "regulator": "", "fitness": base})
+                out.append({"n_robots": n, "arena": "circle", "controller": "adaptive", "regulator": "paper",
+                            "fitness": base + gain})
         return out
 
     rob = [dict(r, n_robots=20, arena=a) for a in ("bimodal", "linear", "banana") for r in rows(0.0)[:20]]

@@ -66,46 +66,49 @@ def specialisation(rows: list[dict], r_dist: float = 1.0) -> dict | None:
 
 
 def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
-    """§8.5–§8.7: the adaptive controller beats the fixed 1:1 split."""
+    """§8.5–§8.7: the adaptive controller beats the fixed 1:1 split (checked for each regulator that ran)."""
     out = []
     if scal:
         s = summaries.scalability(scal).facts
-        better = [k for k, v in s.items() if v["adaptive"][0] > v["fixed"][0] and v["p"] < ALPHA]
-        out.append({
-            "claim": "Scalability: adaptive is significantly better than fixed 1:1 at every swarm size",
-            "paper": "N = 10, 20, 50: p ≤ 0.05, 0.01, 0.001",
-            "ours": ", ".join(f"N = {int(k)}: {v['adaptive'][0]:.3f} vs {v['fixed'][0]:.3f}, p {fmt_p(v['p'])}" for k, v in s.items()),
-            "verdict": _verdict(len(better), len(s)),
-        })
-        means = [v["fixed"][0] for v in s.values()]
+        for label, by_n in s.items():
+            better = [k for k, v in by_n.items() if v["adaptive"][0] > v["fixed"][0] and v["p"] < ALPHA]
+            out.append({
+                "claim": f"Scalability: adaptive (regulator `{label}`) is significantly better than fixed 1:1 at every swarm size",
+                "paper": "N = 10, 20, 50: p ≤ 0.05, 0.01, 0.001",
+                "ours": "; ".join(f"N = {k}: {v['adaptive'][0]:.3f} vs {v['fixed'][0]:.3f}, p {fmt_p(v['p'])}" for k, v in by_n.items()),
+                "verdict": _verdict(len(better), len(by_n)),
+            })
+        by_n = next(iter(s.values()), {})
+        means = [v["fixed"][0] for v in by_n.values()]
         rising = sum(a < b for a, b in zip(means, means[1:]))
-        out.append({
-            "claim": "The fixed controller's fitness rises with the swarm size",
-            "paper": "0.35, 0.39, 0.47",
-            "ours": ", ".join(f"{m:.3f}" for m in means),
-            "verdict": _verdict(rising, len(means) - 1),
-        })
+        if means:
+            out.append({
+                "claim": "The fixed controller's fitness rises with the swarm size",
+                "paper": "0.35, 0.39, 0.47",
+                "ours": ", ".join(f"{m:.3f}" for m in means),
+                "verdict": _verdict(rising, len(means) - 1),
+            })
     if rob:
-        r = summaries.robustness(rob).facts
-        higher = [k for k, v in r.items() if v["adaptive"][0] > v["fixed"][0]]
-        signif = [k for k, v in r.items() if v["p"] < ALPHA]
-        out.append({
-            "claim": "Robustness: adaptive tends to be better in every new arena, not significantly one by one",
-            "paper": "higher in 3/3, significant in 0/3",
-            "ours": f"higher in {len(higher)}/{len(r)}, significant in {len(signif)}/{len(r)} ("
-                    + ", ".join(f"{k} p {fmt_p(v['p'])}" for k, v in r.items()) + ")",
-            "verdict": HOLDS if len(higher) == len(r) and not signif else PARTLY if higher else FAILS,
-        })
+        for label, r in summaries.robustness(rob).facts.items():
+            higher = [k for k, v in r.items() if v["adaptive"][0] > v["fixed"][0]]
+            signif = [k for k, v in r.items() if v["p"] < ALPHA]
+            out.append({
+                "claim": f"Robustness: adaptive (regulator `{label}`) tends to be better in every new arena, not significantly one by one",
+                "paper": "higher in 3/3, significant in 0/3",
+                "ours": f"higher in {len(higher)}/{len(r)}, significant in {len(signif)}/{len(r)} ("
+                        + ", ".join(f"{k} p {fmt_p(v['p'])}" for k, v in r.items()) + ")",
+                "verdict": HOLDS if len(higher) == len(r) and not signif else PARTLY if higher else FAILS,
+            })
     if scal and rob:
-        a = summaries.aggregate(scal, rob).facts
-        ok = a["adaptive"][0] > a["fixed"][0] and a["p_bonferroni"] < ALPHA
-        out.append({
-            "claim": "Aggregate: adaptive beats fixed 1:1 over the 6 conditions, significant with Bonferroni (× 6)",
-            "paper": f"{paper.AGGREGATE[0][0]:.2f} vs {paper.AGGREGATE[1][0]:.2f}, {paper.AGGREGATE[2]}",
-            "ours": (f"{a['adaptive'][0]:.3f} vs {a['fixed'][0]:.3f} (n = {a['adaptive'][2]} each), t = {a['t']:.2f}, "
-                     f"df = {a['df']}, p × 6 = {fmt_p(a['p_bonferroni'])}"),
-            "verdict": HOLDS if ok else FAILS,
-        })
+        for label, a in summaries.aggregate(scal, rob).facts.items():
+            ok = a["adaptive"][0] > a["fixed"][0] and a["p_bonferroni"] < ALPHA
+            out.append({
+                "claim": f"Aggregate: adaptive (regulator `{label}`) beats fixed 1:1 over the 6 conditions, significant with Bonferroni (× 6)",
+                "paper": f"{paper.AGGREGATE[1][0]:.2f} vs {paper.AGGREGATE[0][0]:.2f}, {paper.AGGREGATE[2]}",
+                "ours": (f"{a['adaptive'][0]:.3f} vs {a['fixed'][0]:.3f} (n = {a['adaptive'][2]} each), t = {a['t']:.2f}, "
+                         f"df = {a['df']}, p × 6 = {fmt_p(a['p_bonferroni'])}"),
+                "verdict": HOLDS if ok else FAILS,
+            })
     return out
 
 

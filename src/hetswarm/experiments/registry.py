@@ -94,13 +94,13 @@ def _periods(t: Training, regs: dict) -> list[Condition]:
     return [c for p in PERIODS for c in _adaptive_variants("periods", 0, t.arena, t.n_robots, t.r_dist, {label: reg}, p)]
 
 
-def _fixed_vs_main(exp: str, configs) -> Callable:
+def _fixed_vs_adaptive(exp: str, configs) -> Callable:
+    """Per configuration the fixed 1:1 split and every regulator at hand, on the same spawns (§8.5, §8.6)."""
     def build(t: Training, regs: dict) -> list[Condition]:
-        main = dict([next(iter(regs.items()))])
         out = []
         for i, (arena, n) in enumerate(configs(t)):
             out.append(Condition(exp, i, arena, n, split(n, 0.5), t.r_dist))
-            out += _adaptive_variants(exp, i, arena, n, t.r_dist, main)
+            out += _adaptive_variants(exp, i, arena, n, t.r_dist, regs)
         return out
     return build
 
@@ -125,10 +125,10 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("adaptive", 4, "Adaptive controller", "§8.4", _adaptive, needs=("regulator",), uses_regulator=True),
     Experiment("periods", 5, "Regulator period sweep", "§8.4", _periods, needs=("regulator",), uses_regulator=True),
     Experiment("scalability", 6, "Scalability", "§8.5",
-               _fixed_vs_main("scalability", lambda t: [(t.arena, n) for n in SWARM_SIZES]),
+               _fixed_vs_adaptive("scalability", lambda t: [(t.arena, n) for n in SWARM_SIZES]),
                needs=("regulator",), uses_regulator=True),
     Experiment("robustness", 7, "Robustness", "§8.6",
-               _fixed_vs_main("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
+               _fixed_vs_adaptive("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
                needs=("regulator",), uses_regulator=True),
     Experiment("aggregate", 8, "Aggregate of scalability and robustness", "§8.7", None,
                needs=("scalability", "robustness")),

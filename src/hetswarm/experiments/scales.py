@@ -17,7 +17,7 @@ class ValidationScale:
 
 VALIDATION_SCALES = {
     "paper": ValidationScale(reps=60),  # §8: 60 repetitions, the training episode length
-    "quick": ValidationScale(reps=20),  # same kind of result in about a minute of validation
+    "quick": ValidationScale(reps=30),  # same kind of result in about a minute of validation
     "smoke": ValidationScale(reps=3, duration=20.0),  # a few seconds: demos and CI
 }
 

@@ -121,28 +121,37 @@ def periods(rows: list[dict]) -> Summary:
     return Summary(header, body, md, {"periods": ps, "means": [b[1] for b in body], "sds": [b[2] for b in body]})
 
 
+def regulator_labels(rows: list[dict]) -> list[str]:
+    """The regulators of the adaptive rows, in the order they ran (the main one first)."""
+    return list(dict.fromkeys(r["regulator"] for r in rows if r["controller"] == "adaptive"))
+
+
 def _fixed_vs_adaptive(rows: list[dict], key: str, paper_values: dict) -> Summary:
-    """§8.5, §8.6: per condition (N or arena) the fixed 1:1 split vs the adaptive controller."""
+    """§8.5, §8.6: per condition (N or arena) the fixed 1:1 split vs the adaptive controller, per regulator.
+
+    facts[regulator][condition] = {fixed: (mean, sd, n), adaptive: (mean, sd, n), t, df, p}.
+    """
     keys = list(dict.fromkeys(r[key] for r in rows))
-    header = [key, "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n", "t", "df", "p",
-              "paper_fixed", "paper_adaptive", "paper_significance"]
+    header = [key, "regulator", "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n", "t",
+              "df", "p", "paper_fixed", "paper_adaptive", "paper_significance"]
     body, md_body, facts = [], [], {}
-    for k in keys:
-        f = column(rows, "fitness", **{key: k, "controller": "fixed"})
-        a = column(rows, "fitness", **{key: k, "controller": "adaptive"})
-        (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
-        test = ttest(a, f)
-        pk = int(k) if key == "n_robots" else k
-        pf, pa, psig = paper_values.get(pk, ((math.nan, math.nan), (math.nan, math.nan), ""))
-        body.append([k, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, pf[0], pa[0], psig])
-        label = f"{int(k)}" if key == "n_robots" else k
-        md_body.append([label, ms(fm, fsd), f"{pf[0]:.2f} ± {pf[1]:.2g}" if math.isfinite(pf[0]) else "–",
-                        ms(am, asd), f"{pa[0]:.2f} ± {pa[1]:.2g}" if math.isfinite(pa[0]) else "–",
-                        f"{test.t:.2f}", test.df, f"{fmt_p(test.p)} {stars(test.p)}", psig or "–"])
-        facts[k] = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": test.t, "df": test.df, "p": test.p}
-    title = "N" if key == "n_robots" else "arena"
-    md = markdown_table([title, "fixed 1:1 (ours)", "fixed (paper)", "adaptive (ours)", "adaptive (paper)", "t", "df",
-                         "p (ours)", "p (paper)"], md_body)
+    for label in regulator_labels(rows):
+        facts[label] = {}
+        for k in keys:
+            f = column(rows, "fitness", **{key: k, "controller": "fixed"})
+            a = column(rows, "fitness", **{key: k, "controller": "adaptive", "regulator": label})
+            (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
+            test = ttest(a, f)
+            pf, pa, psig = paper_values.get(k, ((math.nan, math.nan), (math.nan, math.nan), ""))
+            body.append([k, label, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, pf[0], pa[0], psig])
+            paper_cells = [f"{pf[0]:.2f} ± {pf[1]:.2g}", f"{pa[0]:.2f} ± {pa[1]:.2g}", psig] if math.isfinite(pf[0]) else ["–"] * 3
+            md_body.append([f"N = {k}" if key == "n_robots" else k, label, ms(fm, fsd), ms(am, asd), f"{test.t:.2f}",
+                            test.df, f"{fmt_p(test.p)} {stars(test.p)}", *paper_cells])
+            facts[label][k] = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": test.t, "df": test.df, "p": test.p}
+    md = markdown_table([("N" if key == "n_robots" else "arena"), "regulator", "fixed 1:1", "adaptive", "t", "df", "p",
+                         "paper: fixed", "paper: adaptive", "paper: p"], md_body)
+    md += ("\nFitness mean ± sd; t-test of adaptive against fixed on the same spawns (two-sided, equal variances). "
+           "The paper's adaptive controller used its own regulator (`paper`).\n")
     return Summary(header, body, md, facts)
 
 
@@ -155,35 +164,44 @@ def robustness(rows: list[dict]) -> Summary:
 
 
 def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
-    """§8.7: the 6 conditions pooled, fixed vs adaptive, with Bonferroni over the 6 comparisons."""
-    conditions = [(f"N = {int(k)}", column(scal_rows, "fitness", n_robots=k, controller="fixed"),
-                   column(scal_rows, "fitness", n_robots=k, controller="adaptive"))
-                  for k in dict.fromkeys(r["n_robots"] for r in scal_rows)]
-    conditions += [(k, column(rob_rows, "fitness", arena=k, controller="fixed"),
-                    column(rob_rows, "fitness", arena=k, controller="adaptive"))
-                   for k in dict.fromkeys(r["arena"] for r in rob_rows)]
-    tests = [ttest(a, f) for _, f, a in conditions]
-    adjusted = bonferroni([t.p for t in tests], N_AGGREGATE)
-    fixed = np.concatenate([f for _, f, _ in conditions]) if conditions else np.array([])
-    adapt = np.concatenate([a for _, _, a in conditions]) if conditions else np.array([])
-    pooled = ttest(adapt, fixed)
-    pooled_adj = float(bonferroni([pooled.p], N_AGGREGATE)[0])
-    header = ["condition", "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n", "t", "df",
-              "p", "p_bonferroni"]
-    body, md_body = [], []
-    for (name, f, a), test, adj in zip(conditions, tests, adjusted):
-        (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
-        body.append([name, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, adj])
-        md_body.append([name, ms(fm, fsd), ms(am, asd), f"{test.t:.2f}", test.df, fmt_p(test.p), f"{fmt_p(adj)} {stars(adj)}"])
-    (fm, fsd, fn), (am, asd, an) = describe(fixed), describe(adapt)
-    body.append(["pooled", fm, fsd, fn, am, asd, an, pooled.t, pooled.df, pooled.p, pooled_adj])
+    """§8.7: the 6 conditions pooled, fixed vs adaptive, Bonferroni over the 6 comparisons; per regulator.
+
+    facts[regulator] = {fixed, adaptive: (mean, sd, n), t, df, p, p_bonferroni, per_condition}.
+    """
+    header = ["regulator", "condition", "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n",
+              "t", "df", "p", "p_bonferroni"]
+    body, md_body, facts = [], [], {}
+    labels = [x for x in regulator_labels(scal_rows) if x in regulator_labels(rob_rows)]
+    for label in labels:
+        conditions = [(f"N = {k}", column(scal_rows, "fitness", n_robots=k, controller="fixed"),
+                       column(scal_rows, "fitness", n_robots=k, controller="adaptive", regulator=label))
+                      for k in dict.fromkeys(r["n_robots"] for r in scal_rows)]
+        conditions += [(k, column(rob_rows, "fitness", arena=k, controller="fixed"),
+                        column(rob_rows, "fitness", arena=k, controller="adaptive", regulator=label))
+                       for k in dict.fromkeys(r["arena"] for r in rob_rows)]
+        tests = [ttest(a, f) for _, f, a in conditions]
+        adjusted = bonferroni([t.p for t in tests], N_AGGREGATE)
+        fixed = np.concatenate([f for _, f, _ in conditions])
+        adapt = np.concatenate([a for _, _, a in conditions])
+        pooled = ttest(adapt, fixed)
+        pooled_adj = float(bonferroni([pooled.p], N_AGGREGATE)[0])
+        for (name, f, a), test, adj in zip(conditions, tests, adjusted):
+            (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
+            body.append([label, name, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, adj])
+            md_body.append([label, name, ms(fm, fsd), ms(am, asd), f"{test.t:.2f}", test.df, fmt_p(test.p),
+                            f"{fmt_p(adj)} {stars(adj)}"])
+        (fm, fsd, fn), (am, asd, an) = describe(fixed), describe(adapt)
+        body.append([label, "pooled", fm, fsd, fn, am, asd, an, pooled.t, pooled.df, pooled.p, pooled_adj])
+        md_body.append([label, f"**pooled** (n = {fn} vs {an})", ms(fm, fsd), ms(am, asd), f"{pooled.t:.2f}", pooled.df,
+                        fmt_p(pooled.p), f"{fmt_p(pooled_adj)} {stars(pooled_adj)}"])
+        facts[label] = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": pooled.t, "df": pooled.df, "p": pooled.p,
+                        "p_bonferroni": pooled_adj,
+                        "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)}}
     (pf, pa, psig) = paper.AGGREGATE
-    md_body.append([f"**pooled** (n = {fn} vs {an})", ms(fm, fsd), ms(am, asd), f"{pooled.t:.2f}", pooled.df,
-                    fmt_p(pooled.p), f"{fmt_p(pooled_adj)} {stars(pooled_adj)}"])
-    md_body.append(["pooled, paper", f"{pf[0]:.2f} ± {pf[1]:.2f}", f"{pa[0]:.2f} ± {pa[1]:.2f}", "", "718", psig, ""])
-    md = markdown_table(["condition", "fixed 1:1", "adaptive", "t", "df", "p", f"p × {N_AGGREGATE} (Bonferroni)"], md_body)
-    facts = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": pooled.t, "df": pooled.df, "p": pooled.p,
-             "p_bonferroni": pooled_adj, "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)}}
+    md_body.append(["paper", "pooled (n = 360 vs 360)", f"{pf[0]:.2f} ± {pf[1]:.2f}", f"{pa[0]:.2f} ± {pa[1]:.2f}", "",
+                    "718", psig, ""])
+    md = markdown_table(["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p",
+                         f"p × {N_AGGREGATE} (Bonferroni)"], md_body)
     return Summary(header, body, md, facts)
 
 

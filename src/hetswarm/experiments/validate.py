@@ -127,7 +127,7 @@ class Validation:
             raise UserError(f"{exp} needs the derived regulator: run the ratios and regulator experiments first, "
                             "or pass --regulator paper (or a regulator .toml file)")
         regs = {self.main_label: main}
-        if exp == "adaptive":
+        if exp != "periods":  # the sweep uses the main regulator only
             derived = self.derived()
             if derived is not None:
                 regs.setdefault("derived", derived)

@@ -88,34 +88,40 @@ def snapshot_strip(trace: dict, times: list[float], stem) -> list[Path]:
 
 
 def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str) -> list[Path]:
-    """Per condition, fixed 1:1 vs adaptive: box plots with the means marked and significance stars."""
+    """Per condition, fixed 1:1 vs adaptive (each regulator): box plots, means marked, significance stars."""
     import matplotlib.pyplot as plt
 
     from hetswarm.experiments.stats import stars
+    from hetswarm.experiments.summaries import regulator_labels
 
     style.apply()
     keys = list(dict.fromkeys(r[key] for r in rows))
-    fig, ax = plt.subplots(figsize=(1.6 * len(keys) + 1.5, 3.2))
-    colours = (style.GROUP_COLOURS[2], style.GROUP_COLOURS[3])  # blue fixed, orange adaptive (not the groups' colours)
+    variants = [("fixed", "")] + [("adaptive", label) for label in regulator_labels(rows)]
+    # not the groups' green and red: blue for fixed, then orange, sky blue, purple for the regulators
+    colours = (style.GROUP_COLOURS[2], style.GROUP_COLOURS[3], style.GROUP_COLOURS[5], style.GROUP_COLOURS[4])
+    width = 0.8 / len(variants)
+    fig, ax = plt.subplots(figsize=(1.2 * len(keys) * len(variants) / 2 + 2.0, 3.3))
     for i, k in enumerate(keys):
-        for j, ctrl in enumerate(("fixed", "adaptive")):
-            x = np.array([r["fitness"] for r in rows if r[key] == k and r["controller"] == ctrl])
+        for j, (ctrl, label) in enumerate(variants):
+            x = np.array([r["fitness"] for r in rows if r[key] == k and r["controller"] == ctrl and r["regulator"] == label])
             if x.size == 0:
                 continue
-            pos = i + (j - 0.5) * 0.38
-            ax.boxplot(x, positions=[pos], widths=0.32, patch_artist=True, showfliers=True,
-                       boxprops={"facecolor": colours[j], "alpha": 0.55}, medianprops={"color": "black"},
+            pos = i - 0.4 + width * (j + 0.5)
+            ax.boxplot(x, positions=[pos], widths=width * 0.85, patch_artist=True, showfliers=True,
+                       boxprops={"facecolor": colours[j % len(colours)], "alpha": 0.6}, medianprops={"color": "black"},
                        flierprops={"markersize": 2})
             ax.plot(pos, x.mean(), marker="D", color="black", markersize=4, zorder=3)
-        p = summary.facts.get(k, {}).get("p", math.nan)
-        ax.text(i, 1.0, stars(p), transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=9)
-    ax.set_xticks(range(len(keys)), [f"N = {int(k)}" if key == "n_robots" else str(k) for k in keys])
+            if ctrl == "adaptive":
+                p = summary.facts.get(label, {}).get(k, {}).get("p", math.nan)
+                ax.text(pos, 1.0, stars(p), transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(range(len(keys)), [f"N = {k}" if key == "n_robots" else str(k) for k in keys])
     ax.set_xlim(-0.6, len(keys) - 0.4)
     ax.set_ylabel("fitness")
-    ax.set_title(title, fontsize=9, pad=14)
-    handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.55) for c in colours]
+    ax.set_title(title + " (stars: adaptive vs fixed)", fontsize=9, pad=16)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colours[j % len(colours)], alpha=0.6) for j in range(len(variants))]
     handles.append(plt.Line2D([], [], marker="D", color="black", ls="", markersize=4))
-    ax.legend(handles, ["fixed 1:1", "adaptive", "mean"], loc="lower right", fontsize=7)
+    names = ["fixed 1:1"] + [f"adaptive ({label})" for _, label in variants[1:]] + ["mean"]
+    ax.legend(handles, names, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     paths = style.save(fig, stem)
     plt.close(fig)
     return paths
