@@ -129,3 +129,14 @@ def test_video_bad_input_is_one_line_exit_2(capsys, tmp_path):
         assert err.startswith("error: ") and err.count("\n") == 1 and needle in err, (argv, err)
     assert keep.read_bytes() == b"precious"
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".*"))
+
+
+def test_blitted_frames_equal_a_full_redraw():
+    """The video draws only the moving artists over a cached background; that picture is the full one."""
+    from hetswarm.report.video import _Renderer
+
+    renderer = _Renderer(episode_view(trace_of("pair")), 160)
+    fast = renderer.rgb(30)
+    renderer.fig.canvas.draw()
+    full = np.asarray(renderer.fig.canvas.buffer_rgba())[:160, :160, :3]
+    assert np.abs(fast.astype(int) - full).max() <= 1

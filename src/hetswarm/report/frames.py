@@ -170,7 +170,8 @@ class FramePainter:
         ax.imshow(view.field, origin="lower", extent=(0, width, 0, height), cmap=cmap, vmin=0, vmax=255,
                   interpolation="bilinear", zorder=0)
         ax.plot([0, width, width, 0, 0], [0, 0, height, height, 0], color="white", lw=0.6, alpha=0.6, zorder=1)
-        ax.plot(*view.source, marker="*", ms=11, color="white", mec=SWARM_COLOUR, mew=0.8, zorder=5)
+        (self.source,) = ax.plot(*view.source, marker="*", ms=11, color="white", mec=SWARM_COLOUR, mew=0.8,
+                                 zorder=5)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
@@ -197,6 +198,12 @@ class FramePainter:
             ax.add_collection(self.trails)
         self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left", color="white",
                              fontsize=9, zorder=6) if clock else None
+
+    @property
+    def moving(self) -> list:
+        """The artists that change between frames (and the source, drawn over them), in z-order."""
+        artists = [self.trails, self.discs, self.ticks, self.source, self.clock]
+        return [a for a in artists if a is not None]
 
     def draw(self, frame: int) -> None:
         """Move the robots (and trails, clock) to `frame`."""

@@ -63,11 +63,23 @@ class _Renderer:
             self.painter.legend(loc="lower center", ncol=view.n_groups + 1, fontsize=max(6, size / 90),
                                 bbox_to_anchor=(0.5, 0.0))
 
+        # blitting: draw the still parts (field, border, legend) once, then only the moving artists
+        canvas = self.fig.canvas
+        for artist in self.painter.moving:
+            artist.set_visible(False)
+        canvas.draw()
+        self.background = canvas.copy_from_bbox(self.fig.bbox)
+        for artist in self.painter.moving:
+            artist.set_visible(True)
+
     def rgb(self, frame: int) -> np.ndarray:
+        canvas, ax = self.fig.canvas, self.painter.ax
         self.painter.draw(frame)
-        self.fig.canvas.draw()
-        image = np.asarray(self.fig.canvas.buffer_rgba())[..., :3]
-        return np.ascontiguousarray(image[: self.size, : self.size])
+        canvas.restore_region(self.background)
+        for artist in self.painter.moving:
+            ax.draw_artist(artist)
+        image = np.asarray(canvas.buffer_rgba())[..., :3]
+        return np.array(image[: self.size, : self.size])  # a copy: the buffer is reused
 
 
 def gif_palette():
