@@ -89,7 +89,7 @@ def test_play_advances_the_time_readout(pair):
     page.keyboard.press("Space")
     assert page.evaluate("window.hetswarmViewer.playing") is False
     assert page.inner_text("#clock") != before
-    assert float(page.inner_text("#clock").split()[2]) > 0.5
+    assert float(page.inner_text("#clock").split()[2]) >= 0.5
 
 
 def test_play_button_and_arrow_keys(pair):
@@ -150,6 +150,20 @@ def test_scrub_to_end_draws_robots_at_the_last_positions(pair):
     page.evaluate("window.hetswarmViewer.select(0)")
     page.screenshot(path=str(shot), full_page=True)
     print(f"screenshot: {shot}")
+
+
+def test_between_frames_robots_are_drawn_between_their_positions(pair):
+    """Playback glides: a quarter of the way from frame 10 to 11, each robot is a quarter of the way."""
+    page, trace = pair
+    t10, t11 = (float(t) for t in trace["time"][10:12])
+    page.evaluate("(t) => window.hetswarmViewer.seekTime(t)", t10 + 0.25 * (t11 - t10))
+    drawn = np.array(page.evaluate("window.hetswarmViewer.robotsOnCanvas()"))
+    a, b = trace["positions"][1, 10], trace["positions"][1, 11]
+    to_canvas = lambda p: page.evaluate("([x, y]) => window.hetswarmViewer.worldToCanvas(x, y)",  # noqa: E731
+                                        [float(p[0]), float(p[1])])
+    expected = np.array([to_canvas(p) for p in a + 0.25 * (b - a)])
+    assert np.abs(drawn - expected).max() < 0.5
+    assert page.evaluate("window.hetswarmViewer.frame") == 10
 
 
 def test_clicking_a_robot_shows_its_sensing_range(pair):

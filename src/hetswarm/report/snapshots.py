@@ -36,7 +36,7 @@ def plot_snapshots(trace: dict, times: list[float], stem, episode: int = 0) -> l
     for ax, frame in zip(axes[0], frames):
         painter = FramePainter(ax, view, trails=0.0, clock=False, min_radius_px=1.6)
         painter.draw(frame)
-        ax.set_title(f"t = {view.time[frame]:.0f} s", fontsize=8)
+        ax.set_title(f"t = {round(float(view.time[frame]), 1):g} s", fontsize=8)
     painter.legend(loc="lower center", ncol=view.n_groups + 1, fontsize=7, bbox_to_anchor=(0.5, -0.02))
     fig.subplots_adjust(left=0.01, right=0.99, top=0.88, bottom=0.14, wspace=0.04)
     try:

@@ -30,6 +30,12 @@
   const Y = (f, i) => by0 + (posQ[2 * (f * N + i) + 1] / 65535) * (by1 - by0);
   const H = (f, i) => (headQ[f * N + i] / 256) * 2 * Math.PI;
   const NET = (f, i) => (network ? network[f * N + i] : groups[i]);
+  // between two recorded frames (playback), robots glide: positions and headings interpolated
+  function pose(f, a, i) {
+    if (a <= 0 || f >= S - 1) return [X(f, i), Y(f, i), H(f, i)];
+    const dh = ((H(f + 1, i) - H(f, i) + 3 * Math.PI) % (2 * Math.PI)) - Math.PI; // shortest turn
+    return [X(f, i) + a * (X(f + 1, i) - X(f, i)), Y(f, i) + a * (Y(f + 1, i) - Y(f, i)), H(f, i) + a * dh];
+  }
   const frameStep = S > 1 ? (time[S - 1] - time[0]) / (S - 1) : 1;
   const trailFrames = Math.max(1, Math.round(D.trailSeconds / frameStep));
 
@@ -85,7 +91,7 @@
   fieldImage.onload = () => draw();
   fieldImage.src = D.field;
 
-  function drawArena(f) {
+  function drawArena(f, a) {
     ctx.setTransform(view.dpr, 0, 0, view.dpr, 0, 0);
     ctx.fillStyle = D.outsideColour; // §1: G = 0 outside the arena
     ctx.fillRect(0, 0, view.width, view.height);
@@ -101,12 +107,13 @@
 
     const r = Math.max(D.radius * view.scale, D.minRadiusPx); // tiny robots drawn at least this big
     if (trailsBox.checked && f > 0) drawTrails(f);
-    if (state.selected >= 0) drawSensing(f, state.selected);
+    if (state.selected >= 0) drawSensing(f, a, state.selected);
     drawn = new Array(N);
     for (let i = 0; i < N; i++) {
-      const [px, py] = toCanvas(X(f, i), Y(f, i));
+      const [x, y, h] = pose(f, a, i);
+      const [px, py] = toCanvas(x, y);
       drawn[i] = [px, py];
-      const h = H(f, i), c = Math.cos(h), s = -Math.sin(h); // canvas y is flipped
+      const c = Math.cos(h), s = -Math.sin(h); // canvas y is flipped
       ctx.beginPath();
       ctx.arc(px, py, r, 0, 2 * Math.PI);
       ctx.fillStyle = D.colours[NET(f, i)];
@@ -147,9 +154,10 @@
     ctx.globalAlpha = 1;
   }
 
-  function drawSensing(f, i) {
+  function drawSensing(f, a, i) {
     // §4: every robot within sense range is seen; draw the range and a line to each neighbour
-    const [px, py] = toCanvas(X(f, i), Y(f, i));
+    const [xi, yi] = pose(f, a, i);
+    const [px, py] = toCanvas(xi, yi);
     if (sensingBox.checked) {
       ctx.beginPath();
       ctx.arc(px, py, D.senseRange * view.scale, 0, 2 * Math.PI);
@@ -162,9 +170,10 @@
       ctx.setLineDash([]);
       ctx.beginPath();
       for (let j = 0; j < N; j++) {
-        if (j !== i && Math.hypot(X(f, j) - X(f, i), Y(f, j) - Y(f, i)) < D.senseRange) {
+        const [xj, yj] = pose(f, a, j);
+        if (j !== i && Math.hypot(xj - xi, yj - yi) < D.senseRange) {
           ctx.moveTo(px, py);
-          ctx.lineTo(...toCanvas(X(f, j), Y(f, j)));
+          ctx.lineTo(...toCanvas(xj, yj));
         }
       }
       ctx.strokeStyle = "rgba(255,255,255,0.5)";
@@ -172,7 +181,7 @@
     }
     const net = NET(f, i);
     info.textContent = `robot ${i} · group ${groups[i]}` + (D.adaptive ? ` · expresses network ${net}` : "") +
-      ` · position (${X(f, i).toFixed(2)}, ${Y(f, i).toFixed(2)}) m` +
+      ` · position (${xi.toFixed(2)}, ${yi.toFixed(2)}) m` +
       (light ? ` · light ${light[f * N + i]}` : "") + " · click empty space to clear";
   }
 
@@ -269,10 +278,11 @@
 
   // ---- drawing a frame ---------------------------------------------------------------------------
   function draw() {
-    const f = state.frame;
-    drawArena(f);
-    charts.forEach((ch) => drawChart(ch, time[f]));
-    clock.textContent = `t = ${time[f].toFixed(1)} s / ${time[S - 1].toFixed(1)} s`;
+    const f = state.frame, t = state.simTime;
+    const a = f < S - 1 && t > time[f] ? Math.min(1, (t - time[f]) / (time[f + 1] - time[f])) : 0;
+    drawArena(f, a);
+    charts.forEach((ch) => drawChart(ch, t));
+    clock.textContent = `t = ${t.toFixed(1)} s / ${time[S - 1].toFixed(1)} s`;
     timeline.value = String(f);
     if (state.selected < 0) info.textContent = "Click a robot to see its 2 m sensing range and neighbours.";
   }
@@ -296,7 +306,8 @@
   function tick(now) {
     if (!state.playing) return;
     if (state.last !== null) {
-      state.simTime += ((now - state.last) / 1000) * Number(speedSelect.value);
+      const real = Math.min(0.25, (now - state.last) / 1000); // a hidden tab does not jump ahead
+      state.simTime += real * Number(speedSelect.value);
     }
     state.last = now;
     if (state.simTime >= time[S - 1]) {
@@ -306,8 +317,8 @@
       draw();
       return;
     }
-    const f = frameOf(state.simTime);
-    if (f !== state.frame) { state.frame = f; draw(); }
+    state.frame = frameOf(state.simTime);
+    draw();
     requestAnimationFrame(tick);
   }
   function play() {
@@ -369,10 +380,15 @@
   // ---- test hook ---------------------------------------------------------------------------------
   window.hetswarmViewer = {
     get frame() { return state.frame; },
-    get time() { return time[state.frame]; },
+    get time() { return state.simTime; }, // simulated seconds shown (between frames while playing)
     get playing() { return state.playing; },
     nFrames: S,
     seek, play, pause,
+    seekTime(t) { // show simulated time t, between frames if need be (as playback does)
+      state.simTime = Math.max(time[0], Math.min(time[S - 1], t));
+      state.frame = frameOf(state.simTime);
+      draw();
+    },
     select(i) { state.selected = i; draw(); },
     robotsOnCanvas: () => drawn.map((p) => p.slice()), // CSS pixels from the canvas's top-left
     worldToCanvas: (x, y) => toCanvas(x, y),
