@@ -198,4 +198,9 @@ def test_write_replay_refuses_a_bad_trace_dict(tmp_path):
         write_replay(trace, tmp_path / "r.html")
     with pytest.raises(hs.UserError, match="positions"):
         write_replay({**trace_of("one"), "positions": np.zeros((2, 3))}, tmp_path / "r.html")
+    bad_order = {**trace_of("one"), "order": np.zeros((1, 7))}
+    with pytest.raises(hs.UserError, match="disagree in length"):
+        write_replay(bad_order, tmp_path / "r.html")
+    with pytest.raises(hs.UserError, match="light"):
+        write_replay({**trace_of("pair"), "light": np.zeros((1, 2, 3))}, tmp_path / "r.html")
     assert not (tmp_path / "r.html").exists()

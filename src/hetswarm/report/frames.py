@@ -58,13 +58,28 @@ def _scalar(trace, name, default, cast=float):
     return cast(np.asarray(trace[name]).item()) if name in trace else default
 
 
-def _metric(trace, name, episode, ndim):
-    if name not in trace:
-        return None
-    value = np.asarray(trace[name], dtype=np.float64)
-    if value.ndim != ndim:
-        raise UserError(f"trace array {name!r} has shape {value.shape}; expected {ndim} axes (episodes first)")
-    return value[episode]
+def _metrics(trace, episode: int, n_episodes: int) -> dict:
+    """l_t, Φ_t (swarm (T,) and per group (T, K)) and their times of one episode, checked (§6)."""
+    out = {}
+    for name, key, ndim in (("swarm_light", "swarm_light", 2), ("group_light", "group_light", 3),
+                            ("order", "order", 2), ("group_order", "group_order", 3)):
+        if name not in trace:
+            out[key] = None
+            continue
+        value = np.asarray(trace[name], dtype=np.float64)
+        if value.ndim != ndim or value.shape[0] != n_episodes:
+            raise UserError(f"trace array {name!r} has shape {value.shape}; expected {ndim} axes, "
+                            f"the first of {n_episodes} episodes")
+        out[key] = value[episode]
+    lengths = {len(v) for v in out.values() if v is not None}
+    dt = _scalar(trace, "dt", 0.1)
+    length = max(lengths, default=0)
+    out["metric_time"] = (np.asarray(trace["metric_time"], dtype=np.float64).reshape(-1) if "metric_time" in trace
+                          else np.arange(1, length + 1) * dt)
+    if len(lengths | {len(out["metric_time"])}) > 1:
+        raise UserError("trace metrics disagree in length: " + ", ".join(
+            f"{k} {len(v)}" for k, v in out.items() if v is not None))
+    return out
 
 
 def episode_view(trace: dict, episode: int = 0) -> EpisodeView:
@@ -92,7 +107,9 @@ def episode_view(trace: dict, episode: int = 0) -> EpisodeView:
     network = np.asarray(trace.get("network", np.broadcast_to(groups, pos.shape[:3]))).astype(np.int64)
     if network.shape != pos.shape[:3]:
         raise UserError(f"trace 'network' has shape {network.shape}; expected {pos.shape[:3]}")
-    light = np.asarray(trace["light"], dtype=np.float64)[episode] if "light" in trace else None
+    light = np.asarray(trace["light"], dtype=np.float64) if "light" in trace else None
+    if light is not None and light.shape != pos.shape[:3]:
+        raise UserError(f"trace 'light' has shape {light.shape}; expected {pos.shape[:3]}")
     counts = np.asarray(trace.get("counts", np.bincount(groups)))
     n_groups = int(max(len(counts), groups.max() + 1, network.max() + 1, 1))
     cell = _scalar(trace, "cell", 0.04)
@@ -103,19 +120,15 @@ def episode_view(trace: dict, episode: int = 0) -> EpisodeView:
     else:  # §2: the source is the arg-max of G
         r, c = np.unravel_index(np.argmax(field), field.shape)
         source = np.array([(c + 0.5) * cell, (r + 0.5) * cell])
-    swarm_light = _metric(trace, "swarm_light", episode, 2)
-    dt = _scalar(trace, "dt", 0.1)
-    metric_len = len(swarm_light) if swarm_light is not None else 0
-    metric_time = (np.asarray(trace["metric_time"], dtype=np.float64) if "metric_time" in trace
-                   else np.arange(1, metric_len + 1) * dt)
+    if groups.min() < 0 or network.min() < 0:
+        raise UserError("trace 'groups' and 'network' must hold group indices ≥ 0")
     fitness = np.asarray(trace["fitness"], dtype=np.float64)[episode].item() if "fitness" in trace else None
     return EpisodeView(
-        positions=pos[episode], headings=head[episode], network=network[episode], light=light, time=time,
+        positions=pos[episode], headings=head[episode], network=network[episode],
+        light=None if light is None else light[episode], time=time,
         groups=groups, n_groups=n_groups, adaptive=_scalar(trace, "adaptive", False, bool),
         field=field, cell=cell, source=source, sense_range=_scalar(trace, "sense_range", 2.0),
-        radius=_scalar(trace, "radius", 0.055), metric_time=metric_time, swarm_light=swarm_light,
-        group_light=_metric(trace, "group_light", episode, 3), order=_metric(trace, "order", episode, 2),
-        group_order=_metric(trace, "group_order", episode, 3),
+        radius=_scalar(trace, "radius", 0.055), **_metrics(trace, episode, n_ep),
         arena=_scalar(trace, "arena", "", str), fitness=fitness, episode=int(episode), n_episodes=n_ep,
     )
 
