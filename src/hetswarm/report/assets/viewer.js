@@ -272,7 +272,8 @@
     const row = document.createElement("div");
     row.className = "legend";
     row.appendChild(swatch("swarm", D.swarmColour, true));
-    for (let k = 0; k < K; k++) row.appendChild(swatch(`group ${k}`, D.colours[k], true));
+    const name = D.adaptive ? "network" : "group"; // adaptive: per-group curves follow the network expressed
+    for (let k = 0; k < K; k++) row.appendChild(swatch(`${name} ${k}`, D.colours[k], true));
     $("chart-light").before(row);
   }
 
