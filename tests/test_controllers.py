@@ -62,3 +62,19 @@ def test_reservoirs_round_trip_through_npz(tmp_path):
     res.save(tmp_path / "r.npz")
     back = hs.Reservoirs.load(tmp_path / "r.npz")
     assert np.array_equal(back.w1, res.w1) and np.array_equal(back.w2, res.w2)
+
+
+def test_atomic_writes_leave_no_temp_file_and_normal_permissions(tmp_path):
+    """Writes are atomic (temp file + os.replace) and readable like any other file."""
+    import os
+    import stat
+
+    from hetswarm.io import write_text
+
+    write_text(tmp_path / "a.txt", "one")
+    write_text(tmp_path / "a.txt", "two")
+    assert (tmp_path / "a.txt").read_text() == "two"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o666 & ~umask

@@ -12,6 +12,13 @@ import numpy as np
 from hetswarm.errors import UserError
 
 
+def _default_mode() -> int:
+    """Permissions a plain `open(path, "w")` would give (mkstemp makes files private)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def _atomic(path: Path, write) -> None:
     path = Path(path)
     if path.is_dir():
@@ -24,6 +31,7 @@ def _atomic(path: Path, write) -> None:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
+        os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
