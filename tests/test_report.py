@@ -2,13 +2,11 @@
 
 import re
 
-import numpy as np
 import pytest
 
 import hetswarm as h
 from hetswarm.cli import main
 from hetswarm.controller import SavedController
-from hetswarm.errors import UserError
 from hetswarm.experiments.findings import FAILS, HOLDS, fixed_vs_adaptive_findings, ratio_findings, specialisation
 from hetswarm.experiments.validate import run_validation
 from hetswarm.report.report import write_report

@@ -9,14 +9,12 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.experiments import summaries
-from hetswarm.experiments.registry import EXPERIMENTS, R_DISTS, Condition, Training, parse_only, with_needs
-from hetswarm.experiments.regulator import derive_regulator, load_regulator, resolve_regulator, save_regulator, training_thresholds
-from hetswarm.experiments.tidy import episode_rows, finished, read_rows, write_csv_table, write_rows
+from hetswarm.experiments import paper, summaries
+from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
+from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, resolve_regulator, save_regulator, training_thresholds
+from hetswarm.experiments.tidy import episode_rows, finished, markdown_table, read_rows, write_csv_table, write_rows
 from hetswarm.io import read_json, write_json, write_text
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.task import Task
@@ -246,13 +244,8 @@ def _reg_dict(reg: Regulator) -> dict:
 
 def regulator_summary(reg: Regulator, picks: list[int], labels: list[str]) -> summaries.Summary:
     """§8.3: one row per light band: its range, the r_dist it stands for, the best ratio and P_green."""
-    from hetswarm.experiments.regulator import BAND_R_DIST
-    from hetswarm.experiments.tidy import markdown_table
-
     edges = (math.inf,) + reg.thresholds + (-math.inf,)
     header = ["band", "light_above", "light_at_most", "r_dist", "best_ratio", "p_green", "paper_p_green"]
-    from hetswarm.experiments import paper
-
     body = [[b, edges[b + 1], edges[b], BAND_R_DIST[b], labels[picks[b]], reg.p_green[b], paper.REGULATOR_P_GREEN[b]]
             for b in range(len(picks))]
     md_body = [[b, _band_text(edges[b + 1], edges[b]), f"{BAND_R_DIST[b]:g}{'+' if b == len(picks) - 1 else ''}",
