@@ -222,3 +222,15 @@ def test_cli_validate_only_subset(tmp_path, capsys):
           "--reps", "2", "--duration", "1", "--quiet"])
     assert sorted(p.name for p in (tmp_path / "validation").iterdir() if p.is_dir()) == ["figures", "ratios", "retest"]
     assert "validation done" in capsys.readouterr().out
+
+
+def test_retest_writes_trace_replay_video_and_figures(validated):
+    """§8.1: one traced episode at the training configuration, its replay, video and Figures 6–7."""
+    out, _ = validated
+    trace = h.load_trace(out / "retest" / "trace.npz")
+    assert trace["positions"].shape[:2] == (1, int(round(TASK["duration"] / 0.1)) + 1)
+    assert read_rows(out / "retest" / "episodes.csv")[0]["fitness"] == pytest.approx(float(trace["fitness"][0]))
+    pytest.importorskip("hetswarm.report.viewer")
+    assert (out / "retest" / "replay.html").is_file() and (out / "retest" / "retest.mp4").stat().st_size > 0
+    for stem in ("retest", "snapshots", "ratios", "periods", "scalability", "robustness"):
+        assert (out / "figures" / f"{stem}.png").is_file() and (out / "figures" / f"{stem}.pdf").is_file()

@@ -60,6 +60,7 @@ def test_regulator_file_round_trips(tmp_path):
     ("thresholds = [229.0, 76.0]\np_green = [1.0, 0.5]\n", "one P_green more"),
     ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0\n", "period"),
     ("thresholds = [229.0]\n", "p_green"),
+    ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0.25\n", "multiple of the control period"),
     ("thresholds = [229.0\n", "TOML"),
     ("thresholds = ['a']\np_green = [1.0, 0.5]\n", "numbers"),
 ])

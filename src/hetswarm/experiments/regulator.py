@@ -19,6 +19,7 @@ SPAWN_RADII = (0.125, 0.375, 0.625, 0.875)
 BAND_R_DIST = (0.0, 0.25, 0.5, 0.75, 1.0)
 TIE = 0.005  # §8.3: means within this of the best count as tied
 TRAINING_DISTANCE = 12.0  # §2: metres from the centre of `circle` at r_dist = 1
+CONTROL_DT = 0.1  # §3: seconds per control period
 
 
 def training_thresholds(arena_name: str = "circle") -> tuple[float, ...]:
@@ -108,7 +109,9 @@ def load_regulator(path) -> Regulator:
     except (TypeError, ValueError):
         raise UserError(f"regulator file {str(path)!r}: thresholds, p_green and period must be numbers") from None
     try:
-        return Regulator(tuple(thresholds), tuple(p_green), period)
+        reg = Regulator(tuple(thresholds), tuple(p_green), period)
+        reg.period_steps(CONTROL_DT)  # §3: re-draws happen on control periods
+        return reg
     except UserError as exc:
         raise UserError(f"regulator file {str(path)!r}: {exc}") from None
 

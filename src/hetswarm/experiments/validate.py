@@ -21,6 +21,7 @@ from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
 MANIFEST = "manifest.json"
+VIDEO_FPS, VIDEO_SPEED, VIDEO_SIZE = 15, 20.0, 480  # the re-test video: 30 s of video for a 600 s episode
 SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator")
 
 
@@ -218,6 +219,17 @@ class Validation:
 
                 write_replay(load_trace(trace_path), replay)
                 self.echo(f"  replay {replay}")
+        video = self.path(exp, "retest.mp4")
+        if not video.is_file():
+            try:
+                from hetswarm.report.video import write_video
+            except ImportError:
+                write_video = None
+            if write_video is not None:  # §8.1: a video; 20× real time, 15 frames per second
+                from hetswarm.sim.batch import load_trace
+
+                write_video(load_trace(trace_path), video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
+                self.echo(f"  video {video}")
         self._summarise(exp, summaries.retest(rows))
 
     def _run_regulator(self, exp: str) -> None:

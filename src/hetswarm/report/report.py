@@ -133,6 +133,8 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
             except ImportError:
                 pass
         body += fig("retest_still", "The re-test's last frame, with trails")
+        if (val / "retest" / "retest.mp4").is_file():
+            body += f"\n[Video of the re-test episode (MP4, 20× real time)]({(val / 'retest' / 'retest.mp4').relative_to(runs_dir).as_posix()})\n"
         if (val / "retest" / "replay.html").is_file():
             body += f"\n[Replay of the re-test episode (HTML, opens offline)]({(val / 'retest' / 'replay.html').relative_to(runs_dir).as_posix()})\n"
         out.append(_section("Re-test (§8.1, Figures 6 and 7)", body))
