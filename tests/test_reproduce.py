@@ -2,6 +2,7 @@
 
 import re
 import subprocess
+import sys
 
 import pytest
 
@@ -9,7 +10,7 @@ from hetswarm.cli import main
 from hetswarm.experiments.scales import VALIDATION_SCALES
 from hetswarm.experiments.tidy import read_rows
 
-HETSWARM = "/work/venv/bin/hetswarm"
+HETSWARM = [sys.executable, "-m", "hetswarm"]  # the installed package, whichever venv runs the tests
 
 
 def test_every_scale_has_a_validation_scale_and_a_config():
@@ -19,7 +20,7 @@ def test_every_scale_has_a_validation_scale_and_a_config():
     assert set(VALIDATION_SCALES) == {"smoke", "quick", "paper"}
     assert VALIDATION_SCALES["paper"].reps == 60 and VALIDATION_SCALES["paper"].duration is None
     for name in VALIDATION_SCALES:
-        assert load_config(name).task.counts == [10, 10] or tuple(load_config(name).task.counts) == (10, 10)
+        assert list(load_config(name).task.counts) == [10, 10]  # validation needs a 2-group controller
 
 
 def test_unknown_scale_is_refused(tmp_path, capsys):
@@ -34,7 +35,7 @@ def test_unknown_scale_is_refused(tmp_path, capsys):
 def test_reproduce_smoke_end_to_end(tmp_path):
     """smoke: evolution, validation and report; tables hold numbers; the last line names the report."""
     out = tmp_path / "smoke"
-    done = subprocess.run([HETSWARM, "reproduce", "--scale", "smoke", "--out", str(out), "--quiet"],
+    done = subprocess.run([*HETSWARM, "reproduce", "--scale", "smoke", "--out", str(out), "--quiet"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     last = done.stdout.strip().splitlines()[-1]

@@ -58,7 +58,7 @@ def retest_figure(trace: dict, stem, times: list[float] | None = None) -> list[P
     t = np.asarray(trace["metric_time"])
     times = snapshot_times(float(t[-1])) if times is None else times
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.4), sharex=True)
-    series = [(axes[0], np.asarray(trace["swarm_light"])[0], np.asarray(trace["group_light"])[0], "light l_t"),
+    series = [(axes[0], np.asarray(trace["swarm_light"])[0], np.asarray(trace["group_light"])[0], "light l_t (0–255)"),
               (axes[1], np.asarray(trace["order"])[0], np.asarray(trace["group_order"])[0], "order Φ_t")]
     counts = np.asarray(trace.get("counts", [0, 0]))
     for ax, swarm, groups, label in series:
