@@ -76,7 +76,9 @@ def _warm_up(evaluator=None) -> None:
     evaluator.evaluate(config.task_dict(), run_reservoirs(config, 0), genomes, 0, episode_keys(0, 0, 6, 2), "warm-up")
 
 
-def dask_overhead(generations: int, workers: int, workdir: Path) -> dict:
+def dask_overhead(generations: int, workers: int, workdir: Path, rounds: int = 1) -> dict:
+    """Local threads vs a LocalCluster of `workers` processes, alternated `rounds` times (load on a
+    shared machine shifts both alike)."""
     from hetswarm.config import load_config
     from hetswarm.evolve import run_experiment
     from hetswarm.evolve.evaluate import LocalEvaluator, make_evaluator
@@ -84,23 +86,26 @@ def dask_overhead(generations: int, workers: int, workdir: Path) -> dict:
     config = load_config("paper", {"runs": 2, "generations": generations})
     episodes = config.runs * generations * config.episodes_per_generation
     _warm_up()
-    t0 = time.perf_counter()
-    run_experiment(config, workdir / "local", quiet=True, evaluator=LocalEvaluator())
-    local = time.perf_counter() - t0
     evaluator = make_evaluator(f"local:{workers}")
+    local = distributed = 0.0
     try:
         for _ in range(2):  # every worker loads the kernel
             _warm_up(evaluator)
-        t0 = time.perf_counter()
-        run_experiment(config, workdir / "dask", quiet=True, evaluator=evaluator)
-        distributed = time.perf_counter() - t0
+        for i in range(rounds):
+            t0 = time.perf_counter()
+            run_experiment(config, workdir / f"local{i}", quiet=True, evaluator=LocalEvaluator())
+            local += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            run_experiment(config, workdir / f"dask{i}", quiet=True, evaluator=evaluator)
+            distributed += time.perf_counter() - t0
     finally:
         evaluator.close()
-    same = all((workdir / "local" / f).read_bytes() == (workdir / "dask" / f).read_bytes()
-               for f in ("runs/run_000/history.npz", "runs/run_001/history.npz"))
+    same = all((workdir / "local0" / f).read_bytes() == (workdir / f"dask{i}" / f).read_bytes()
+               for f in ("runs/run_000/history.npz", "runs/run_001/history.npz") for i in range(rounds))
     return {
-        "runs": config.runs, "generations": generations, "episodes": episodes, "workers": workers,
-        "local_episodes_per_s": round(episodes / local, 1), "dask_episodes_per_s": round(episodes / distributed, 1),
+        "runs": config.runs, "generations": generations, "rounds": rounds, "episodes": episodes * rounds,
+        "workers": workers, "local_episodes_per_s": round(rounds * episodes / local, 1),
+        "dask_episodes_per_s": round(rounds * episodes / distributed, 1),
         "dask_vs_local_pct": round(100 * (local / distributed), 1), "bit_identical": same,
     }
 
@@ -110,6 +115,7 @@ def main() -> None:
     parser.add_argument("--generations", type=int, default=100, help="generations of the paper-scale run")
     parser.add_argument("--dask-generations", type=int, default=5, help="generations per run in the Dask comparison")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=1, help="alternations of local and Dask timing")
     parser.add_argument("--skip-paper", action="store_true")
     parser.add_argument("--skip-dask", action="store_true")
     args = parser.parse_args()
@@ -119,7 +125,7 @@ def main() -> None:
             out["paper_run"] = paper_run(args.generations, Path(tmp))
             print(json.dumps({"paper_run": out["paper_run"]}), flush=True)
         if not args.skip_dask:
-            out["dask"] = dask_overhead(args.dask_generations, args.workers, Path(tmp))
+            out["dask"] = dask_overhead(args.dask_generations, args.workers, Path(tmp), args.rounds)
             print(json.dumps({"dask": out["dask"]}), flush=True)
 
 
