@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hetswarm import UserError, run_batch
 from hetswarm.cli import main
@@ -309,6 +311,7 @@ def test_homogeneous_and_three_group_swarms_evolve(tmp_path, groups, counts):
     header = (rundir.run_path(out, 0) / "progress.csv").read_text().splitlines()[0]
     assert header.endswith(",".join(f"genotype_sd_g{i}" for i in range(k)) + ",genotype_sd")
     assert finished_best(out).reservoirs.n_groups == k
+    assert cli("plot", "evolution", out) == 0 and (out / "evolution.pdf").exists()
 
 
 def test_tiny_config_end_to_end_through_the_cli(tmp_path, capsys):
@@ -446,3 +449,22 @@ def test_a_second_evolve_on_the_same_directory_is_refused(finished):
             run_experiment(config, out, quiet=True)
     finally:
         held.close()
+
+
+@settings(max_examples=8, deadline=None)
+@given(cuts=st.lists(st.integers(1, 11), max_size=4, unique=True), order=st.randoms(use_true_random=False))
+def test_any_chunking_of_a_generation_gives_the_same_fitness(cuts, order):
+    """§9: a generation split in chunks (as over Dask), run in any order, gives the one-batch numbers."""
+    from hetswarm.evolve.evaluate import episode_fitness
+
+    config = tiny(duration=2.0)
+    res = rundir.run_reservoirs(config, 0)
+    genomes = np.repeat(generator(3).uniform(-1, 1, (6, 36)), 2, axis=0)
+    keys = episode_keys(0, 4, 6, 2)
+    whole = episode_fitness(config.task_dict(), res.w1, res.w2, genomes, config.seed, keys)
+    parts = np.split(np.arange(12), sorted(cuts))
+    order.shuffle(parts)
+    got = np.empty(12)
+    for idx in parts:
+        got[idx] = episode_fitness(config.task_dict(), res.w1, res.w2, genomes[idx], config.seed, keys[idx])
+    assert got.tobytes() == whole.tobytes()
