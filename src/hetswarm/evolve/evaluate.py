@@ -42,7 +42,7 @@ def episode_fitness(task: dict, w1: np.ndarray, w2: np.ndarray, genomes: np.ndar
 class LocalEvaluator:
     """The whole generation in one `run_batch` call; numba threads use the cores."""
 
-    name = "local"
+    name = "local numba threads"
 
     def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
         return episode_fitness(task, reservoirs.w1, reservoirs.w2, genomes, seed, keys)
@@ -58,6 +58,8 @@ class DaskEvaluator:
 
     def __init__(self, client, cluster=None, retries: int = 3):
         self.client, self.cluster, self.retries = client, cluster, retries
+        workers = len(client.nthreads())
+        self.name = f"Dask scheduler {getattr(client.scheduler, 'address', '?')} ({workers} workers)"
         self.token = uuid.uuid4().hex[:12]  # keys unique to this evolve call, per run and generation
 
     def n_chunks(self, episodes: int) -> int:

@@ -99,6 +99,10 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None 
         rundir.create_out_dir(out_dir, config)
         held = rundir.lock(out_dir)
         with EvolutionProgress(quiet) as progress:
+            opt = config.optimiser
+            where = getattr(evaluator, "name", type(evaluator).__name__)
+            progress.note(f"evolving {config.name!r} → {out_dir}: {config.runs} run(s) × {opt.generations} generations × "
+                          f"{opt.popsize} candidates × {opt.reps} episodes of {config.task.duration:g} s, on {where}")
 
             def one(run: int) -> RunSummary:
                 summary = run_one(config, out_dir, run, evaluator, progress)

@@ -38,7 +38,14 @@ class EvolutionProgress:
         if self.bars is not None:
             self.bars.__exit__(*exc)
 
+    def note(self, line: str) -> None:
+        """A log line on stderr (not with --quiet)."""
+        if not self.quiet:
+            (self.bars.console.print(line, highlight=False) if self.bars is not None else print(line, file=sys.stderr, flush=True))
+
     def start(self, run: int, done: int, total: int) -> None:
+        if 0 < done < total:
+            self.note(f"run {run}: resuming after generation {done} of {total}")
         if self.bars is not None:
             with self.lock:
                 self.tasks[run] = self.bars.add_task("", total=total, completed=done, run=run, best="—", mean="—", eps="—")
