@@ -56,14 +56,14 @@ def plot_evolution(run_dir, stem) -> list[Path]:
     import matplotlib.pyplot as plt
 
     gen, mean, sd = curves["generation"], curves["mean"], curves["sd"]
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.0, 5.2), sharex=True, constrained_layout=True)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.2, 5.2), sharex=True, constrained_layout=True)
     n_runs = int(curves["runs"].max())
     top.fill_between(gen, mean - sd, mean + sd, color=style.SWARM_COLOUR, alpha=0.15, linewidth=0, label="± sd")
     top.plot(gen, mean, color=style.SWARM_COLOUR, label="population mean")
     top.plot(gen, curves["best"], "o", color=style.group_colour(2), markersize=3, label="generation maximum")
     top.set_ylabel("fitness")
     top.set_title(f"Population fitness, averaged over {n_runs} run{'s' if n_runs > 1 else ''}")
-    top.legend(loc="lower right")
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     gsd = curves["genotype_sd"]
     g_best = np.arange(1, gsd.shape[0] + 1)
     for k in range(gsd.shape[1] - 1):
@@ -72,7 +72,7 @@ def plot_evolution(run_dir, stem) -> list[Path]:
     bottom.set_ylabel("genotype sd")
     bottom.set_xlabel("generation")
     bottom.set_title(f"Genotype variation of the best run (run {int(curves['best_run'])})")
-    bottom.legend(loc="upper right")
+    bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     paths = style.save(fig, stem)
     plt.close(fig)
     return paths
