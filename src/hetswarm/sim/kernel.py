@@ -127,28 +127,35 @@ def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, bes
 
 
 @njit(cache=True)
-def _act(inputs, network, w1, w2, w_out, p, u, omega, hid1, hid2):
-    """§5 network of each robot, then §3 wheel mapping and clipping."""
+def _act(inputs, network, w1t, w2t, w_out, p, u, omega, hid1, hid2):
+    """§5 network of each robot, then §3 wheel mapping and clipping.
+
+    w1t (K, 9, H) and w2t (K, H, H) are the reservoirs transposed: looping over inputs outside
+    and hidden units inside keeps every unit's sum in the reference's order (bit for bit)
+    while the inner loop runs over contiguous, independent units (SIMD).
+    """
     n = inputs.shape[0]
-    n_hidden = w1.shape[1]
-    n_in = w1.shape[2]
+    n_in = w1t.shape[1]
+    n_hidden = w1t.shape[2]
     for i in range(n):
         k = network[i]
         for a in range(n_hidden):
-            acc = 0.0
-            for b in range(n_in):
-                acc += w1[k, a, b] * inputs[i, b]
-            hid1[a] = acc if acc > 0.0 else 0.0
-        for a in range(n_hidden):
-            acc = 0.0
-            for b in range(n_hidden):
-                acc += w2[k, a, b] * hid1[b]
-            hid2[a] = acc if acc > 0.0 else 0.0
+            hid1[a] = 0.0
+            hid2[a] = 0.0
+        for b in range(n_in):
+            s = inputs[i, b]
+            for a in range(n_hidden):
+                hid1[a] += w1t[k, b, a] * s
+        for b in range(n_hidden):
+            s = hid1[b] if hid1[b] > 0.0 else 0.0  # ReLU
+            for a in range(n_hidden):
+                hid2[a] += w2t[k, b, a] * s
         v = 0.0
         w = 0.0
         for a in range(n_hidden):
-            v += w_out[k, 0, a] * hid2[a]
-            w += w_out[k, 1, a] * hid2[a]
+            s = hid2[a] if hid2[a] > 0.0 else 0.0
+            v += w_out[k, 0, a] * s
+            w += w_out[k, 1, a] * s
         v = math.tanh(v)
         w = math.tanh(w)
         u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * v
@@ -162,17 +169,22 @@ def _act(inputs, network, w1, w2, w_out, p, u, omega, hid1, hid2):
 
 
 @njit(cache=True)
-def _move(x, y, h, u, omega, dt, contact):
-    """§3: one exact unicycle arc per robot, then one collision pass over pairs i < j."""
+def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sensed):
+    """§3: one exact unicycle arc per robot, then one collision pass over pairs i < j.
+
+    `sensed`: cos_h, sin_h still hold cos and sin of h (true right after sensing).
+    """
     n = x.shape[0]
     for i in range(n):
         nh = h[i] + omega[i] * dt
+        c = cos_h[i] if sensed else math.cos(h[i])
+        s = sin_h[i] if sensed else math.sin(h[i])
         if abs(omega[i]) >= 1e-9:
-            x[i] = x[i] + u[i] / omega[i] * (math.sin(nh) - math.sin(h[i]))
-            y[i] = y[i] + -u[i] / omega[i] * (math.cos(nh) - math.cos(h[i]))
+            x[i] = x[i] + u[i] / omega[i] * (math.sin(nh) - s)
+            y[i] = y[i] + -u[i] / omega[i] * (math.cos(nh) - c)
         else:
-            x[i] = x[i] + u[i] * math.cos(h[i]) * dt
-            y[i] = y[i] + u[i] * math.sin(h[i]) * dt
+            x[i] = x[i] + u[i] * c * dt
+            y[i] = y[i] + u[i] * s * dt
         h[i] = _wrap(nh)
     contact2 = contact * contact * (1.0 + 1e-9)
     for i in range(n - 1):
@@ -201,19 +213,19 @@ def _move(x, y, h, u, omega, dt, contact):
 
 
 @njit(cache=True)
-def _episode(e, grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
+def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
              thresholds, p_green, period, draws, trace_every,
              tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
              fitness, group_fitness, order, group_order):
     n = head0.shape[1]
-    k = w1.shape[0]
-    n_hidden = w1.shape[1]
+    k = w1t.shape[0]
+    n_hidden = w1t.shape[2]
     adaptive = period > 0
     x = pos0[e, :, 0].copy()
     y = pos0[e, :, 1].copy()
     h = head0[e].copy()
     network = groups.copy()
-    inputs = np.empty((n, w1.shape[2]))
+    inputs = np.empty((n, w1t.shape[1]))
     light = np.empty(n)
     phi = np.empty(n)
     cos_h = np.empty(n)
@@ -257,9 +269,9 @@ def _episode(e, grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
                     if light[i] <= thresholds[b]:
                         band += 1
                 network[i] = 0 if draws[e, row, i] < p_green[band] else 1
-        _act(inputs, network, w1, w2, w_out[e], p, u, omega, hid1, hid2)
-        for _ in range(substeps):
-            _move(x, y, h, u, omega, dt, contact)
+        _act(inputs, network, w1t, w2t, w_out[e], p, u, omega, hid1, hid2)
+        for sub in range(substeps):
+            _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sub == 0)
         _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
         # §6 metrics of the state after the move, swarm and per group
         s_light = 0.0
@@ -316,8 +328,10 @@ def run_kernel(grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
     `period` > 0 switches on the adaptive controller with `draws` (E, updates, N).
     `trace_every` > 0 fills tr_* (E, frames, N, …) and tr_lt, tr_phi (E, T, K + 1).
     """
+    w1t = np.ascontiguousarray(w1.transpose(0, 2, 1))
+    w2t = np.ascontiguousarray(w2.transpose(0, 2, 1))
     for e in prange(head0.shape[0]):
-        _episode(e, grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
+        _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
                  thresholds, p_green, period, draws, trace_every,
                  tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
                  fitness, group_fitness, order, group_order)
