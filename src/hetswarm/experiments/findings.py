@@ -117,12 +117,17 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
     val = Path(val)
     out = []
     retest = _rows(val, "retest")
-    if retest:
-        f = retest[0]["fitness"]
-        out.append({"claim": "Re-test of the best controller at the training configuration: fitness",
-                    "paper": f"≈ {paper.RETEST_FITNESS}", "ours": f"{f:.3f}",
-                    "verdict": "similar" if abs(f - paper.RETEST_FITNESS) <= 0.1 else "differs"})
     ratios = _rows(val, "ratios")
+    if retest:
+        # one episode is noisy: judge by the mean of the same configuration in the ratio grid when there is one
+        f = retest[0]["fitness"]
+        same = column(ratios, "fitness", r_dist=retest[0]["r_dist"], counts=retest[0]["counts"]) if ratios else np.array([])
+        judged = float(same.mean()) if same.size else f
+        ours = f"{f:.3f} (one episode)" + (f"; {judged:.3f} ± {same.std(ddof=1):.3f} over the {same.size} episodes of "
+                                          f"the same configuration in the ratio grid" if same.size > 1 else "")
+        out.append({"claim": "Re-test of the best controller at the training configuration: fitness (within 0.1 of the paper's)",
+                    "paper": f"≈ {paper.RETEST_FITNESS} (one episode)", "ours": ours,
+                    "verdict": "similar" if abs(judged - paper.RETEST_FITNESS) <= 0.1 else "differs"})
     if ratios:
         out += ratio_findings(ratios)
         spec = specialisation(ratios)

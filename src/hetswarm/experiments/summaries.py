@@ -198,7 +198,7 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
                         "p_bonferroni": pooled_adj,
                         "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)}}
     (pf, pa, psig) = paper.AGGREGATE
-    md_body.append(["paper", "pooled (n = 360 vs 360)", f"{pf[0]:.2f} ± {pf[1]:.2f}", f"{pa[0]:.2f} ± {pa[1]:.2f}", "",
+    md_body.append(["*the paper's result*", "pooled (n = 360 vs 360)", f"{pf[0]:.2f} ± {pf[1]:.2f}", f"{pa[0]:.2f} ± {pa[1]:.2f}", "",
                     "718", psig, ""])
     md = markdown_table(["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p",
                          f"p × {N_AGGREGATE} (Bonferroni)"], md_body)
