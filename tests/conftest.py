@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import hetswarm as hs
+from hetswarm.cli import main
 from hetswarm.seeds import generator
 
 
@@ -19,3 +20,14 @@ def genome(reservoirs):
 
 def random_genomes(reservoirs, n, seed=11):
     return generator(seed).uniform(-2.0, 2.0, (n, reservoirs.genome_length))
+
+
+def run_cli(capsys, *argv):
+    """Run the CLI in-process; return (exit code, stdout, stderr)."""
+    try:
+        main(list(argv))
+        code = 0
+    except SystemExit as exc:
+        code = exc.code or 0
+    out, err = capsys.readouterr()
+    return code, out, err

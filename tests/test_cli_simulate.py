@@ -7,18 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from hetswarm.cli import main
-
-
-def run_cli(capsys, *args):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from conftest import run_cli
 
 
 def test_simulate_json_has_fitness_group_fitness_and_order(capsys):

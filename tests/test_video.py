@@ -11,21 +11,11 @@ from PIL import Image
 from test_viewer_traces import trace_of
 
 import hetswarm as hs
-from hetswarm.cli import main
 from hetswarm.report.frames import episode_view, frame_at
 from hetswarm.report.snapshots import plot_snapshots, render_still
 from hetswarm.report.video import frame_times, write_video
 
-
-def run_cli(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        main(list(argv))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out, err = capsys.readouterr()
-    return code, out, err
+from conftest import run_cli
 
 
 @pytest.mark.parametrize("ext", ["mp4", "gif"])

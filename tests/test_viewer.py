@@ -13,21 +13,11 @@ from hypothesis import strategies as st
 from test_viewer_traces import long_trace, trace_of
 
 import hetswarm as hs
-from hetswarm.cli import main
 from hetswarm.report.frames import episode_view, view_bounds
 from hetswarm.report.style import GROUP_COLOURS
 from hetswarm.report.viewer import replay_data, write_replay
 
-
-def run_cli(capsys, *argv):
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    try:
-        main(list(argv))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out, err = capsys.readouterr()
-    return code, out, err
+from conftest import run_cli
 
 
 def embedded(path) -> dict:
