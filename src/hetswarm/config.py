@@ -15,7 +15,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hetswarm.errors import UserError
-from hetswarm.model.task import Task
+from hetswarm.model.task import Task, even_counts
 
 
 class _Section(BaseModel):
@@ -156,12 +156,6 @@ def _resolve_key(key: str) -> tuple[str, ...]:
     raise UserError(f"unknown config setting {key!r}; valid: {', '.join(valid)}")
 
 
-def even_counts(n_robots: int, n_groups: int) -> list[int]:
-    """n_robots split as evenly as possible over n_groups, larger groups first."""
-    base, extra = divmod(n_robots, n_groups)
-    return [base + (1 if k < extra else 0) for k in range(n_groups)]
-
-
 def _apply(raw: dict, overrides: dict) -> dict:
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
     touched = set()
@@ -187,7 +181,7 @@ def _apply(raw: dict, overrides: dict) -> dict:
             n = task.get("n_robots", TaskConfig.model_fields["n_robots"].default)
             k = ctrl.get("n_groups", ControllerConfig.model_fields["n_groups"].default)
             if isinstance(n, int) and isinstance(k, int) and n >= 1 and k >= 1:
-                task["counts"] = even_counts(n, k)
+                task["counts"] = list(even_counts(n, k))
                 data["task"] = task
     return data
 

@@ -12,7 +12,7 @@ import numpy as np
 from hetswarm.errors import UserError
 
 
-def _default_mode() -> int:
+def default_mode() -> int:
     """Permissions a plain `open(path, "w")` would give (mkstemp makes files private)."""
     umask = os.umask(0o022)
     os.umask(umask)
@@ -31,7 +31,7 @@ def _atomic(path: Path, write) -> None:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp, _default_mode())
+        os.chmod(tmp, default_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -21,6 +21,12 @@ def parse_counts(text: str) -> tuple[int, ...]:
     return counts
 
 
+def even_counts(n_robots: int, n_groups: int = 2) -> tuple[int, ...]:
+    """n_robots split as evenly as possible over n_groups, larger groups first (10, 10 for 20)."""
+    base, extra = divmod(n_robots, n_groups)
+    return tuple(base + (1 if k < extra else 0) for k in range(n_groups))
+
+
 @dataclass(frozen=True)
 class Task:
     """One episode's setting; `counts` are the robots per sub-group, in index order (§5)."""

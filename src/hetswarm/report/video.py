@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from hetswarm.errors import UserError
-from hetswarm.io import write_bytes
+from hetswarm.io import default_mode, write_bytes
 from hetswarm.report.frames import EpisodeView, FramePainter, episode_view
 
 FORMATS = (".mp4", ".gif")
@@ -126,6 +126,7 @@ def _atomic_target(path: Path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, default_mode())  # a video is for sharing: not mkstemp's private 0600
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

@@ -13,17 +13,11 @@ import typer
 from hetswarm.errors import UserError
 from hetswarm.io import load_npz, read_json
 from hetswarm.model.controllers import Reservoirs, draw_reservoirs
-from hetswarm.model.task import Task, parse_counts
+from hetswarm.model.task import Task, even_counts, parse_counts
 from hetswarm.seeds import generator, seed_sequence
 
 # simulate's seed tree: reservoirs, random genome, episodes
 RESERVOIR_KEY, GENOME_KEY, EPISODE_KEY = 0, 1, 2
-
-
-def even_counts(n_robots: int, n_groups: int = 2) -> tuple[int, ...]:
-    """n_robots split as evenly as possible over n_groups, larger groups first."""
-    base, extra = divmod(n_robots, n_groups)
-    return tuple(base + (1 if k < extra else 0) for k in range(n_groups))
 
 
 def load_genome(path: Path) -> np.ndarray:
