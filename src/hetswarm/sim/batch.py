@@ -45,23 +45,23 @@ def regulator_draws(task: Task, regulator: Regulator, seeds) -> np.ndarray:
     return np.stack([generator(s, REGULATOR).random((updates, task.n_robots)) for s in seeds])
 
 
-def _check(task: Task, reservoirs: Reservoirs, genomes, seeds, regulator):
-    seeds = [seed_sequence(s) for s in seeds]
-    if not seeds:
-        raise UserError("a batch needs at least one episode seed")
-    genomes = np.asarray(genomes, dtype=np.float64)
-    if genomes.ndim == 1:
-        genomes = np.broadcast_to(genomes, (len(seeds), genomes.size))
-    if genomes.ndim != 2 or genomes.shape[0] != len(seeds):
-        raise UserError(f"genomes must be (episodes, length) with one row per seed; got {genomes.shape} for {len(seeds)} seeds")
-    for g in genomes:
-        split_genome(g, reservoirs)  # wrong length or NaN → UserError before anything runs
+def _check(task, reservoirs, genomes, n_episodes, regulator, engine, trace, trace_every) -> np.ndarray:
+    """Every argument check of a batch, before the kernel runs; returns W_out (E, K, 2, H)."""
+    if engine not in ENGINES:
+        raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
+    if trace and (int(trace_every) != trace_every or trace_every < 1):
+        raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
     if regulator is not None:
         if reservoirs.n_groups != 2:
             raise UserError(f"the adaptive controller switches between 2 networks; these reservoirs have {reservoirs.n_groups}")
     elif reservoirs.n_groups != task.n_groups:
         raise UserError(f"the task has {task.n_groups} groups but the reservoirs {reservoirs.n_groups}")
-    return seeds, genomes
+    genomes = np.asarray(genomes, dtype=np.float64)
+    if genomes.ndim == 1:
+        genomes = np.broadcast_to(genomes, (n_episodes, genomes.size))
+    if genomes.ndim != 2 or genomes.shape[0] != n_episodes:
+        raise UserError(f"genomes must be (episodes, length) with one row per episode; got {genomes.shape} for {n_episodes}")
+    return np.stack([split_genome(g, reservoirs) for g in genomes])  # wrong length or NaN → UserError
 
 
 def run_batch(
@@ -81,11 +81,9 @@ def run_batch(
     `task.counts` then only fixes N. With `trace=True` the result carries the trace of §6,
     one frame every `trace_every` control periods (plus the spawn).
     """
-    if engine not in ENGINES:
-        raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
-    if trace and (int(trace_every) != trace_every or trace_every < 1):
-        raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
-    seeds, genomes = _check(task, reservoirs, genomes, seeds, regulator)
+    seeds = [seed_sequence(s) for s in seeds]
+    if not seeds:
+        raise UserError("a batch needs at least one episode seed")
     pos0, head0 = initial_states(task, seeds)
     draws = regulator_draws(task, regulator, seeds) if regulator is not None else None
     return simulate_states(task, reservoirs, genomes, pos0, head0, regulator=regulator, draws=draws,
@@ -107,8 +105,8 @@ def simulate_states(
 ) -> BatchResult:
     """Like `run_batch`, from given spawns pos0 (E, N, 2), head0 (E, N) and regulator draws (E, updates, N)."""
     e, n, k, steps = len(pos0), task.n_robots, reservoirs.n_groups, task.n_steps
-    genomes = np.broadcast_to(np.asarray(genomes, dtype=np.float64), (e, reservoirs.genome_length))
-    w_out = np.stack([split_genome(g, reservoirs) for g in genomes])
+    w_out = _check(task, reservoirs, genomes, e, regulator, engine, trace, trace_every)
+    genomes = w_out.reshape(e, -1)
     if pos0.shape != (e, n, 2) or head0.shape != (e, n):
         raise UserError(f"spawn arrays must be (E, {n}, 2) and (E, {n}); got {pos0.shape} and {head0.shape}")
     if draws is None:

@@ -213,6 +213,17 @@ def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sensed):
 
 
 @njit(cache=True)
+def _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light):
+    """One trace frame of episode e: the state and each robot's network and light."""
+    for i in range(x.shape[0]):
+        tr_pos[e, frame, i, 0] = x[i]
+        tr_pos[e, frame, i, 1] = y[i]
+        tr_head[e, frame, i] = h[i]
+        tr_net[e, frame, i] = network[i]
+        tr_light[e, frame, i] = light[i]
+
+
+@njit(cache=True)
 def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
              thresholds, p_green, period, draws, trace_every,
              tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
@@ -253,12 +264,7 @@ def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
     _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
     frame = 0
     if trace_every > 0:
-        for i in range(n):
-            tr_pos[e, 0, i, 0] = x[i]
-            tr_pos[e, 0, i, 1] = y[i]
-            tr_head[e, 0, i] = h[i]
-            tr_net[e, 0, i] = network[i]
-            tr_light[e, 0, i] = light[i]
+        _record(e, 0, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
         frame = 1
     for t in range(n_steps):
         if adaptive and t % period == 0:
@@ -303,12 +309,7 @@ def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
                 tr_lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
                 tr_phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
             if (t + 1) % trace_every == 0:
-                for i in range(n):
-                    tr_pos[e, frame, i, 0] = x[i]
-                    tr_pos[e, frame, i, 1] = y[i]
-                    tr_head[e, frame, i] = h[i]
-                    tr_net[e, frame, i] = network[i]
-                    tr_light[e, frame, i] = light[i]
+                _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
                 frame += 1
     fitness[e] = light_acc / n_steps / 255.0
     order[e] = phi_acc / n_steps
