@@ -19,13 +19,53 @@ def default_mode() -> int:
     return 0o666 & ~umask
 
 
+def _os_reason(exc: OSError) -> str:
+    """'No space left on device', 'Permission denied', …: the part of an OSError a person needs."""
+    return exc.strerror or exc.__class__.__name__
+
+
+def writable_dir(path) -> Path:
+    """Check, without writing, that `path` is or can be made a directory; UserError naming it otherwise.
+
+    The nearest existing ancestor must be a writable directory (so `mkdir -p` would work there).
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserError(f"cannot use {str(path)!r} as a directory: it is a file")
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise UserError(f"cannot create directory {str(path)!r}: {str(probe)!r} is a file")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise UserError(f"cannot write to {str(path)!r}: directory {str(probe)!r} is not writable")
+    return path
+
+
+def ensure_dir(path) -> Path:
+    """`mkdir -p path`, with a one-line UserError for a file in the way or a read-only place."""
+    path = Path(path)
+    if path.is_dir():
+        return path
+    writable_dir(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create directory {str(path)!r}: {_os_reason(exc)}") from None
+    return path
+
+
 def _atomic(path: Path, write) -> None:
     path = Path(path)
     if path.is_dir():
         raise UserError(f"cannot write {str(path)!r}: it is a directory")
-    if not path.parent.is_dir():
-        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    ensure_dir(path.parent)  # default and explicit output folders are created, parents too
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise UserError(f"cannot write {str(path)!r}: {_os_reason(exc)}") from None
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
@@ -33,6 +73,9 @@ def _atomic(path: Path, write) -> None:
             os.fsync(handle.fileno())
         os.chmod(tmp, default_mode())
         os.replace(tmp, path)
+    except OSError as exc:  # disk full, quota, a file system that refuses: the old file is untouched
+        Path(tmp).unlink(missing_ok=True)
+        raise UserError(f"cannot write {str(path)!r}: {_os_reason(exc)}; the previous version, if any, is kept") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
