@@ -53,16 +53,44 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     pos0, head0 = crowded_states(1, 20, 9)
     ref = run_episode(task, res, genome, pos0[0], head0[0], trace_every=200)
     end_ref = ref["frames"][-1]
-    # the kernel's float64 state at the end, read through a float64 trace buffer
-    tr_pos = np.zeros((1, 2, 20, 2))
-    tr_head = np.zeros((1, 2, 20))
+    # the kernel's float64 state at the end: its state arrays, advanced in two chunks
+    st_x, st_y, st_h = pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy()
+    st_net = task.groups.astype(np.int64)[None].copy()
     out = [np.empty(1), np.empty((1, 2)), np.empty(1), np.empty((1, 2))]
-    run_kernel(task.field.grid, task.field.cell, pos0, head0, task.groups.astype(np.int64), res.w1, res.w2,
-               hs.split_genome(genome, res)[None].copy(), task.n_steps, robot_vector(task.robot),
-               np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)), 200, tr_pos, tr_head,
-               np.zeros((1, 2, 20), np.int8), np.zeros((1, 2, 20)), np.zeros((1, 200, 3)), np.zeros((1, 200, 3)), *out)
-    assert np.abs(tr_pos[0, 1] - end_ref[0]).max() < 1e-9
-    assert np.abs(np.angle(np.exp(1j * (tr_head[0, 1] - end_ref[1])))).max() < 1e-9
+    no_trace = [np.zeros((0, 0, 20, 2)), np.zeros((0, 0, 20)), np.zeros((0, 0, 20), np.int8), np.zeros((0, 0, 20)),
+                np.zeros((0, 0, 3)), np.zeros((0, 0, 3))]
+    for t0, t1 in ((0, 77), (77, task.n_steps)):
+        run_kernel(task.field.grid, task.field.cell, st_x, st_y, st_h, st_net, np.zeros((1, 2)), np.zeros((1, 2, 2)),
+                   np.zeros((1, 2), np.int64), res.w1, res.w2, hs.split_genome(genome, res)[None].copy(), t0, t1,
+                   task.n_steps, robot_vector(task.robot), np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)), 0,
+                   *no_trace, *out)
+    assert np.abs(np.column_stack([st_x[0], st_y[0]]) - end_ref[0]).max() < 1e-9
+    assert np.abs(np.angle(np.exp(1j * (st_h[0] - end_ref[1])))).max() < 1e-9
+
+
+@settings(max_examples=8, deadline=None)
+@given(work=st.integers(1, 50_000), adaptive=st.booleans(), every=st.integers(1, 7))
+def test_any_chunking_of_the_time_loop_gives_identical_results(work, adaptive, every):
+    """§9: a batch advanced in kernel calls of any length (Ctrl-C is answered between them) gives
+    bit-identical metrics and traces to one call for the whole episode."""
+    import hetswarm.sim.batch as batch
+
+    task = hs.Task(duration=6.0)
+    res = hs.draw_reservoirs(generator(3), 2)
+    genomes = random_genomes(res, 3)
+    seeds = [seed_sequence(4, e) for e in range(3)]
+    reg = hs.regulator_preset("paper").with_period(1.0) if adaptive else None
+    whole = hs.run_batch(task, res, genomes, seeds, regulator=reg, trace=True, trace_every=every)
+    saved = batch.CHUNK_WORK
+    try:
+        batch.CHUNK_WORK = work  # 1 … 50 000 robot-periods: from one control period per call to the whole episode
+        parts = hs.run_batch(task, res, genomes, seeds, regulator=reg, trace=True, trace_every=every)
+    finally:
+        batch.CHUNK_WORK = saved
+    for name in ("fitness", "group_fitness", "order", "group_order"):
+        assert getattr(whole, name).tobytes() == getattr(parts, name).tobytes()
+    for name, array in whole.trace.items():
+        assert np.asarray(array).tobytes() == np.asarray(parts.trace[name]).tobytes(), name
 
 
 @pytest.mark.parametrize("engine", ["kernel", "reference"])

@@ -13,6 +13,7 @@ import uuid
 
 import numpy as np
 
+from hetswarm import interrupt
 from hetswarm.errors import UserError
 from hetswarm.model.controllers import Reservoirs
 from hetswarm.model.task import Task
@@ -51,6 +52,9 @@ class LocalEvaluator:
         pass
 
 
+WAIT_S = 0.2  # seconds between looks at the interrupt flag while Dask works
+
+
 class DaskEvaluator:
     """Chunks of a generation mapped over a `distributed` cluster; a lost chunk is retried elsewhere."""
 
@@ -68,6 +72,8 @@ class DaskEvaluator:
         return max(1, min(episodes, 2 * threads))
 
     def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+        from distributed import wait
+
         parts = np.array_split(np.arange(len(genomes)), self.n_chunks(len(genomes)))
         futures = [
             self.client.submit(
@@ -76,7 +82,17 @@ class DaskEvaluator:
             )
             for i, idx in enumerate(parts)
         ]
-        return np.concatenate(self.client.gather(futures))
+        try:
+            while not all(f.done() for f in futures):  # poll, so that Ctrl-C is answered within WAIT_S
+                interrupt.check()
+                try:
+                    wait(futures, timeout=WAIT_S)
+                except TimeoutError:
+                    pass
+            return np.concatenate(self.client.gather(futures))
+        except interrupt.Interrupted:
+            self.client.cancel(futures)
+            raise
 
     def close(self) -> None:
         self.client.close()
@@ -111,7 +127,7 @@ def make_evaluator(dask: str | None, timeout: float = 10.0):
         threads = str(max(1, (os.cpu_count() or 1) // value))
         cluster = LocalCluster(
             n_workers=value, threads_per_worker=1, processes=True, dashboard_address=None,
-            silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": threads},
+            silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": threads}, preload=["hetswarm.evolve.dask_worker"],
         )
         return DaskEvaluator(Client(cluster), cluster)
     started = time.monotonic()

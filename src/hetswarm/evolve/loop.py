@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hetswarm import interrupt
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
 
@@ -64,6 +65,7 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
     progress.start(run, done_before, total)
     eval_s = 0.0
     for generation in range(done_before, total):
+        interrupt.check()  # another thread got the signal: stop at this checkpoint
         candidates = cmaes.ask(es)
         genomes = np.asarray(candidates, dtype=np.float64)
         t0 = time.perf_counter()

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hetswarm import interrupt
 from hetswarm.errors import UserError
 from hetswarm.model.controllers import Reservoirs, split_genome
 from hetswarm.model.reference import run_episode
@@ -16,6 +17,14 @@ from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
 from hetswarm.sim.kernel import robot_vector, run_kernel
 
 ENGINES = ("kernel", "reference")
+# robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
+CHUNK_WORK = 2_000_000
+
+
+def chunk_steps(n_episodes: int, n_robots: int, n_steps: int) -> int:
+    """Control periods per kernel call: about CHUNK_WORK robot-periods, weighted by the O(N²) sensing."""
+    per_step = n_episodes * n_robots * max(1.0, n_robots / 20.0)
+    return int(min(n_steps, max(1, CHUNK_WORK // per_step)))
 
 
 @dataclass
@@ -128,13 +137,22 @@ def simulate_states(
     thresholds = np.asarray(regulator.thresholds if regulator else (), dtype=np.float64)
     p_green = np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64)
     period = regulator.period_steps(task.robot.control_dt) if regulator else 0
-    run_kernel(
-        np.ascontiguousarray(task.field.grid, dtype=np.float64), float(task.field.cell), pos0, head0,
-        task.groups.astype(np.int64), reservoirs.w1, reservoirs.w2, np.ascontiguousarray(w_out),
-        steps, robot_vector(task.robot), thresholds, p_green, period, np.ascontiguousarray(draws, dtype=np.float64),
-        every, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
-        out.fitness, out.group_fitness, out.order, out.group_order,
-    )
+    grid = np.ascontiguousarray(task.field.grid, dtype=np.float64)
+    robot, draws = robot_vector(task.robot), np.ascontiguousarray(draws, dtype=np.float64)
+    w_out = np.ascontiguousarray(w_out)
+    # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
+    st_x, st_y, st_h = pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy()
+    st_net = np.repeat(task.groups.astype(np.int64)[None], e, axis=0)
+    acc, g_acc, g_steps = np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64)
+    chunk = chunk_steps(e, n, steps)
+    for t0 in range(0, steps, chunk):
+        run_kernel(
+            grid, float(task.field.cell), st_x, st_y, st_h, st_net, acc, g_acc, g_steps,
+            reservoirs.w1, reservoirs.w2, w_out, t0, min(t0 + chunk, steps), steps, robot,
+            thresholds, p_green, period, draws, every, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
+            out.fitness, out.group_fitness, out.order, out.group_order,
+        )
+        interrupt.check()  # a signal stops the batch here, within one chunk (docs/reliability.md)
     if trace:
         out.trace = _trace_arrays(task, regulator, every, out, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi)
     return out

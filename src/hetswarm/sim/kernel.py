@@ -224,18 +224,24 @@ def _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light
 
 
 @njit(cache=True)
-def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
-             thresholds, p_green, period, draws, trace_every,
+def _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, w2t, w_out,
+             t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
              tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
              fitness, group_fitness, order, group_order):
-    n = head0.shape[1]
+    """Control periods t0 … t1 − 1 of episode e, from and back into its state (st_*, acc, g_*).
+
+    The state after a chunk is exactly the state the one-call loop would hold at t1: positions,
+    headings, expressed networks and the running sums of §6. The inputs of step t0 are sensed
+    anew from that state, which gives the very numbers the previous chunk's last sensing gave.
+    """
+    n = st_x.shape[1]
     k = w1t.shape[0]
     n_hidden = w1t.shape[2]
     adaptive = period > 0
-    x = pos0[e, :, 0].copy()
-    y = pos0[e, :, 1].copy()
-    h = head0[e].copy()
-    network = groups.copy()
+    x = st_x[e]
+    y = st_y[e]
+    h = st_h[e]
+    network = st_net[e]
     inputs = np.empty((n, w1t.shape[1]))
     light = np.empty(n)
     phi = np.empty(n)
@@ -253,20 +259,18 @@ def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
     g_count = np.zeros(k, dtype=np.int64)
-    g_light_acc = np.zeros(k)
-    g_phi_acc = np.zeros(k)
-    g_steps = np.zeros(k, dtype=np.int64)
     substeps = int(p[SUBSTEPS])
     dt = p[CONTROL_DT] / substeps
     contact = 2.0 * p[RADIUS]
-    light_acc = 0.0
-    phi_acc = 0.0
+    light_acc = acc[e, 0]
+    phi_acc = acc[e, 1]
     _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
     frame = 0
     if trace_every > 0:
-        _record(e, 0, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
-        frame = 1
-    for t in range(n_steps):
+        if t0 == 0:
+            _record(e, 0, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
+        frame = 1 + t0 // trace_every
+    for t in range(t0, t1):
         if adaptive and t % period == 0:
             row = t // period
             for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
@@ -299,9 +303,9 @@ def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
         phi_acc += phi_t
         for g in range(k):
             if g_count[g] > 0:
-                g_light_acc[g] += g_light[g] / g_count[g]
-                g_phi_acc[g] += g_phi[g] / g_count[g]
-                g_steps[g] += 1
+                g_acc[e, g, 0] += g_light[g] / g_count[g]
+                g_acc[e, g, 1] += g_phi[g] / g_count[g]
+                g_steps[e, g] += 1
         if trace_every > 0:
             tr_lt[e, t, 0] = l_t
             tr_phi[e, t, 0] = phi_t
@@ -311,29 +315,35 @@ def _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
             if (t + 1) % trace_every == 0:
                 _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
                 frame += 1
-    fitness[e] = light_acc / n_steps / 255.0
-    order[e] = phi_acc / n_steps
-    for g in range(k):
-        group_fitness[e, g] = g_light_acc[g] / g_steps[g] / 255.0 if g_steps[g] > 0 else np.nan
-        group_order[e, g] = g_phi_acc[g] / g_steps[g] if g_steps[g] > 0 else np.nan
+    acc[e, 0] = light_acc
+    acc[e, 1] = phi_acc
+    if t1 == n_steps:
+        fitness[e] = light_acc / n_steps / 255.0
+        order[e] = phi_acc / n_steps
+        for g in range(k):
+            group_fitness[e, g] = g_acc[e, g, 0] / g_steps[e, g] / 255.0 if g_steps[e, g] > 0 else np.nan
+            group_order[e, g] = g_acc[e, g, 1] / g_steps[e, g] if g_steps[e, g] > 0 else np.nan
 
 
 @njit(cache=True, parallel=True)
-def run_kernel(grid, cell, pos0, head0, groups, w1, w2, w_out, n_steps, p,
-               thresholds, p_green, period, draws, trace_every,
+def run_kernel(grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1, w2, w_out,
+               t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
                tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
                fitness, group_fitness, order, group_order):
-    """Run E episodes; results go into the `fitness` … `group_order` and trace arrays.
+    """Advance E episodes from control period t0 to t1 (≤ n_steps); results land at t1 = n_steps.
 
-    pos0 (E, N, 2), head0 (E, N), groups (N,), w1 (K, H, 9), w2 (K, H, H), w_out (E, K, 2, H).
+    State, updated in place: st_x, st_y, st_h (E, N) positions and headings, st_net (E, N) the
+    network each robot expresses, acc (E, 2) running sums of l_t and Φ_t, g_acc (E, K, 2) and
+    g_steps (E, K) the per-group sums and their step counts. Start from the spawn, st_net = each
+    robot's group (§5), zeros. w1 (K, H, 9), w2 (K, H, H), w_out (E, K, 2, H).
     `period` > 0 switches on the adaptive controller with `draws` (E, updates, N).
     `trace_every` > 0 fills tr_* (E, frames, N, …) and tr_lt, tr_phi (E, T, K + 1).
     """
     w1t = np.ascontiguousarray(w1.transpose(0, 2, 1))
     w2t = np.ascontiguousarray(w2.transpose(0, 2, 1))
-    for e in prange(head0.shape[0]):
-        _episode(e, grid, cell, pos0, head0, groups, w1t, w2t, w_out, n_steps, p,
-                 thresholds, p_green, period, draws, trace_every,
+    for e in prange(st_x.shape[0]):
+        _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, w2t, w_out,
+                 t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
                  tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
                  fitness, group_fitness, order, group_order)
 
