@@ -201,3 +201,27 @@ def test_os_errors_are_one_line(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert exc.value.code == 2
     assert err == "error: /data/out.npz: No space left on device\n"
+
+
+def test_evolve_on_a_local_dask_cluster_stops_with_one_line(tmp_path, evolve_config):
+    """With `--dask local:2` the workers leave Ctrl-C to the client: one line, no worker tracebacks,
+    and the cluster listens on the loopback interface only."""
+    path, reference = evolve_config
+    out = tmp_path / "out"
+    proc = start(["evolve", path, "--out", out, "--quiet", "--dask", "local:2", "--runs", 2], tmp_path)
+    wait_for(lambda: generations_done(out) >= 1, proc)
+    took, err = interrupt(proc, signal.SIGINT)
+    assert proc.returncode == 130, err
+    assert took < 10.0, f"took {took:.2f} s"  # includes closing the cluster
+    assert_one_line(err, signal.SIGINT, resumable=True)
+
+
+def test_local_dask_cluster_is_loopback_only():
+    from hetswarm.evolve.evaluate import make_evaluator
+
+    evaluator = make_evaluator("local:1")
+    try:
+        addresses = [evaluator.client.scheduler.address, *evaluator.client.nthreads()]
+        assert all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
+    finally:
+        evaluator.close()

@@ -125,8 +125,8 @@ def make_evaluator(dask: str | None, timeout: float = 10.0):
     if kind == "local":
         # one numba thread per worker process unless the cores allow more (no oversubscription)
         threads = str(max(1, (os.cpu_count() or 1) // value))
-        cluster = LocalCluster(
-            n_workers=value, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(  # loopback only: nothing outside this machine can reach it
+            n_workers=value, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1",
             silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": threads}, preload=["hetswarm.evolve.dask_worker"],
         )
         return DaskEvaluator(Client(cluster), cluster)

@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from hetswarm.errors import UserError
+from hetswarm.io import writable_dir
 
 SCALES = ("smoke", "quick", "paper")
 
@@ -66,8 +67,7 @@ def reproduce(
     from hetswarm.report.report import write_report
 
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
-    if not target.parent.is_dir():
-        raise UserError(f"cannot write to {str(target)!r}: directory {str(target.parent)!r} does not exist")
+    writable_dir(target)  # created with its parents when the first file is written
     config = load_config(scale)
     vscale = validation_scale(scale)
     start = time.perf_counter()

@@ -15,7 +15,7 @@ from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
 from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, resolve_regulator, save_regulator, training_thresholds
 from hetswarm.experiments.tidy import episode_rows, finished, markdown_table, read_rows, write_csv_table, write_rows
-from hetswarm.io import read_json, write_json, write_text
+from hetswarm.io import ensure_dir, read_json, write_json, write_text, writable_dir
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
@@ -68,10 +68,7 @@ class Validation:
         Task(arena=self.training.arena, n_robots=self.training.n_robots, counts=self.training.counts,
              duration=self.training.duration)  # a bad duration fails here, before anything is written
         self.main_label, self.main_reg = resolve_regulator(regulator)
-        if not self.out.parent.is_dir():
-            raise UserError(f"cannot write to {str(self.out)!r}: directory {str(self.out.parent)!r} does not exist")
-        if self.out.exists() and not self.out.is_dir():
-            raise UserError(f"output {str(self.out)!r} exists and is not a directory")
+        writable_dir(self.out)  # a file in the way or a read-only place fails here, before any work
         self.settings = {
             "controller_sha256": controller_digest(ctrl), "seed": self.seed, "reps": self.reps,
             "duration": self.training.duration,
@@ -91,7 +88,7 @@ class Validation:
                             "give the same settings to resume it, or another --out")
 
     def _write_manifest(self) -> None:
-        self.out.mkdir(exist_ok=True)
+        ensure_dir(self.out)
         write_json(self.out / MANIFEST, {**self.settings, "training": vars(self.training) | {"counts": list(self.training.counts)},
                                          "controller": {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}})
 
