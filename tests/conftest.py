@@ -2,6 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# benchmarks/mutation.py runs the suite once per mutant: no example database carried from one
+# mutant to the next, and the same examples every time (a score that does not drift between runs)
+settings.register_profile("mutation", database=None, derandomize=True, deadline=None)
 
 import hetswarm as hs
 from hetswarm.cli import main
