@@ -21,6 +21,7 @@ import queue
 import re
 import shutil
 import signal
+import sqlite3
 import subprocess
 import sys
 import threading
@@ -122,8 +123,11 @@ def copy_tree(dest: Path) -> None:
     shutil.copy2(ROOT / "pyproject.toml", dest / "pyproject.toml")
 
 
-def run_tests(command: list[str], cwd: Path, timeout: float) -> tuple[TestOutcome, str]:
+def run_tests(command: list[str], cwd: Path, timeout: float, jit: bool = False) -> tuple[TestOutcome, str]:
+    """Run a focused subset in `cwd`; the kernel runs as plain Python unless `jit`."""
     env = dict(os.environ, PYTHONPATH=str(cwd / "src"), PYTHONDONTWRITEBYTECODE="1", NUMBA_DISABLE_JIT="1")
+    if jit:
+        env.pop("NUMBA_DISABLE_JIT")
     proc = subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
     try:
@@ -136,14 +140,14 @@ def run_tests(command: list[str], cwd: Path, timeout: float) -> tuple[TestOutcom
     return (TestOutcome.KILLED if proc.returncode else TestOutcome.SURVIVED), text
 
 
-def mutate_and_test(item, workdir: Path, command: list[str], timeout: float) -> WorkResult:
+def mutate_and_test(item, workdir: Path, command: list[str], timeout: float, jit: bool = False) -> WorkResult:
     """cosmic-ray's mutate-and-test, in a private copy of the tree."""
     m = item.mutations[0]
     operator = get_operator(m.operator_name)(**(m.operator_args or {}))
     with use_mutation(workdir / m.module_path, operator, m.occurrence) as (before, after):
         if after is None:
             return WorkResult(worker_outcome=WorkerOutcome.NO_TEST)
-        outcome, output = run_tests(command, workdir, timeout)
+        outcome, output = run_tests(command, workdir, timeout, jit)
     diff = "".join(difflib.unified_diff(before.splitlines(True), after.splitlines(True),
                                         f"a/{m.module_path}", f"b/{m.module_path}", n=1))
     return WorkResult(worker_outcome=WorkerOutcome.NORMAL, test_outcome=outcome, output=output, diff=diff)
@@ -170,9 +174,18 @@ def execute(settings: dict, sessions: list[tuple[str, str, Path]], n_jobs: int) 
     print(f"{total} mutants to run on {n_jobs} workers", flush=True)
     if not total:
         return
-    workdirs = [STATE / f"work-{i}" for i in range(n_jobs)]
+    # private copies per run (two runs at once must never share one) removed at the end
+    workdirs = [STATE / f"work-{os.getpid()}-{i}" for i in range(n_jobs)]
     for w in workdirs:
         copy_tree(w)
+    try:
+        _execute(settings, sessions, work, total, workdirs, timeout)
+    finally:
+        for w in workdirs:
+            shutil.rmtree(w, ignore_errors=True)
+
+
+def _execute(settings, sessions, work, total, workdirs, timeout) -> None:
     baseline(settings, [(m, s) for m, s, _ in sessions], workdirs[0])
     results: queue.Queue = queue.Queue()
 
@@ -205,6 +218,55 @@ def execute(settings: dict, sessions: list[tuple[str, str, Path]], n_jobs: int) 
     print(f"ran {total} mutants in {(time.monotonic() - start) / 60:.1f} min", flush=True)
 
 
+def reopen_survivors(sessions: list[tuple[str, str, Path]]) -> None:
+    """Forget the results of the survivors (not the equivalent ones), so that the run tries them again."""
+    table = equivalent_mutants()
+    for module, _, db_path in sessions:
+        if not db_path.exists():
+            continue
+        with use_db(str(db_path), WorkDB.Mode.open) as db:
+            again = [item.job_id for item, result in db.completed_work_items
+                     if result.test_outcome == TestOutcome.SURVIVED and result.worker_outcome == WorkerOutcome.NORMAL
+                     and not find_equivalent(module, item.mutations[0].operator_name, result.diff or "", table)]
+        with sqlite3.connect(db_path) as con:
+            con.executemany("DELETE FROM work_results WHERE job_id = ?", [(j,) for j in again])
+        print(f"{module}: {len(again)} survivors to run again", flush=True)
+
+
+JIT_MARK = "[killed with numba's JIT on] "
+
+
+def recheck_with_jit(settings: dict, sessions: list[tuple[str, str, Path]]) -> None:
+    """Run the survivors again with numba compiling the kernel (≈ 10–30 s each): a mutant that only
+    numba can tell apart (a typing error, a float division by zero that plain Python turns into NaN)
+    is killed there."""
+    table = equivalent_mutants()
+    workdir = STATE / f"work-{os.getpid()}-jit"
+    copy_tree(workdir)
+    try:
+        _recheck(settings, sessions, table, workdir)
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _recheck(settings, sessions, table, workdir) -> None:
+    for module, subset, db_path in sessions:
+        with use_db(str(db_path), WorkDB.Mode.open) as db:
+            for item, result in db.completed_work_items:
+                m = item.mutations[0]
+                if result.test_outcome != TestOutcome.SURVIVED or result.worker_outcome != WorkerOutcome.NORMAL:
+                    continue
+                if find_equivalent(module, m.operator_name, result.diff or "", table):
+                    continue
+                again = mutate_and_test(item, workdir, test_command(settings, subset), 600.0, jit=True)
+                verdict = "killed" if again.test_outcome == TestOutcome.KILLED else "survives"
+                print(f"JIT recheck {module}:{m.start_pos[0]} {m.operator_name}: {verdict}", flush=True)
+                if again.test_outcome == TestOutcome.KILLED:
+                    db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.NORMAL,
+                                                          test_outcome=TestOutcome.KILLED, diff=again.diff,
+                                                          output=JIT_MARK + (again.output or "")))
+
+
 def equivalent_mutants() -> list[dict]:
     if not EQUIVALENT.exists():
         return []
@@ -229,11 +291,11 @@ def find_equivalent(module: str, operator: str, diff: str, table: list[dict]) ->
 def report(sessions: list[tuple[str, str, Path]]) -> None:
     """Per file: killed (of which by timeout), survived, equivalent, incompetent, skipped; then the survivors."""
     table = equivalent_mutants()
-    rows, survivors, totals = [], [], [0] * 7
+    rows, survivors, totals = [], [], [0] * 8
     for module, _, db_path in sessions:
         if not db_path.exists():
             continue
-        killed = timeout = survived = equivalent = incompetent = skipped = pending = 0
+        killed = timeout = survived = equivalent = incompetent = skipped = pending = by_jit = 0
         with use_db(str(db_path), WorkDB.Mode.open) as db:
             pending = len(db.pending_work_items)
             for item, result in db.completed_work_items:
@@ -253,20 +315,23 @@ def report(sessions: list[tuple[str, str, Path]]) -> None:
                 else:
                     killed += 1
                     timeout += result.output == "timeout"
+                    by_jit += (result.output or "").startswith(JIT_MARK)
         scored = killed + survived
         score = f"{100 * killed / scored:.1f} %" if scored else "–"
-        rows.append((module, killed, timeout, survived, equivalent, incompetent, pending, score))
-        for i, v in enumerate((killed, timeout, survived, equivalent, incompetent, pending)):
+        rows.append((module, killed, timeout, by_jit, survived, equivalent, incompetent, pending, score))
+        for i, v in enumerate((killed, timeout, by_jit, survived, equivalent, incompetent, pending)):
             totals[i] += v
-        totals[6] += skipped
-    print("| file | killed | of which timeout | survived | equivalent | incompetent | not run | score |")
-    print("|---|---|---|---|---|---|---|---|")
+        totals[7] += skipped
+    print("| file | killed | of which by timeout | of which only with JIT | survived | equivalent | incompetent | not run | score |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print("| " + " | ".join(str(x) for x in r) + " |")
-    k, s = totals[0], totals[2]
-    print(f"| **all** | {k} | {totals[1]} | {s} | {totals[3]} | {totals[4]} | {totals[5]} | "
-          f"{100 * k / (k + s):.1f} % |" if k + s else "")
-    print(f"\n(score = killed / (killed + survived); {totals[6]} mutants of excluded operators not counted)")
+    k, s = totals[0], totals[3]
+    if k + s:
+        print(f"| **all** | {k} | {totals[1]} | {totals[2]} | {s} | {totals[4]} | {totals[5]} | {totals[6]} | "
+              f"{100 * k / (k + s):.1f} % |")
+    print(f"\n(score = killed / (killed + survived), equivalent mutants excluded; "
+          f"{totals[7]} mutants of excluded operators not counted)")
     if survivors:
         print(f"\n## {len(survivors)} survivors\n")
         for module, op, line, diff in sorted(survivors):
@@ -279,6 +344,10 @@ def main(argv=None) -> None:
     parser.add_argument("--jobs", type=int, default=2, help="parallel workers, each with its own copy (default 2)")
     parser.add_argument("--fresh", action="store_true", help="discard earlier results of the chosen targets")
     parser.add_argument("--report", action="store_true", help="only print the score of the sessions so far")
+    parser.add_argument("--survivors", action="store_true",
+                        help="run only the survivors of the earlier run again (after adding tests)")
+    parser.add_argument("--jit-recheck", action="store_true",
+                        help="after the run, run the survivors again with numba's JIT on")
     args = parser.parse_args(argv)
     settings = load_settings()
     chosen = targets(settings, args.only)
@@ -287,7 +356,11 @@ def main(argv=None) -> None:
     sessions = [(m, s, STATE / f"{session_name(m)}.sqlite") for m, s in chosen]
     if not args.report:
         sessions = [(m, s, prepare(settings, m, s, args.fresh)) for m, s in chosen]
+        if args.survivors:
+            reopen_survivors(sessions)
         execute(settings, sessions, max(1, args.jobs))
+    if args.jit_recheck:
+        recheck_with_jit(settings, sessions)
     report(sessions)
 
 

@@ -19,7 +19,7 @@ from hetswarm.model.reference import run_episode
 from hetswarm.model.sensors import quadrant
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import simulate_states
-from hetswarm.sim.kernel import _light, _quadrant, robot_vector, run_kernel, sense as kernel_sense
+from hetswarm.sim.kernel import _light, _move, _quadrant, robot_vector, run_kernel, sense as kernel_sense
 
 from conftest import random_genomes
 
@@ -38,7 +38,8 @@ def test_kernel_cell_lookup_is_floor_rows_are_y_and_outside_is_0():
 
 
 _DIAGONALS = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0),
-              (-1.0, -0.0), (2.5, 2.5), (-3.0, 3.0)]
+              (-1.0, -0.0), (2.5, 2.5), (-3.0, 3.0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5),
+              (0.25, -0.25), (-0.25, 0.25), (1e-3, 1e-3), (-1e-3, 1e-3)]
 
 
 @pytest.mark.parametrize("fx, fy", _DIAGONALS)
@@ -80,6 +81,86 @@ def test_kernel_range_follows_the_sense_range_parameter():
     for r, seen in ((1.0, [2.01, 2.01]), (1.5, [1.0, 2.01]), (1.6, [1.0, 1.5])):
         inputs, _, _ = kernel_sense(pos, np.zeros(3), hs.arena("circle"), hs.RobotParams(sense_range=r))
         assert (inputs[0, :2] + 1.0).tolist() == pytest.approx(seen)
+    half = np.array([[5.0, 5.0], [5.5, 5.0]])  # exactly 0.5 m apart: unseen with a 0.5 m range
+    inputs, _, phi = kernel_sense(half, np.zeros(2), hs.arena("circle"), hs.RobotParams(sense_range=0.5))
+    assert inputs[0, 0] + 1.0 == pytest.approx(2.01) and phi.tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("r", [2.0, 0.5, 7.0])
+def test_a_neighbour_a_hair_inside_the_range_is_seen(r):
+    """§4: the range test is exact: a robot at r·(1 − 1e-10) is seen, one at r·(1 + 1e-12) is not."""
+    pos = np.array([[5.0, 5.0], [5.0 + r * (1 - 1e-10), 5.0], [5.0, 5.0 - r * (1 + 1e-12)]])
+    assert pos[1, 0] - 5.0 < r and 5.0 - pos[2, 1] > r
+    inputs, _, phi = kernel_sense(pos, np.zeros(3), hs.arena("circle"), hs.RobotParams(sense_range=r))
+    ref = hs.observe(pos, np.zeros(3), "circle", hs.RobotParams(sense_range=r))
+    assert inputs[0, 0] + 1.0 == pytest.approx(r) and inputs[0, 3] + 1.0 == pytest.approx(2.01)
+    assert np.array_equal(inputs, ref) and phi[2] == 0.0
+
+
+def _move_one(omega):
+    x, y, h = np.array([1.0]), np.array([2.0]), np.array([0.3])
+    _move(x, y, h, np.array([0.1]), np.array([omega]), 0.05, 0.11, np.cos(h), np.sin(h), True)
+    return x[0], y[0], h[0]
+
+
+def test_kernel_turn_rate_of_exactly_1e_9_is_an_arc_and_below_it_a_line():
+    """§3: the kernel moves along the exact arc unless |ω| < 1e-9 (the two differ by ~5e-9 m here)."""
+    line = (1.0 + 0.1 * math.cos(0.3) * 0.05, 2.0 + 0.1 * math.sin(0.3) * 0.05)
+    for om in (1e-9, -1e-9):
+        x, y, h = _move_one(om)
+        nh = 0.3 + om * 0.05
+        arc = (1.0 + 0.1 / om * (math.sin(nh) - math.sin(0.3)), 2.0 + -0.1 / om * (math.cos(nh) - math.cos(0.3)))
+        assert abs(x - arc[0]) < 1e-12 and abs(y - arc[1]) < 1e-12 and h == nh
+        assert math.hypot(x - line[0], y - line[1]) > 1e-9
+    x, y, _ = _move_one(9.99e-10)
+    assert (x, y) == pytest.approx(line, abs=1e-15)
+
+
+def _collide(pos, contact):
+    x, y, h = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(len(pos))
+    zero = np.zeros(len(pos))
+    _move(x, y, h, zero, zero, 0.05, contact, np.ones(len(pos)), zero.copy(), True)
+    return np.column_stack([x, y])
+
+
+def test_kernel_coincident_robots_separate_along_plus_x():
+    """§3: coincident centres are pushed apart along +x, half the overlap each."""
+    assert _collide(np.array([[2.0, 2.0], [2.0, 2.0]]), 0.11).tolist() == [[1.945, 2.0], [2.055, 2.0]]
+
+
+@pytest.mark.parametrize("contact", [0.11, 1.2])
+def test_kernel_pushes_any_overlap_however_small_and_no_touching_pair(contact):
+    """§3: overlapping is centre distance < 2·radius, exactly, for any body size; bit for bit the reference's push."""
+    from hetswarm.model.robot import resolve_collisions
+
+    d = contact * (1 - 1e-10)
+    for pos in (np.array([[1.0, 1.0], [1.0 + d, 1.0]]), np.array([[1.0, 1.0], [1.0 + 0.6 * d, 1.0 + 0.8 * d]]),
+                np.array([[1.0, 1.0], [1.0 + contact, 1.0]]), np.array([[0.0, 0.0], [0.3 * contact, 0.0]]),
+                np.array([[0.003, 1.0], [0.003 + 4 * contact, 1.0]])):  # 0.003 − 0.055 + 0.055 ≠ 0.003
+        assert np.array_equal(_collide(pos, contact), resolve_collisions(pos.copy(), contact))
+    assert _collide(np.array([[1.0, 1.0], [1.0 + d, 1.0]]), contact)[0, 0] < 1.0  # pushed by ~1e-11 m
+    assert _collide(np.array([[1.0, 1.0], [1.0 + contact, 1.0]]), contact)[0, 0] == 1.0  # touching: not pushed
+
+
+def test_kernel_collision_pass_goes_on_after_a_touching_or_distant_pair():
+    """§3: every pair i < j is visited: a pair just apart (1) or far (2) does not end robot 0's row."""
+    from hetswarm.model.robot import resolve_collisions
+
+    apart = 0.11 * (1 + 1e-10)  # diagonal, 1e-11 m beyond touching: only the exact test tells
+    pos = np.array([[1.0, 1.0], [1.0 + 0.6 * apart, 1.0 + 0.8 * apart], [3.0, 3.0], [1.0, 1.05], [1.0, 0.96]])
+    got = _collide(pos, 0.11)
+    assert np.array_equal(got, resolve_collisions(pos.copy(), 0.11))
+    assert got[3, 1] > 1.05 and got[4, 1] < 0.96
+
+
+def test_kernel_ties_in_distance_go_to_the_lower_index_for_every_robot():
+    """§4: equal distances in one quadrant: the lower index wins, for the last robot as for the first."""
+    pos = np.array([[11.0, 10.5], [11.0, 9.5], [9.0, 10.5], [9.0, 9.5], [10.0, 10.0]])
+    heads = np.array([0.1, 0.2, 0.3, 0.4, 0.0])
+    inputs, _, _ = kernel_sense(pos, heads, hs.arena("circle"), hs.RobotParams())
+    assert np.array_equal(inputs, hs.observe(pos, heads, "circle"))
+    assert inputs[4, 4] == pytest.approx(0.1 / math.pi) and inputs[4, 6] == pytest.approx(0.3 / math.pi)
+    assert inputs[4, 0] + 1.0 == pytest.approx(math.hypot(1.0, 0.5))
 
 
 # ---------------------------------------------------------------- §8.3, §8.4 the kernel's regulator
@@ -166,6 +247,11 @@ def test_a_lone_robot_with_zero_weights_drives_straight_at_0_025_m_s(engine):
     assert out.group_fitness[0, 0] == pytest.approx(light.mean() / 255.0, abs=1e-15)
     assert out.trace["positions"][0, -1, 0].tolist() == pytest.approx([x0 + 0.025, 5.0], abs=1e-5)
     assert out.order[0] == 0.0 and out.group_order[0, 0] == 0.0  # alone: φ = 0
+    assert out.trace["group_light"][0, :, 0] == pytest.approx(light, abs=1e-4)  # a group of one robot
+    assert out.trace["group_order"][0, :, 0].tolist() == [0.0] * 10
+    one = simulate_states(hs.Task(arena="linear", n_robots=1, counts=(1,), duration=0.1), res, np.zeros(18),
+                          np.array([[[x0, 5.0]]]), np.array([[0.0]]), engine=engine)
+    assert one.group_fitness[0, 0] == pytest.approx(light[0] / 255.0) and one.group_order[0, 0] == 0.0
 
 
 @pytest.mark.parametrize("engine", ["kernel", "reference"])
@@ -191,11 +277,12 @@ def test_an_aligned_pair_has_order_1_and_each_group_its_own_light(engine):
 
 
 def _crowd(n_episodes, n_robots, seed):
-    """Swarms packed to collide, the first one straddling the arena's left edge."""
+    """Swarms half packed to collide, half spread beyond the 2 m range, the first straddling the left edge."""
     rng = generator(seed)
     centres = rng.uniform(1.0, 29.0, (n_episodes, 1, 2))
     centres[0, 0] = (0.1, 15.0)
-    pos = centres + rng.uniform(-0.25, 0.25, (n_episodes, n_robots, 2))
+    spread = np.where(np.arange(n_robots) % 2 == 0, 0.25, 2.5)[None, :, None]
+    pos = centres + spread * rng.uniform(-1.0, 1.0, (n_episodes, n_robots, 2))
     head = rng.uniform(-np.pi, np.pi, (n_episodes, n_robots))
     return pos, head
 
@@ -260,6 +347,15 @@ def test_kernel_agrees_with_reference_with_many_groups_and_saturated_outputs():
     pos0, head0 = _crowd(1, 7, 8)
     _agree(task, res, random_genomes(res, 1, seed=7) * 3.0, pos0 * 0 + pos0[:, :1] + np.linspace(0, 1.2, 7)[None, :, None],
            head0)
+
+
+def test_kernel_agrees_with_reference_for_reservoirs_of_other_sizes():
+    """§5: H hidden units per layer (9 in the paper); the kernel sizes its layers from the reservoirs."""
+    task = hs.Task(n_robots=4, counts=(2, 2), duration=0.8)
+    pos0, head0 = _crowd(1, 4, 14)
+    for hidden in (4, 13):
+        res = hs.draw_reservoirs(generator(7, hidden), 2, hidden)
+        _agree(task, res, random_genomes(res, 1, seed=hidden), pos0, head0)
 
 
 def _traces(task, res, genomes, pos0, head0, regulator=None, draws=None, every=1):

@@ -431,3 +431,150 @@ def test_regulator_period_is_a_whole_number_of_control_periods():
     """§8.4: the default 5 s period is 50 control periods of 0.1 s."""
     assert hs.Regulator((100.0,), (1.0, 0.0)).period_steps(0.1) == 50
     assert hs.Regulator((100.0,), (1.0, 0.0), period=0.1).period_steps(0.1) == 1
+
+
+# ---------------------------------------------------------------- §2 user fields, §3 robot and §5 network values
+
+
+def test_a_user_field_may_hold_exactly_0_and_255_but_nothing_outside():
+    """§2: a user field's values must lie in [0, 255], both ends included."""
+    a = hs.arena_from_array(np.array([[0.0, 255.0]]), 2.0)
+    assert a.grid.tolist() == [[0.0, 255.0]] and a.cell == 1.0 and a.side == 2.0
+    for bad in (-1e-9, 255.000001):
+        with pytest.raises(hs.UserError, match="255"):
+            hs.arena_from_array(np.array([[bad, 100.0]]), 2.0)
+    for side in (0.0, -1.0, float("nan")):
+        with pytest.raises(hs.UserError, match="side"):
+            hs.arena_from_array(np.ones((2, 2)), side)
+
+
+def test_a_user_field_spans_its_side_along_x():
+    """§2: the side length in metres covers the columns (x); rows follow with the same cell size."""
+    a = hs.arena_from_array(np.ones((3, 6)), 12.0)
+    assert (a.cell, a.side) == (2.0, 12.0)
+    assert a.light([[11.9, 5.9], [11.9, 6.1], [12.1, 1.0]]).tolist() == [1.0, 0.0, 0.0]
+    assert hs.arena("circle").side == pytest.approx(30.0)
+
+
+def test_a_user_field_spawns_at_0_4_side_r_dist_around_its_source():
+    """§2 (user fields): like `circle`, p0 = source + 0.4·L·r_dist·(cos α, sin α), α ~ U[0, 2π)."""
+    grid = np.zeros((10, 20))
+    grid[7, 4] = 200.0
+    a = hs.arena_from_array(grid, 40.0)
+    assert a.source.tolist() == [9.0, 15.0]
+    rng = generator(2)
+    ps = np.array([a.spawn_centre(rng, 0.5) for _ in range(2000)])
+    assert np.hypot(*(ps - a.source).T) == pytest.approx(np.full(2000, 0.4 * 40.0 * 0.5))
+    alpha = np.mod(np.arctan2(*(ps - a.source).T[::-1]), 2 * math.pi)
+    counts = np.histogram(alpha, bins=4, range=(0.0, 2 * math.pi))[0]
+    assert np.all(np.abs(counts / 2000 - 0.25) < 0.04)
+
+
+def test_built_in_arenas_are_built_once():
+    """§2: a built-in arena is computed once per process and shared (read-only)."""
+    a = hs.arena("bimodal")
+    assert hs.arena("bimodal") is a and hs.arena(a) is a and not a.grid.flags.writeable
+
+
+@pytest.mark.parametrize("name, value", [("radius", 0.0), ("axle", -0.1), ("wheel_max", 0.0), ("control_dt", 0.0),
+                                         ("sense_range", 0.0), ("substeps", 0), ("substeps", 1.5),
+                                         ("speed_scale", float("inf")), ("turn_scale", float("nan"))])
+def test_robot_parameters_must_be_finite_positive_where_physical(name, value):
+    """§3: sizes, speeds limits, periods and ranges are > 0; substeps a positive integer; all finite."""
+    with pytest.raises(hs.UserError, match=name):
+        hs.RobotParams(**{name: value})
+
+
+def test_smallest_valid_robot_parameters_are_accepted():
+    """§3: one substep, zero offsets and scales are valid robots."""
+    p = hs.RobotParams(substeps=1, speed_offset=0.0, speed_scale=0.0, turn_scale=0.0, empty_distance=0.0)
+    assert p.substep_dt == p.control_dt
+
+
+def test_reservoirs_need_at_least_one_group_and_one_hidden_unit():
+    """§5: K ≥ 1 networks of H ≥ 1 hidden units; the genome has 2·H weights per group (18 for H = 9)."""
+    for k, h in ((0, 9), (1, 0)):
+        with pytest.raises(hs.UserError):
+            hs.draw_reservoirs(generator(1), k, h)
+    small = hs.draw_reservoirs(generator(1), 1, 1)
+    assert (small.n_groups, small.hidden, small.genome_length) == (1, 1, 2)
+    assert hs.draw_reservoirs(generator(1), 3).genome_length == 54
+
+
+@pytest.mark.parametrize("w1, w2, word", [
+    (np.zeros((1, 9, 8)), np.zeros((1, 9, 9)), "w1"), (np.zeros((9, 9)), np.zeros((1, 9, 9)), "w1"),
+    (np.zeros((1, 9, 9)), np.zeros((1, 9, 8)), "w2"), (np.zeros((1, 9, 9)), np.zeros((2, 9, 9)), "w2"),
+    (np.full((1, 9, 9), np.nan), np.zeros((1, 9, 9)), "w1"), (np.zeros((1, 9, 9)), np.full((1, 9, 9), np.inf), "w2"),
+])
+def test_reservoirs_of_the_wrong_shape_or_not_finite_are_refused(w1, w2, word):
+    """§5: w1 (K, H, 9), w2 (K, H, H), finite."""
+    with pytest.raises(hs.UserError, match=word):
+        hs.Reservoirs(w1, w2)
+
+
+def test_genome_of_a_run_must_be_one_row_of_18k_finite_numbers():
+    """§5: x ∈ ℝ^{18K}, nothing else."""
+    res = hs.draw_reservoirs(generator(1), 2)
+    assert hs.split_genome(np.arange(36.0), res).shape == (2, 2, 9)
+    assert hs.split_genome(np.arange(36.0), res)[1, 0, 0] == 18.0 and hs.split_genome(np.arange(36.0), res)[0, 1, 0] == 9.0
+    for bad in (np.zeros((2, 18)), np.zeros(37)):
+        with pytest.raises(hs.UserError, match="36"):
+            hs.split_genome(bad, res)
+
+
+# ---------------------------------------------------------------- §6 the episode, §8.3–§8.4 regulator values
+
+
+def test_600_s_is_6000_control_periods_and_durations_must_be_whole_periods():
+    """§6: duration 600 s = 6000 control periods of 0.1 s; a duration between periods is refused."""
+    assert hs.Task().n_steps == 6000 and hs.Task(duration=0.1).n_steps == 1
+    assert hs.Task(duration=0.3).n_steps == 3  # 0.3 / 0.1 is 2.9999999999999996 in floats
+    for bad in (0.0, -1.0, 0.05, 0.15, float("inf")):
+        with pytest.raises(hs.UserError, match="duration"):
+            hs.Task(duration=bad)
+
+
+def test_the_papers_task_is_20_robots_10_10_at_r_dist_1():
+    """§5, §6: N = 20, counts 10:10, r_dist 1.0, 600 s in `circle`; r_dist 0 is valid, below it not."""
+    t = hs.Task()
+    assert (t.arena_name, t.n_robots, t.counts, t.r_dist, t.duration, t.n_groups) == ("circle", 20, (10, 10), 1.0, 600.0, 2)
+    assert hs.Task(r_dist=0.0).r_dist == 0.0
+    with pytest.raises(hs.UserError, match="r_dist"):
+        hs.Task(r_dist=-1e-12)
+
+
+def test_counts_are_split_evenly_larger_groups_first():
+    """§5: 20 robots → 10:10; 7 robots in 3 groups → 3:2:2; '15,5' parses to (15, 5)."""
+    from hetswarm.model.task import even_counts, parse_counts
+
+    assert even_counts(20) == (10, 10) and even_counts(7, 3) == (3, 2, 2) and even_counts(5, 1) == (5,)
+    assert even_counts(21, 2) == (11, 10)
+    assert parse_counts("15,5") == (15, 5) and parse_counts("20") == (20,)
+    with pytest.raises(hs.UserError):
+        parse_counts("10;10")
+
+
+def test_regulator_thresholds_must_decrease_strictly_and_p_green_lie_in_0_1():
+    """§8.3: thresholds cut the light range in decreasing order, one more P_green than thresholds, each in [0, 1]."""
+    assert hs.Regulator((200.0, 100.0), (0.0, 1.0, 0.5)).p_green == (0.0, 1.0, 0.5)
+    assert hs.Regulator((), (0.3,)).probability([0.0, 255.0]).tolist() == [0.3, 0.3]
+    for thresholds, p_green in (((100.0, 100.0), (1.0, 0.5, 0.0)), ((100.0, 200.0), (1.0, 0.5, 0.0)),
+                                ((100.0,), (1.0, 0.5, 0.0)), ((100.0,), (1.0,)), ((100.0,), (1.0, 1.0000001)),
+                                ((100.0,), (-1e-9, 0.5)), ((float("nan"),), (1.0, 0.5))):
+        with pytest.raises(hs.UserError):
+            hs.Regulator(thresholds, p_green)
+
+
+def test_regulator_period_must_be_positive_and_a_whole_number_of_control_periods():
+    """§8.4: the period is > 0 s and a multiple of the 0.1 s control period; `with_period` keeps the bands."""
+    for bad in (0.0, -5.0, float("inf")):
+        with pytest.raises(hs.UserError, match="period"):
+            hs.Regulator((100.0,), (1.0, 0.0), period=bad)
+    for bad in (0.05, 0.25):
+        with pytest.raises(hs.UserError, match="multiple"):
+            hs.Regulator((100.0,), (1.0, 0.0), period=bad).period_steps(0.1)
+    assert hs.Regulator((100.0,), (1.0, 0.0), period=0.3).period_steps(0.1) == 3
+    reg = hs.regulator_preset("paper").with_period(30.0)
+    assert (reg.thresholds, reg.p_green, reg.period) == ((229.0, 76.0), (1.0, 0.75, 0.5), 30.0)
+    with pytest.raises(hs.UserError, match="paper"):
+        hs.regulator_preset("nope")
