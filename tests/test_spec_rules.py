@@ -82,12 +82,15 @@ def test_the_source_is_the_brightest_cell_centre():
 
 
 def test_source_ties_go_to_the_cell_nearest_the_arena_centre():
-    """§2: a flat field's source is the centre-most of its brightest cells."""
+    """§2: a flat field's source is the centre-most of its brightest cells (x along columns, y along rows)."""
     a = hs.arena_from_array(np.full((5, 5), 100.0), 5.0)
     assert a.source.tolist() == [2.5, 2.5]
     grid = np.zeros((4, 6))
     grid[0, 0] = grid[3, 5] = grid[1, 2] = 50.0
     assert hs.arena_from_array(grid, 6.0).source.tolist() == [2.5, 1.5]
+    wide = np.zeros((2, 8))  # centre (4, 1): the cell at x = 5.5 is nearer than the one at x = 1.5
+    wide[0, 1] = wide[0, 5] = 9.0
+    assert hs.arena_from_array(wide, 8.0).source.tolist() == [5.5, 0.5]
 
 
 # ---------------------------------------------------------------- §2 spawn centres
@@ -95,7 +98,50 @@ def test_source_ties_go_to_the_cell_nearest_the_arena_centre():
 
 def _centres(name, r_dist, n=4000, seed=0):
     rng = generator(seed, 99)
-    return np.array([hs.arena(name).spawn_centre(rng, r_dist) for _ in range(n)])
+    ps = np.array([hs.arena(name).spawn_centre(rng, r_dist) for _ in range(n)])
+    assert ps.shape == (n, 2)
+    return ps
+
+
+def test_spawn_centres_are_the_spec_formulas_of_the_generators_next_draws():
+    """§2: circle p0 = C + 12·r_dist·(cos α, sin α) with α = U[0, 2π); edge p0 = (15 + 24·r_dist·(U − 0.5), 27);
+    banana p0 = U([15, 27]²): each from the episode generator's next draws, in that order."""
+    for r_dist in (0.3, 1.0):
+        twin = generator(5, 1)
+        alpha = twin.uniform(0.0, 2 * math.pi)
+        p0 = hs.arena("circle").spawn_centre(generator(5, 1), r_dist)
+        assert p0.tolist() == [15.0 + 12.0 * r_dist * math.cos(alpha), 15.0 + 12.0 * r_dist * math.sin(alpha)]
+        for name in ("linear", "bimodal"):
+            u = generator(5, 2).random()
+            assert hs.arena(name).spawn_centre(generator(5, 2), r_dist).tolist() == [15.0 + 24.0 * r_dist * (u - 0.5), 27.0]
+    assert hs.arena("banana").spawn_centre(generator(5, 3), 0.7).tolist() == generator(5, 3).uniform(15.0, 27.0, 2).tolist()
+    grid = np.zeros((10, 10))
+    grid[2, 3] = 1.0
+    user = hs.arena_from_array(grid, 20.0)  # source (7, 5), radius 0.4 · 20 m
+    alpha = generator(5, 4).uniform(0.0, 2 * math.pi)
+    assert user.spawn_centre(generator(5, 4), 0.5).tolist() == [7.0 + 4.0 * math.cos(alpha), 5.0 + 4.0 * math.sin(alpha)]
+
+
+def test_a_seed_spawns_the_same_swarm_in_every_version():
+    """§9: the same seed gives the same spawn, here and in any later version of the code: every number the
+    project has published depends on it. A deliberate change to the draws must update these values."""
+    pos, heads = spawn(hs.arena("circle"), 20, 1.0, generator(2026))
+    assert pos[[0, 7, 19]].tolist() == [[20.60164553896246, 25.725291230297238], [19.61428507714291, 26.048484553272445],
+                                        [18.961672891945614, 26.74064721701073]]
+    assert heads[[0, 19]].tolist() == [2.516141428081863, -2.9798971862521735]
+    pos, heads = spawn(hs.arena("banana"), 50, 1.0, generator(2026, 1))
+    assert pos[[0, 49]].tolist() == [[25.147194754316217, 19.023587588491502], [22.119105876877924, 16.337380573368332]]
+    assert heads[49] == 0.9545824669863212
+
+
+def test_spawn_draws_positions_then_headings():
+    """§2: robots first (each ≥ 0.4 m from those before), then headings U[0, 2π), stored wrapped."""
+    circle = hs.arena("circle")
+    pos, heads = spawn(circle, 5, 0.5, generator(6))
+    twin = generator(6)
+    p0 = circle.spawn_centre(twin, 0.5)
+    assert np.array_equal(pos, place_robots(twin, p0, 5))
+    assert np.array_equal(heads, wrap(twin.uniform(0.0, 2 * math.pi, 5)))
 
 
 def test_banana_spawn_centre_is_uniform_on_15_27_squared():
@@ -476,6 +522,26 @@ def test_built_in_arenas_are_built_once():
     assert hs.arena("bimodal") is a and hs.arena(a) is a and not a.grid.flags.writeable
 
 
+def test_arenas_are_frozen_read_only_and_compare_by_identity():
+    """§2: an arena never changes once made; tasks holding one compare and hash (a grid has no truth value)."""
+    import dataclasses
+
+    user = hs.arena_from_array(np.ones((3, 3)), 3.0)
+    assert not user.grid.flags.writeable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        user.cell = 2.0
+    twin = hs.arena_from_array(np.ones((3, 3)), 3.0)
+    assert user == user and user != twin and len({user, twin}) == 2
+    assert hs.Task(arena=user) == hs.Task(arena=user) and hash(hs.Task(arena=user)) == hash(hs.Task(arena=user))
+
+
+def test_a_field_file_holding_pickled_objects_is_refused(tmp_path):
+    """No pickle: a .npy of Python objects is not loaded, even if the objects are numbers."""
+    np.save(tmp_path / "objects.npy", np.array([[1.0, 2.0]], dtype=object), allow_pickle=True)
+    with pytest.raises(hs.UserError, match="cannot read"):
+        hs.arena_from_file(tmp_path / "objects.npy", 2.0)
+
+
 @pytest.mark.parametrize("name, value", [("radius", 0.0), ("axle", -0.1), ("wheel_max", 0.0), ("control_dt", 0.0),
                                          ("sense_range", 0.0), ("substeps", 0), ("substeps", 1.5),
                                          ("speed_scale", float("inf")), ("turn_scale", float("nan"))])
@@ -532,6 +598,25 @@ def test_600_s_is_6000_control_periods_and_durations_must_be_whole_periods():
     for bad in (0.0, -1.0, 0.05, 0.15, float("inf")):
         with pytest.raises(hs.UserError, match="duration"):
             hs.Task(duration=bad)
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    (dict(n_robots=0, counts=(0,)), "positive"), (dict(n_robots=2.5, counts=(2,)), "positive"),
+    (dict(n_robots=2, counts=()), "at least one"), (dict(n_robots=2, counts=(3, -1)), "≥ 0"),
+    (dict(n_robots=2, counts=(1, 2)), "sum"), (dict(r_dist=float("nan")), "r_dist"),
+])
+def test_a_task_needs_a_positive_swarm_split_into_non_negative_groups(kwargs, word):
+    """§5, §6: N ≥ 1 robots, K ≥ 1 groups whose counts (each ≥ 0) add up to N; r_dist ≥ 0."""
+    with pytest.raises(hs.UserError, match=word):
+        hs.Task(**kwargs)
+
+
+def test_a_task_names_its_arena_and_lists_each_robots_group():
+    """§5: group k holds robots n_1 + … + n_{k−1} onward; the task knows its arena by name or by object."""
+    user = hs.arena_from_array(np.ones((2, 2)), 30.0, name="mine")
+    t = hs.Task(arena=user, n_robots=3, counts=(0, 3))
+    assert t.arena_name == "mine" and t.field is user and t.n_groups == 2 and t.groups.tolist() == [1, 1, 1]
+    assert hs.Task(arena="linear").field is hs.arena("linear") and hs.Task(arena="linear").arena_name == "linear"
 
 
 def test_the_papers_task_is_20_robots_10_10_at_r_dist_1():
