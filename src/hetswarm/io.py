@@ -25,9 +25,10 @@ def _os_reason(exc: OSError) -> str:
 
 
 def writable_dir(path) -> Path:
-    """Check, without writing, that `path` is or can be made a directory; UserError naming it otherwise.
+    """Check, leaving nothing behind, that `path` is or can be made a directory; UserError otherwise.
 
-    The nearest existing ancestor must be a writable directory (so `mkdir -p` would work there).
+    The nearest existing ancestor must be a directory where a folder can be made (so `mkdir -p`
+    would work there): probed by making and removing an empty one.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -39,8 +40,10 @@ def writable_dir(path) -> Path:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise UserError(f"cannot create directory {str(path)!r}: {str(probe)!r} is a file")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise UserError(f"cannot write to {str(path)!r}: directory {str(probe)!r} is not writable")
+    try:  # the real test, as root too (os.access says yes to root even on /proc or a read-only mount)
+        os.rmdir(tempfile.mkdtemp(dir=probe, prefix=".hetswarm-probe-"))
+    except OSError as exc:
+        raise UserError(f"cannot write to {str(path)!r}: directory {str(probe)!r}: {_os_reason(exc)}") from None
     return path
 
 
