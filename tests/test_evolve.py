@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hetswarm import UserError, run_batch
+from hetswarm import UserError, integrity, run_batch
 from hetswarm.cli import main
 from hetswarm.config import load_config
 from hetswarm.controller import SavedController
@@ -45,6 +45,21 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 def history(out: Path, run: int = 0) -> dict[str, np.ndarray]:
     return load_npz(rundir.run_path(out, run) / rundir.HISTORY)
+
+
+def rerecord(out: Path) -> None:
+    """Record the files as they are now (what `hetswarm check --accept` does), so that a test of the
+    content checks behind the checksums (issue 8) reaches them."""
+    integrity.accept(out, rundir.ROOT_FILES)
+    for run in sorted((out / "runs").glob("run_*")):
+        integrity.accept(run, rundir.RUN_FILES)
+
+
+def started(out: Path, config) -> None:
+    """A run directory whose run 0 is checkpointed with no generation finished."""
+    rundir.create_out_dir(out, config)
+    res = rundir.run_reservoirs(config, 0)
+    rundir.checkpoint(rundir.start_run(out, config, 0, res), config, res, rundir.History.empty(config), 0)
 
 
 class CountingEvaluator(LocalEvaluator):
@@ -206,7 +221,7 @@ def test_overall_best_is_the_highest_median_over_runs_and_generations(finished):
 
 def test_finished_best_refuses_a_directory_without_a_finished_run(tmp_path):
     config = tiny()
-    rundir.create_out_dir(tmp_path / "x", config)
+    started(tmp_path / "x", config)
     with pytest.raises(UserError, match="no run in .* has finished"):
         finished_best(tmp_path / "x")
     with pytest.raises(UserError, match="not a run directory"):
@@ -222,6 +237,7 @@ def cut_back(out: Path, config, run: int, generations: int) -> None:
     save_npz(folder / "history.npz", compressed=False, **{k: v[:generations] for k, v in h.items()})
     write_json(folder / "status.json", {"generations_done": generations, "generations": 3, "finished": False})
     (out / "best.json").unlink(missing_ok=True)
+    rerecord(out)
 
 
 def test_resume_ends_bit_identical_to_the_uninterrupted_run(finished, tmp_path):
@@ -276,6 +292,7 @@ def test_a_damaged_history_is_reported_not_restarted(tmp_path, damage, match):
     run_experiment(config, out, quiet=True)
     write_json(rundir.run_path(out, 0) / "status.json", {"generations_done": 2, "generations": 3, "finished": False})
     damage(rundir.run_path(out, 0) / "history.npz")
+    rerecord(out)
     before = snapshot(out)
     with pytest.raises(UserError, match=match):
         run_experiment(config, out, quiet=True)
@@ -293,6 +310,7 @@ def test_a_record_that_does_not_replay_is_refused(tmp_path):
     h = history(out)
     h["genomes"][1, 0, 0] += 1e-12
     save_npz(rundir.run_path(out, 0) / "history.npz", **h)
+    rerecord(out)
     with pytest.raises(UserError, match="replaying generation 1 gives other genomes"):
         run_experiment(config, out, quiet=True)
 
@@ -397,7 +415,7 @@ def test_dask_spec_parsing():
 
 
 def test_evolution_figure_needs_a_generation(tmp_path):
-    rundir.create_out_dir(tmp_path / "e", tiny())
+    started(tmp_path / "e", tiny())
     with pytest.raises(UserError, match="no generation recorded yet"):
         from hetswarm.report.evolution_figure import plot_evolution
 

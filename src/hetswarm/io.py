@@ -90,8 +90,25 @@ def write_text(path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
+def json_bytes(obj) -> bytes:
+    """The exact bytes `write_json` writes for `obj` (so they can be hashed before writing)."""
+    return (json.dumps(obj, indent=2, allow_nan=True) + "\n").encode("utf-8")
+
+
 def write_json(path, obj) -> None:
-    write_text(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+    write_bytes(path, json_bytes(obj))
+
+
+def npz_bytes(compressed: bool = True, **arrays) -> bytes:
+    """The bytes of an .npz archive of `arrays`, built in memory; object arrays are refused (no pickle)."""
+    import io as _io
+
+    for name, value in arrays.items():
+        if np.asarray(value).dtype == object:
+            raise TypeError(f"array {name!r} has dtype object; only plain arrays are saved")
+    buf = _io.BytesIO()
+    (np.savez_compressed if compressed else np.savez)(buf, **arrays)
+    return buf.getvalue()
 
 
 def save_npz(path, compressed: bool = True, **arrays) -> None:

@@ -4,10 +4,17 @@ DIR/config.toml, DIR/best.json, DIR/runs/run_RRR/{reservoirs.npz, history.npz, p
 best.json, status.json}. history.npz is the one source of truth: the other files of a run are
 derived from it and rewritten after every generation, so after each generation (and after a
 crash anywhere) the directory is a valid checkpoint. Every write is atomic (hetswarm.io).
+
+Integrity (issue 8): DIR/checksums.json lists config.toml and best.json, and each run folder's own
+checksums.json lists that run's files (so concurrent runs never write the same manifest); both are
+updated two-phase with every checkpoint (hetswarm.integrity). Resuming verifies them first.
+Nothing is written before the first generation is done: a command that fails before then leaves at
+most empty folders and the lock file, which a later, corrected command treats as a fresh directory.
 """
 
 from __future__ import annotations
 
+import threading
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +24,8 @@ import numpy as np
 from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.io import load_npz, read_json, save_npz, write_json, write_text
+from hetswarm import integrity
+from hetswarm.io import json_bytes, load_npz, npz_bytes, read_json
 from hetswarm.model.controllers import Reservoirs, draw_reservoirs
 from hetswarm.seeds import generator
 
@@ -27,6 +35,9 @@ CONFIG, BEST, RUNS, LOCK = "config.toml", "best.json", "runs", ".lock"
 HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progress.csv", "status.json"
 HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")
 RESTART_HINT = "move the run's folder away to start that run over"
+ROOT_FILES = (CONFIG, BEST)  # listed in DIR/checksums.json
+RUN_FILES = (RESERVOIRS, HISTORY, PROGRESS, BEST, STATUS)  # listed in DIR/runs/run_RRR/checksums.json
+_root_lock = threading.Lock()  # runs under Dask checkpoint from threads; the first one writes config.toml
 
 
 def run_path(out_dir: Path, run: int) -> Path:
@@ -95,15 +106,15 @@ def load_history(path: Path, config: ExperimentConfig) -> History:
     return check_history(data, config, str(path))
 
 
-def save_history(path: Path, history: History) -> None:
+def history_bytes(history: History) -> bytes:
     # uncompressed: rewritten every generation, and at paper scale under 1 MB (speed, §7 note)
-    save_npz(path, compressed=False, genomes=history.genomes, fitness_reps=history.fitness_reps, fitness=history.fitness)
+    return npz_bytes(compressed=False, genomes=history.genomes, fitness_reps=history.fitness_reps, fitness=history.fitness)
 
 
 def genotype_sd(genomes: np.ndarray, n_groups: int) -> np.ndarray:
     """(G, K + 1): mean over coordinates of the population's sd, per group's block and overall (§7)."""
     sd = genomes.std(axis=1)  # (G, L): sd over the λ candidates
-    blocks = sd.reshape(sd.shape[0], n_groups, -1).mean(axis=2)
+    blocks = sd.reshape(sd.shape[0], n_groups, sd.shape[1] // n_groups).mean(axis=2)
     return np.column_stack([blocks, sd.mean(axis=1)])
 
 
@@ -135,13 +146,25 @@ def controller_of(config: ExperimentConfig, reservoirs: Reservoirs, history: His
 
 
 def checkpoint(run_dir: Path, config: ExperimentConfig, reservoirs: Reservoirs, history: History, run: int) -> None:
-    """Write the history first (the truth), then what derives from it."""
-    save_history(run_dir / HISTORY, history)
-    write_text(run_dir / PROGRESS, progress_table(history, config.controller.n_groups))
+    """Write the history first (the truth), then what derives from it; each run's manifest with them.
+
+    The first checkpoint of the directory also writes DIR/config.toml, and of a run its reservoirs.
+    """
+    run_dir = Path(run_dir)
+    out_dir = run_dir.parent.parent
+    with _root_lock:
+        if not (out_dir / CONFIG).exists():
+            integrity.write_file(out_dir, CONFIG, config.to_toml().encode("utf-8"))
+    items = {}
+    if not (run_dir / RESERVOIRS).exists():
+        items[RESERVOIRS] = npz_bytes(w1=reservoirs.w1, w2=reservoirs.w2)  # as Reservoirs.save writes them
+    items[HISTORY] = history_bytes(history)
+    items[PROGRESS] = progress_table(history, config.controller.n_groups).encode("utf-8")
     if history.generations:
-        controller_of(config, reservoirs, history, run).save(run_dir / BEST)
+        items[BEST] = json_bytes(controller_of(config, reservoirs, history, run).to_json())
     done, total = history.generations, config.optimiser.generations
-    write_json(run_dir / STATUS, {"generations_done": done, "generations": total, "finished": done == total})
+    items[STATUS] = json_bytes({"generations_done": done, "generations": total, "finished": done == total})
+    integrity.write_files(run_dir, items)
 
 
 def run_reservoirs(config: ExperimentConfig, run: int) -> Reservoirs:
@@ -156,6 +179,7 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservo
     history = History.empty(config)
     if not run_dir.exists():
         return reservoirs, history
+    integrity.require_intact(run_dir, RUN_FILES, top=out_dir)  # issue 8: what is read is what hetswarm wrote
     res_file, hist_file = run_dir / RESERVOIRS, run_dir / HISTORY
     if res_file.exists():
         try:
@@ -179,11 +203,44 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservo
 def start_run(out_dir: Path, config: ExperimentConfig, run: int, reservoirs: Reservoirs) -> Path:
     run_dir = run_path(out_dir, run)
     run_dir.mkdir(parents=True, exist_ok=True)
-    for stale in run_dir.glob(".*.tmp"):  # half-written temp files of a killed process (never the real files)
-        stale.unlink(missing_ok=True)
-    if not (run_dir / RESERVOIRS).exists():
-        reservoirs.save(run_dir / RESERVOIRS)
-    return run_dir
+    integrity.sweep_temp(run_dir)  # half-written temp files of a killed process (never the real files)
+    return run_dir  # the reservoirs are written with the first checkpoint (nothing before work is done)
+
+
+def _leftovers_only(out_dir: Path) -> bool:
+    """True if `out_dir` holds only what a command that failed before its first generation leaves:
+    the lock file, temp files, and empty run folders."""
+    for entry in out_dir.iterdir():  # (a checksums.json with only pending entries was verified before)
+        if entry.name in (LOCK, integrity.FILE) or (entry.name.startswith(".") and entry.name.endswith(".tmp")):
+            continue
+        if entry.name == RUNS and entry.is_dir():
+            for run in entry.iterdir():
+                if not (run.is_dir() and run.name.startswith("run_")):
+                    return False
+                if any(not (f.name == integrity.FILE or f.name.startswith(".") and f.name.endswith(".tmp"))
+                       for f in run.iterdir()):
+                    return False
+            continue
+        return False
+    return True
+
+
+def has_work(out_dir: Path) -> bool:
+    """Whether any run of the directory has written a file of its own (its first checkpoint)."""
+    runs = Path(out_dir) / RUNS
+    return runs.is_dir() and any((run / name).exists() for run in runs.glob("run_*") for name in RUN_FILES)
+
+
+def integrity_scopes(out_dir: Path) -> list[tuple[Path, tuple[str, ...]]]:
+    """The run directory's checksum lists (hetswarm.integrity): its root, then each run folder."""
+    out_dir = Path(out_dir)
+    runs = sorted(p for p in (out_dir / RUNS).glob("run_*") if p.is_dir()) if (out_dir / RUNS).is_dir() else []
+    return [(out_dir, ROOT_FILES)] + [(run, RUN_FILES) for run in runs]
+
+
+def verify_run_dir(out_dir: Path) -> None:
+    """Refuse (one line) a run directory any of whose recorded files was changed, truncated or removed."""
+    integrity.require(integrity_scopes(out_dir), out_dir)
 
 
 def check_out_dir(out_dir: Path, config: ExperimentConfig) -> bool:
@@ -197,12 +254,16 @@ def check_out_dir(out_dir: Path, config: ExperimentConfig) -> bool:
     if not out_dir.exists():
         return False
     cfg = out_dir / CONFIG
+    if (out_dir / integrity.FILE).exists() or cfg.exists():
+        verify_run_dir(out_dir)  # issue 8: a resume reads only what hetswarm wrote (every run, before any runs)
     if not cfg.is_file():
-        if any(out_dir.iterdir()):
+        if not _leftovers_only(out_dir):
             raise UserError(f"output directory {str(out_dir)!r} is not empty and holds no {CONFIG}: not a hetswarm run directory")
         return False
     old = saved_config(out_dir)
     diff = differences(old, config)
+    if diff and not has_work(out_dir):
+        return False  # a start killed in its first checkpoint: no run recorded anything, the new config is taken
     if diff:
         raise UserError(
             f"{str(out_dir)!r} was made with another config ({'; '.join(diff)}); "
@@ -224,10 +285,12 @@ def saved_config(out_dir: Path) -> ExperimentConfig:
 
 
 def create_out_dir(out_dir: Path, config: ExperimentConfig) -> None:
+    """DIR and DIR/runs; config.toml comes with the first checkpoint (a failed start leaves no file)."""
     out_dir = Path(out_dir)
     (out_dir / RUNS).mkdir(parents=True, exist_ok=True)
-    if not (out_dir / CONFIG).exists():
-        write_text(out_dir / CONFIG, config.to_toml())
+    integrity.sweep_temp(out_dir)
+    if (out_dir / CONFIG).is_file() and not has_work(out_dir) and differences(saved_config(out_dir), config):
+        integrity.write_file(out_dir, CONFIG, config.to_toml().encode("utf-8"))  # no run used the old one
 
 
 def lock(out_dir: Path):
@@ -260,13 +323,16 @@ def write_overall_best(out_dir: Path, config: ExperimentConfig) -> SavedControll
         if best is None or ctrl.fitness > best.fitness:
             best = ctrl
     if best is not None:
-        best.save(Path(out_dir) / BEST)
+        data = json_bytes(best.to_json())
+        if not (Path(out_dir) / BEST).is_file() or (Path(out_dir) / BEST).read_bytes() != data:
+            integrity.write_file(out_dir, BEST, data)
     return best
 
 
 def finished_best(out_dir) -> SavedController:
     """The overall best controller of a run directory (DIR/best.json); UserError if no run has finished."""
     out_dir = Path(out_dir)
+    verify_run_dir(out_dir)
     config = saved_config(out_dir)
     if not finished_runs(out_dir, config):
         raise UserError(f"no run in {str(out_dir)!r} has finished yet; run `hetswarm evolve` on it to finish one")

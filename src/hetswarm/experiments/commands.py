@@ -1,4 +1,4 @@
-"""`hetswarm validate`, `hetswarm report` and `hetswarm reproduce` (SPEC §8, issue 4)."""
+"""`hetswarm validate`, `report`, `reproduce` (SPEC §8, issue 4) and `check` (issue 8)."""
 
 from __future__ import annotations
 
@@ -65,11 +65,19 @@ def reproduce(
     from hetswarm.experiments.validate import run_validation
     from hetswarm.report.report import write_report
 
+    from hetswarm.evolve.rundir import check_out_dir
+    from hetswarm.experiments.validate import check_resumable, check_settings
+
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     if not target.parent.is_dir():
         raise UserError(f"cannot write to {str(target)!r}: directory {str(target.parent)!r} does not exist")
     config = load_config(scale)
     vscale = validation_scale(scale)
+    # issue 8: every setting of every stage is checked before the evolution stage writes anything
+    training, label, reg = check_settings(config.task_dict(), target / "validation", reps=vscale.reps, seed=seed,
+                                          duration=vscale.duration)
+    check_out_dir(target, config)
+    check_resumable(target / "validation", training, vscale.reps, seed, label, reg)
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
     typer.echo(f"[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations) → {target}")
@@ -84,7 +92,83 @@ def reproduce(
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {page}")
 
 
+def _scopes(directory: Path) -> list:
+    """(folder, files) for every checksum list a directory has or should have: the run directory's
+    root, each run, each validation inside (or the validation directory itself); `files()` lists
+    the files hetswarm writes there (what --accept records)."""
+    from hetswarm import integrity
+    from hetswarm.evolve import rundir
+    from hetswarm.experiments.validate import MANIFEST
+
+    if not directory.is_dir():
+        raise UserError(f"{str(directory)!r} is not a directory")
+
+    def named(root: Path, names):
+        return lambda: [n for n in names if (root / n).is_file()]
+
+    def everything(root: Path):
+        return lambda: sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()
+                              and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp")))
+
+    found = []
+    if (directory / MANIFEST).is_file():
+        found.append((directory, everything(directory)))
+    elif (directory / rundir.CONFIG).exists() or (directory / rundir.RUNS).is_dir() or (directory / integrity.FILE).exists():
+        found.append((directory, named(directory, rundir.ROOT_FILES)))
+        for run in sorted((directory / rundir.RUNS).glob("run_*")):
+            if run.is_dir():
+                found.append((run, named(run, rundir.RUN_FILES)))
+        for child in sorted(directory.iterdir()):
+            if child.is_dir() and (child / MANIFEST).is_file():
+                found.append((child, everything(child)))
+    if not found:
+        raise UserError(f"{str(directory)!r} is not a hetswarm run or validation directory "
+                        f"(it has no {rundir.CONFIG}, {rundir.RUNS}/ or {MANIFEST})")
+    known = {root.resolve() for root, _ in found}
+    for extra in sorted(directory.rglob(integrity.FILE)):  # any other checksum list (e.g. a --out inside)
+        if extra.parent.resolve() not in known:
+            found.append((extra.parent, lambda root=extra.parent: integrity.listed(root)))
+    return found
+
+
+def check(
+    directory: Path = typer.Argument(..., help="A run directory (its runs and validations are checked too) or a validation directory."),
+    accept: bool = typer.Option(False, "--accept", help="Record the files as they are now (e.g. a directory made by an "
+                                                        "older hetswarm): you vouch that they are as hetswarm wrote them."),
+) -> None:
+    """Verify every file hetswarm wrote in DIR against its checksums; one line per problem, exit 2 if any."""
+    from hetswarm import integrity
+
+    found = _scopes(Path(directory))
+    if accept:
+        for root, files in found:
+            n = integrity.accept(root, files())
+            typer.echo(f"recorded {n} file{'s' if n != 1 else ''} of {root} as they are now")
+        return
+    problems, listed = [], 0
+    for root, files in found:
+        if not (root / integrity.FILE).exists():
+            present = files()
+            if present:
+                problems.append(f"{str(root)!r} has no {integrity.FILE}: its {len(present)} file(s) cannot be verified")
+            continue
+        problems += integrity.verify(root)
+        try:
+            listed += len(integrity.listed(root))
+        except UserError:
+            pass
+    for line in problems:
+        typer.echo(line)
+    if problems:
+        raise UserError(f"{len(problems)} problem{'s' if len(problems) != 1 else ''} in {str(directory)!r}; restore the "
+                        f"files named above, or if they are as they should be, `hetswarm check {directory} --accept` "
+                        "records them as they are now")
+    typer.echo(f"{directory}: intact ({listed} file{'s' if listed != 1 else ''} in {len(found)} checksum list"
+               f"{'s' if len(found) != 1 else ''})")
+
+
 def register(app: typer.Typer) -> None:
     app.command()(validate)
     app.command()(report)
     app.command()(reproduce)
+    app.command()(check)

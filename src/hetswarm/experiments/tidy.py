@@ -21,6 +21,9 @@ COLUMNS = (
 INTEGER = ("n_robots", "repetition")
 NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1",
            "order", "order_g0", "order_g1")
+UNIT = ("fitness", "order")  # §6: always defined, in [0, 1]
+GROUP_UNIT = ("fitness_g0", "fitness_g1", "order_g0", "order_g1")  # in [0, 1], NaN for an empty group
+MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
 
 
 def episode_rows(cond, duration: float, seeds, result) -> list[dict]:
@@ -45,32 +48,78 @@ def _cell(value) -> str:
     return str(value)
 
 
-def write_rows(path, rows: list[dict]) -> None:
-    """Write `rows` as a CSV with COLUMNS, atomically."""
+def rows_text(rows: list[dict]) -> str:
+    """The CSV text of `rows` with COLUMNS (what `write_rows` writes)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMNS)
     for row in rows:
         writer.writerow([_cell(row[c]) for c in COLUMNS])
-    write_text(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_rows(path, rows: list[dict]) -> None:
+    """Write `rows` as a CSV with COLUMNS, atomically."""
+    write_text(path, rows_text(rows))
 
 
 def read_rows(path) -> list[dict]:
-    """The rows of a tidy CSV (counts of robots and repetitions as int, metrics as float), or [] if there is no file."""
+    """The rows of a tidy CSV (counts of robots and repetitions as int, metrics as float), or [] if there is no file.
+
+    A damaged table (not UTF-8, truncated, a missing or non-numeric cell, a NaN or out-of-range
+    fitness or order) is one UserError naming the file, the line and the column: nothing is averaged around.
+    """
     path = Path(path)
     if not path.is_file():
         return []
-    with path.open(newline="", encoding="utf-8") as handle:
-        reader = csv.DictReader(handle)
-        if tuple(reader.fieldnames or ()) != COLUMNS:
-            raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {reader.fieldnames})")
-        rows = list(reader)
-    for row in rows:
-        for c in NUMERIC:
-            row[c] = float(row[c])
-        for c in INTEGER:
-            row[c] = int(row[c])
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    if "\0" in text:
+        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
+    if text and not text.endswith("\n"):
+        raise UserError(f"{str(path)!r} is truncated: its last line is incomplete")
+    try:
+        reader = csv.reader(io.StringIO(text, newline=""), strict=True)
+        lines = list(reader)
+    except csv.Error as exc:
+        raise UserError(f"{str(path)!r} is damaged: {exc}") from None
+    if not lines or tuple(lines[0]) != COLUMNS:
+        raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {lines[0] if lines else None})")
+    rows = []
+    for number, cells in enumerate(lines[1:], start=2):
+        if len(cells) != len(COLUMNS):
+            raise UserError(f"{str(path)!r} line {number} has {len(cells)} cells, not {len(COLUMNS)}: the table is damaged")
+        rows.append(_parse_row(dict(zip(COLUMNS, cells)), path, number))
     return rows
+
+
+def _parse_row(row: dict, path: Path, number: int) -> dict:
+    where = f"{str(path)!r} line {number}"
+    for c in COLUMNS:
+        if row[c] == "" and c != "regulator":  # the regulator of a fixed controller is empty
+            raise UserError(f"{where}: column {c!r} is empty")
+    for c in INTEGER:
+        try:
+            row[c] = int(row[c])
+        except ValueError:
+            raise UserError(f"{where}: column {c!r} is {row[c]!r}, not an integer") from None
+    for c in NUMERIC:
+        try:
+            value = float(row[c])
+        except ValueError:
+            raise UserError(f"{where}: column {c!r} is {row[c]!r}, not a number") from None
+        if math.isnan(value) and c not in MAY_BE_NAN:
+            raise UserError(f"{where}: column {c!r} is NaN, and it is always defined (§6)")
+        if math.isinf(value):
+            raise UserError(f"{where}: column {c!r} is infinite")
+        if (c in UNIT or c in GROUP_UNIT) and not math.isnan(value) and not 0.0 <= value <= 1.0:
+            raise UserError(f"{where}: {c} {value!r} is outside [0, 1] (§6)")
+        row[c] = value
+    return row
 
 
 def finished(rows: list[dict], cond, seeds) -> list[dict] | None:
@@ -93,11 +142,16 @@ def markdown_table(header: list[str], body: list[list[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_csv_table(path, header: list[str], body: list[list]) -> None:
-    """A summary table as CSV, atomically."""
+def csv_table_text(header: list[str], body: list[list]) -> str:
+    """A summary table as CSV text (what `write_csv_table` writes)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
     for row in body:
         writer.writerow([_cell(c) for c in row])
-    write_text(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def write_csv_table(path, header: list[str], body: list[list]) -> None:
+    """A summary table as CSV, atomically."""
+    write_text(path, csv_table_text(header, body))

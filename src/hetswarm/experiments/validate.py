@@ -1,4 +1,10 @@
-"""Run the validation experiments of SPEC §8 on a saved controller, resumably, into a directory."""
+"""Run the validation experiments of SPEC §8 on a saved controller, resumably, into a directory.
+
+Integrity (issue 8): every file hetswarm writes in the directory is listed in its checksums.json
+(hetswarm.integrity), and a resumed validation verifies them before it reads any. manifest.json holds
+the settings; a directory whose settings differ is refused only once it holds results (a command that
+failed before its first result does not block a corrected one).
+"""
 
 from __future__ import annotations
 
@@ -9,13 +15,14 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from hetswarm import integrity
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
-from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, resolve_regulator, save_regulator, training_thresholds
-from hetswarm.experiments.tidy import episode_rows, finished, markdown_table, read_rows, write_csv_table, write_rows
-from hetswarm.io import read_json, write_json, write_text
+from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, regulator_toml, resolve_regulator, training_thresholds
+from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, markdown_table, read_rows, rows_text
+from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
@@ -23,6 +30,53 @@ from hetswarm.seeds import seed_sequence
 MANIFEST = "manifest.json"
 VIDEO_FPS, VIDEO_SPEED, VIDEO_SIZE = 15, 20.0, 480  # the re-test video: 30 s of video for a 600 s episode
 SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator")
+UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
+
+
+def check_settings(task: dict, out_dir, *, reps=60, seed=0, duration=None, regulator: str = "derived"):
+    """Every validation setting checked, nothing written: (training, main label, main regulator).
+
+    `reproduce` calls it before its evolution stage (issue 8), `Validation` before its first write.
+    """
+    if isinstance(reps, bool) or int(reps) != reps or reps < 1:
+        raise UserError(f"--reps must be a positive integer, got {reps!r}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed!r}")
+    training = Training.from_task(task, duration)
+    Task(arena=training.arena, n_robots=training.n_robots, counts=training.counts,
+         duration=training.duration)  # a bad duration fails here, before anything is written
+    label, reg = resolve_regulator(regulator)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output {str(out)!r} exists and is not a directory")
+    writable_dir(out)
+    return training, label, reg
+
+
+def check_resumable(out_dir, training: Training, reps: int, seed: int, label: str, reg: Regulator | None) -> None:
+    """Refuse, before any work, a validation directory with results of other settings (the controller
+    aside: `reproduce` checks this before its evolution has chosen one)."""
+    out = Path(out_dir)
+    if not (out / MANIFEST).is_file():
+        return
+    integrity.require_intact(out, (MANIFEST,))
+    old = read_json(out / MANIFEST)
+    mine = {"seed": int(seed), "reps": int(reps), "duration": training.duration,
+            "regulator": {"label": label, **(_reg_dict(reg) if reg else {})}}
+    diff = [k for k in mine if not isinstance(old, dict) or old.get(k) != mine[k]]
+    if diff and result_files(out):
+        raise UserError(f"{str(out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
+                        "give the same settings to resume it, or another --out")
+
+
+def result_files(out_dir) -> list[str]:
+    """The result files of a validation directory (relative paths): what other settings must not be mixed with."""
+    out = Path(out_dir)
+    if not out.is_dir():
+        return []
+    return sorted(p.relative_to(out).as_posix() for p in out.rglob("*")
+                  if p.is_file() and p.relative_to(out).as_posix() not in UNTRACKED_WORK
+                  and not (p.name.startswith(".") and p.name.endswith(".tmp")))
 
 
 def load_controller(runs_dir, controller: str | Path | None = None) -> SavedController:
@@ -57,21 +111,13 @@ class Validation:
 
     def __init__(self, ctrl: SavedController, out_dir, *, reps: int = 60, seed: int = 0, duration: float | None = None,
                  regulator: str = "derived", echo: Callable[[str], None] = print):
-        if int(reps) != reps or reps < 1:
-            raise UserError(f"--reps must be a positive integer, got {reps!r}")
-        if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-            raise UserError(f"--seed must be a non-negative integer, got {seed!r}")
         if ctrl.reservoirs.n_groups != 2:
             raise UserError(f"the validation experiments need a 2-group controller; this one has {ctrl.reservoirs.n_groups} groups")
+        if not Path(out_dir).parent.is_dir():
+            raise UserError(f"cannot write to {str(out_dir)!r}: directory {str(Path(out_dir).parent)!r} does not exist")
+        self.training, self.main_label, self.main_reg = check_settings(
+            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator)
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
-        self.training = Training.from_task(ctrl.task, duration)
-        Task(arena=self.training.arena, n_robots=self.training.n_robots, counts=self.training.counts,
-             duration=self.training.duration)  # a bad duration fails here, before anything is written
-        self.main_label, self.main_reg = resolve_regulator(regulator)
-        if not self.out.parent.is_dir():
-            raise UserError(f"cannot write to {str(self.out)!r}: directory {str(self.out.parent)!r} does not exist")
-        if self.out.exists() and not self.out.is_dir():
-            raise UserError(f"output {str(self.out)!r} exists and is not a directory")
         self.settings = {
             "controller_sha256": controller_digest(ctrl), "seed": self.seed, "reps": self.reps,
             "duration": self.training.duration,
@@ -81,19 +127,24 @@ class Validation:
 
     # ---- settings and resume -------------------------------------------------------------
     def _check_manifest(self) -> None:
+        """Verify the directory's files (issue 8), then that its settings are ours, if it holds any result."""
+        integrity.require_intact(self.out, (MANIFEST,))
         path = self.out / MANIFEST
         if not path.exists():
             return
         old = read_json(path)
         diff = [k for k in SETTINGS if not isinstance(old, dict) or old.get(k) != self.settings[k]]
-        if diff:
+        if diff and result_files(self.out):
             raise UserError(f"{str(self.out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
                             "give the same settings to resume it, or another --out")
 
+    def write(self, rel: str, data: bytes) -> None:
+        """Write OUT/rel atomically and record it in OUT/checksums.json (two-phase, issue 8)."""
+        integrity.write_file(self.out, rel, data)
+
     def _write_manifest(self) -> None:
-        self.out.mkdir(exist_ok=True)
-        write_json(self.out / MANIFEST, {**self.settings, "training": vars(self.training) | {"counts": list(self.training.counts)},
-                                         "controller": {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}})
+        self.write(MANIFEST, json_bytes({**self.settings, "training": vars(self.training) | {"counts": list(self.training.counts)},
+                                         "controller": {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}}))
 
     def path(self, exp: str, name: str = "episodes.csv") -> Path:
         return self.out / exp / name
@@ -137,6 +188,8 @@ class Validation:
     def run(self, only: str | None = None) -> Path:
         names = with_needs(parse_only(only), self.has)
         added = [n for n in names if n not in parse_only(only)]
+        integrity.sweep_temp(self.out, recursive=True)  # what a killed validation left half-written
+        integrity.settle(self.out)
         self._write_manifest()
         if added:
             self.echo(f"also running {', '.join(added)}: needed by the experiments asked for and not done yet")
@@ -147,10 +200,12 @@ class Validation:
             getattr(self, f"_run_{name}", self._run_conditions)(name)
             timings[name] = round(time.perf_counter() - start, 2)
         old = read_json(self.out / "timings.json") if (self.out / "timings.json").is_file() else {}
-        write_json(self.out / "timings.json", {**(old if isinstance(old, dict) else {}), **timings})
+        self.write("timings.json", json_bytes({**(old if isinstance(old, dict) else {}), **timings}))
         from hetswarm.report.validation_figures import make_figures
 
-        for path in make_figures(self.out):
+        with integrity.writing(self.out, folder="figures"):
+            made = make_figures(self.out)
+        for path in made:
             self.echo(f"figure {path}")
         self.echo(f"validation results in {self.out}")
         return self.out
@@ -179,21 +234,25 @@ class Validation:
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
             result = run_batch(self._task(cond), self.ctrl.reservoirs, self.ctrl.genome, seeds, regulator=reg)
             done += episode_rows(cond, self.training.duration, seeds, result)
-            write_rows(self.path(exp), done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
+            self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
             self.echo(f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
                       f"({len(seeds)} episodes, {time.perf_counter() - start:.1f} s)")
-        write_rows(self.path(exp), done)
+        self._write_rows(exp, done)
         self._summarise(exp, getattr(summaries, exp)(done))
 
+    def _write_rows(self, exp: str, rows: list[dict]) -> None:
+        self.write(f"{exp}/episodes.csv", rows_text(rows).encode("utf-8"))
+
     def _summarise(self, exp: str, summary) -> None:
-        write_csv_table(self.path(exp, "summary.csv"), summary.header, summary.body)
-        write_text(self.path(exp, "summary.md"), f"# {EXPERIMENTS[exp].title} ({EXPERIMENTS[exp].section})\n\n{summary.markdown}")
+        md = f"# {EXPERIMENTS[exp].title} ({EXPERIMENTS[exp].section})\n\n{summary.markdown}"
+        integrity.write_files(self.out, {f"{exp}/summary.csv": csv_table_text(summary.header, summary.body).encode("utf-8"),
+                                         f"{exp}/summary.md": md.encode("utf-8")})
         for line in summary.markdown.splitlines():
             if line.startswith("|"):
                 self.echo("  " + line)
 
     def _run_retest(self, exp: str) -> None:
-        from hetswarm.sim.batch import run_batch, save_trace
+        from hetswarm.sim.batch import run_batch
 
         cond = EXPERIMENTS[exp].conditions(self.training, {})[0]
         seeds = self.seeds(cond)[:1]  # §8.1: one episode
@@ -202,9 +261,9 @@ class Validation:
         rows = finished(read_rows(self.path(exp)), cond, seeds)
         if rows is None or not trace_path.is_file():
             result = run_batch(self._task(cond), self.ctrl.reservoirs, self.ctrl.genome, seeds, trace=True)
-            save_trace(trace_path, result.trace)
+            self.write(f"{exp}/trace.npz", npz_bytes(**result.trace))  # as sim.batch.save_trace writes it
             rows = episode_rows(cond, self.training.duration, seeds, result)
-            write_rows(self.path(exp), rows)
+            self._write_rows(exp, rows)
             self.echo(f"  trace {trace_path}")
         else:
             self.echo("  done earlier, skipped")
@@ -217,7 +276,8 @@ class Validation:
             if write_replay is not None:
                 from hetswarm.sim.batch import load_trace
 
-                write_replay(load_trace(trace_path), replay)
+                with integrity.writing(self.out, [f"{exp}/replay.html"]):
+                    write_replay(load_trace(trace_path), replay)
                 self.echo(f"  replay {replay}")
         video = self.path(exp, "retest.mp4")
         if not video.is_file():
@@ -228,7 +288,8 @@ class Validation:
             if write_video is not None:  # §8.1: a video; 20× real time, 15 frames per second
                 from hetswarm.sim.batch import load_trace
 
-                write_video(load_trace(trace_path), video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
+                with integrity.writing(self.out, [f"{exp}/retest.mp4"]):
+                    write_video(load_trace(trace_path), video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
                 self.echo(f"  video {video}")
         self._summarise(exp, summaries.retest(rows))
 
@@ -240,8 +301,8 @@ class Validation:
         thresholds = training_thresholds(self.training.arena)
         reg, picks = derive_regulator(table["means"], table["counts"], thresholds)
         (self.out / exp).mkdir(exist_ok=True)
-        save_regulator(self.path(exp, "regulator.toml"), reg,
-                       f"derived from {self.path('ratios')} by the rule of SPEC §8.3 (seed {self.seed}, {self.reps} reps)")
+        comment = f"derived from {self.path('ratios')} by the rule of SPEC §8.3 (seed {self.seed}, {self.reps} reps)"
+        self.write(f"{exp}/regulator.toml", regulator_toml(reg, comment).encode("utf-8"))
         summary = regulator_summary(reg, picks, table["labels"])
         self._summarise(exp, summary)
 

@@ -1,4 +1,9 @@
-"""`report.md` and a self-contained `report.html` of a run directory: evolution + validation (SPEC §7, §8, §10)."""
+"""`report.md` and a self-contained `report.html` of a run directory: evolution + validation (SPEC §7, §8, §10).
+
+Before it reads anything, the report verifies the run directory and the validation directory against
+their checksums (issue 8); a file that is damaged anyway (e.g. accepted with `hetswarm check --accept`)
+is one UserError line naming it, never a number averaged around it.
+"""
 
 from __future__ import annotations
 
@@ -11,10 +16,51 @@ from pathlib import Path
 
 import numpy as np
 
+from hetswarm import integrity
 from hetswarm.errors import UserError
 from hetswarm.experiments.findings import findings
 from hetswarm.experiments.tidy import markdown_table
 from hetswarm.io import read_json, write_text
+
+PROGRESS_COLUMNS = ("generation", "best", "mean", "sd", "best_so_far")
+
+
+def read_text(path: Path) -> str:
+    """A text file hetswarm wrote, or one UserError line if it is not UTF-8 text."""
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    if "\0" in text:
+        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
+    return text
+
+
+def read_progress(path: Path) -> list[dict[str, float]]:
+    """progress.csv as numbers; a truncated, binary or non-numeric table is one UserError line."""
+    text = read_text(path)
+    if text and not text.endswith("\n"):
+        raise UserError(f"{str(path)!r} is truncated: its last line is incomplete")
+    try:
+        lines = list(csv.reader(text.splitlines(), strict=True))
+    except csv.Error as exc:
+        raise UserError(f"{str(path)!r} is damaged: {exc}") from None
+    if not lines or tuple(lines[0][:len(PROGRESS_COLUMNS)]) != PROGRESS_COLUMNS:
+        raise UserError(f"{str(path)!r} is not a hetswarm progress table (columns {lines[0] if lines else None})")
+    rows = []
+    for number, cells in enumerate(lines[1:], start=2):
+        if len(cells) != len(lines[0]):
+            raise UserError(f"{str(path)!r} line {number} has {len(cells)} cells, not {len(lines[0])}: the table is damaged")
+        try:
+            row = {k: float(v) for k, v in zip(lines[0], cells)}
+        except ValueError:
+            raise UserError(f"{str(path)!r} line {number} holds a value that is not a number") from None
+        if not all(np.isfinite(list(row.values()))) or not 0.0 <= row["best"] <= 1.0 or not 0.0 <= row["best_so_far"] <= 1.0:
+            raise UserError(f"{str(path)!r} line {number} holds a NaN, infinite or out-of-range fitness")
+        rows.append(row)
+    return rows
 
 TITLE = "Emergence of specialized Collective Behaviors in Evolving Heterogeneous Swarms — reproduction report"
 
@@ -23,8 +69,7 @@ def evolution_numbers(runs_dir: Path) -> dict | None:
     """Per run, from progress.csv: best of generation 0, final best-so-far, and when 90 % of it was reached."""
     out = {}
     for path in sorted((runs_dir / "runs").glob("run_*/progress.csv")):
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = list(csv.DictReader(handle))
+        rows = read_progress(path)
         if not rows:
             continue
         best = np.array([float(r["best_so_far"]) for r in rows])
@@ -57,7 +102,7 @@ def _section(title: str, body: str) -> str:
 
 def _table_md(path: Path) -> str:
     """A summary.md without its heading line."""
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     return "\n".join(line for line in text.splitlines() if not line.startswith("# ")).strip() + "\n"
 
 
@@ -94,25 +139,32 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
 def _configuration(runs_dir: Path, val: Path) -> str:
     body = ""
     manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
-    if isinstance(manifest, dict) and manifest:
+    if not isinstance(manifest, dict) or not all(isinstance(manifest.get(k, {}), dict) for k in ("controller", "training", "regulator")):
+        raise UserError(f"{str(val / 'manifest.json')!r} is damaged: not the settings hetswarm writes")
+    if manifest:
         c = manifest.get("controller", {})
         t = manifest.get("training", {})
         fit = c.get("fitness")
         fit = f", training fitness {fit:.4f} (median of its episodes)" if isinstance(fit, (int, float)) and fit == fit else ""
         where = (f"run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}"
-                 if c.get("run", -1) >= 0 else "a controller file, not from a recorded run")
+                 if isinstance(c.get("run"), int) and c.get("run") >= 0 else "a controller file, not from a recorded run")
         body += (f"- Controller validated: {where}{fit}\n"
                  f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
                  f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
                  f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
                  f"main regulator `{manifest.get('regulator', {}).get('label')}`\n")
     timings = read_json(val / "timings.json") if (val / "timings.json").is_file() else {}
-    if isinstance(timings, dict) and timings:
+    if not isinstance(timings, dict) or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in timings.values()):
+        raise UserError(f"{str(val / 'timings.json')!r} is damaged: not a table of seconds per experiment")
+    if timings:
         body += f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — " + \
                 ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()) + "\n"
     cfg = runs_dir / "config.toml"
     if cfg.is_file():
-        body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{cfg.read_text(encoding='utf-8').strip()}\n```\n"
+        from hetswarm.evolve.rundir import saved_config
+
+        saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
+        body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
 
 
@@ -152,7 +204,10 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
             continue
         body = _table_md(path)
         if exp == "regulator" and (val / "regulator" / "regulator.toml").is_file():
-            body += f"\n```toml\n{(val / 'regulator' / 'regulator.toml').read_text(encoding='utf-8').strip()}\n```\n"
+            from hetswarm.experiments.regulator import load_regulator
+
+            load_regulator(val / "regulator" / "regulator.toml")  # a damaged regulator is one error line
+            body += f"\n```toml\n{read_text(val / 'regulator' / 'regulator.toml').strip()}\n```\n"
         if figure:
             body += "\n" + fig(figure, cap)
         out.append(_section(title, body))
@@ -190,20 +245,27 @@ def markdown_to_html(text: str, base: Path) -> str:
 
 def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
     """Write RUNS_DIR/report.md and RUNS_DIR/report.html from the run and its validation; return both paths."""
+    from hetswarm.evolve.rundir import integrity_scopes
+    from hetswarm.experiments.validate import MANIFEST
+    from hetswarm.report.validation_figures import make_figures
+
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir():
         raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
     val = Path(validation_dir) if validation_dir is not None else runs_dir / "validation"
-    if not (val / "manifest.json").is_file():
+    # issue 8: every file read is the one hetswarm wrote, or the report is refused
+    integrity.require(integrity_scopes(runs_dir) + [(val, (MANIFEST,))], runs_dir)
+    if not (val / MANIFEST).is_file():
         raise UserError(f"no validation results in {str(val)!r}; run `hetswarm validate {runs_dir}` first")
     try:
         val.resolve().relative_to(runs_dir.resolve())
     except ValueError:
         raise UserError(f"the validation directory {str(val)!r} must lie inside {str(runs_dir)!r} for the report's links") from None
-    from hetswarm.report.validation_figures import make_figures
-
-    make_figures(val)  # figures follow the data, also after a resumed or partial validation
-    text = build_markdown(runs_dir, val)
+    integrity.sweep_temp(val, recursive=True)
+    integrity.sweep_temp(runs_dir)  # report.md / report.html of a killed report
+    with integrity.writing(val, folder="figures"):  # the figures (and Figure 5, the still) are rewritten here
+        make_figures(val)  # figures follow the data, also after a resumed or partial validation
+        text = build_markdown(runs_dir, val)
     md, page = runs_dir / "report.md", runs_dir / "report.html"
     write_text(md, text)
     write_text(page, markdown_to_html(text, runs_dir))
