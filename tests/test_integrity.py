@@ -80,6 +80,7 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
     """Issue 8: every directory hetswarm writes has a checksum list; `hetswarm check` finds it intact."""
     code, out, err = cli(capsys, "check", made)
     assert code == 0 and "intact" in out and err == ""
+    assert cli(capsys, "check", made / "validation")[0] == 0  # a validation directory on its own
     for root in (made, made / "runs" / "run_000", made / "validation"):
         assert (root / integrity.FILE).is_file() and integrity.verify(root) == []
     listed = integrity.listed(made / "validation")
@@ -285,13 +286,14 @@ def test_a_kill_during_an_evolve_checkpoint_resumes_cleanly(copy, capsys):
     integrity._save(run, files)
     for folder in (copy, run, copy / "validation" / "ratios"):
         (folder / ".history.npz.abc123.tmp").write_bytes(b"half")
+    (copy / "validation" / "retest" / ".retest.x1y2.mp4").write_bytes(b"half a video")
     assert cli(capsys, "check", copy)[0] == 0
     assert cli(capsys, *EVOLVE, "--generations", "3", "--out", copy)[0] == 2  # another config: still refused
     code, _, err = cli(capsys, *EVOLVE, "--out", copy)
     assert code == 0, err
     assert not list(copy.glob(".*.tmp")) and not list(run.glob(".*.tmp"))
     assert cli(capsys, "validate", copy, *VALIDATE)[0] == 0
-    assert not list((copy / "validation").rglob(".*.tmp"))
+    assert not list((copy / "validation").rglob(".*.tmp")) and not list((copy / "validation").rglob(".retest.*"))
     assert cli(capsys, "check", copy)[0] == 0
 
 
@@ -390,3 +392,45 @@ def test_a_config_written_before_any_run_recorded_a_generation_does_not_block_an
     assert "seed = 2024" in (out / "config.toml").read_text() and cli(capsys, "check", out)[0] == 0
     code, _, err = cli(capsys, *EVOLVE, "--seed", "1", "--out", out)
     assert code == 2 and "made with another config" in err
+
+
+@pytest.mark.slow
+def test_sigkills_at_random_moments_of_checkpointing_never_look_like_damage(tmp_path):
+    """Issue 8: kill -9 an evolve whose generations are short (checkpoints dominate) at several
+    moments; after each kill `hetswarm check` finds the directory intact, and the resumed run ends
+    with the files of an uninterrupted one (§7)."""
+    import signal
+    import subprocess
+    import sys
+
+    from hetswarm.config import load_config
+
+    settings = {"generations": 40, "duration": 2.0, "popsize": 6, "n_robots": 6, "counts": [3, 3], "seed": 3}
+    config = load_config("smoke", settings)
+    reference = tmp_path / "reference"
+    run_experiment(config, reference, quiet=True)
+    (tmp_path / "tiny.toml").write_text(config.to_toml())
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "hetswarm", "evolve", str(tmp_path / "tiny.toml"), "--out", str(out), "-q"]
+    rng = np.random.default_rng(0)
+    kills = 0
+    for _ in range(3):
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 60
+        status = out / "runs/run_000/status.json"
+        start_mtime = status.stat().st_mtime_ns if status.exists() else 0
+        while proc.poll() is None and time.monotonic() < deadline and \
+                (not status.exists() or status.stat().st_mtime_ns == start_mtime):
+            time.sleep(0.001)  # until this process has written a checkpoint
+        time.sleep(rng.uniform(0.0, 0.05))
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait()
+        assert proc.returncode in (0, -signal.SIGKILL), proc.stderr.read().decode()
+        check = subprocess.run([sys.executable, "-m", "hetswarm", "check", str(out)], capture_output=True, text=True)
+        assert check.returncode == 0, check.stdout + check.stderr
+    assert kills >= 2
+    assert subprocess.run(cmd, capture_output=True, text=True).returncode == 0
+    for rel in ("runs/run_000/history.npz", "runs/run_000/best.json", "best.json", "config.toml"):
+        assert (out / rel).read_bytes() == (reference / rel).read_bytes(), rel

@@ -222,12 +222,12 @@ def _is_temp(path: Path) -> bool:
     return path.name.startswith(".") and path.name.endswith(".tmp")
 
 
-def sweep_temp(root, recursive: bool = False) -> int:
+def sweep_temp(root, recursive: bool = False, patterns=(".*.tmp",)) -> int:
     """Remove the half-written temp files (.NAME.*.tmp, made by hetswarm.io) a killed process left."""
     root = Path(root)
     if not root.is_dir():
         return 0
-    found = [p for p in (root.rglob(".*.tmp") if recursive else root.glob(".*.tmp")) if p.is_file()]
+    found = [p for pattern in patterns for p in (root.rglob(pattern) if recursive else root.glob(pattern)) if p.is_file()]
     for path in found:
         path.unlink(missing_ok=True)
     return len(found)

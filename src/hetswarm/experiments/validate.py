@@ -188,7 +188,8 @@ class Validation:
     def run(self, only: str | None = None) -> Path:
         names = with_needs(parse_only(only), self.has)
         added = [n for n in names if n not in parse_only(only)]
-        integrity.sweep_temp(self.out, recursive=True)  # what a killed validation left half-written
+        # what a killed validation left half-written (hetswarm.io's temp files, the video's)
+        integrity.sweep_temp(self.out, recursive=True, patterns=(".*.tmp", ".retest.*.mp4"))
         integrity.settle(self.out)
         self._write_manifest()
         if added:
