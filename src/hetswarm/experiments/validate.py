@@ -17,6 +17,7 @@ from typing import Callable
 
 from hetswarm import integrity
 from hetswarm.controller import SavedController
+from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
@@ -38,10 +39,8 @@ def check_settings(task: dict, out_dir, *, reps=60, seed=0, duration=None, regul
 
     `reproduce` calls it before its evolution stage (issue 8), `Validation` before its first write.
     """
-    if isinstance(reps, bool) or int(reps) != reps or reps < 1:
-        raise UserError(f"--reps must be a positive integer, got {reps!r}")
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise UserError(f"--seed must be a non-negative integer, got {seed!r}")
+    limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
+    limits.check_count("--seed", seed, 0, limits.MAX_SEED)
     training = Training.from_task(task, duration)
     Task(arena=training.arena, n_robots=training.n_robots, counts=training.counts,
          duration=training.duration)  # a bad duration fails here, before anything is written
@@ -113,8 +112,6 @@ class Validation:
                  regulator: str = "derived", echo: Callable[[str], None] = print):
         if ctrl.reservoirs.n_groups != 2:
             raise UserError(f"the validation experiments need a 2-group controller; this one has {ctrl.reservoirs.n_groups} groups")
-        if not Path(out_dir).parent.is_dir():
-            raise UserError(f"cannot write to {str(out_dir)!r}: directory {str(Path(out_dir).parent)!r} does not exist")
         self.training, self.main_label, self.main_reg = check_settings(
             ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator)
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
