@@ -57,7 +57,8 @@ def test_simulate_is_reproducible_and_seeded(capsys):
     (["--reps", "0"], "reps"),
     (["--genome", "/does/not/exist.npy"], "does not exist"),
     (["--genome", "genome.txt"], ".npy or .json"),
-    (["--trace", "/no/such/dir/t.npz"], "does not exist"),
+    (["--trace", "/proc/no-such/t.npz"], "cannot"),  # io makes missing folders; /proc refuses them
+    (["--trace", "/proc/version/t.npz"], "is a file"),  # a file used as a folder
     (["--no-such-flag"], "No such option"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, args, message):

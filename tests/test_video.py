@@ -107,7 +107,7 @@ def test_video_bad_input_is_one_line_exit_2(capsys, tmp_path):
         (["video", str(tmp_path / "t.txt"), "-o", out], ".npz"),
         (["video", str(tmp_path / "text.npz"), "-o", out], "cannot read"),
         (["video", str(tmp_path / "partial.npz"), "-o", out], "lacks required arrays"),
-        (["video", good, "-o", str(tmp_path / "nodir" / "v.mp4")], "does not exist"),
+        (["video", good, "-o", str(tmp_path / "t.txt" / "v.mp4")], "is a file"),  # io makes missing folders
         (["video", good, "-o", out, "--fps", "0"], "fps"),
         (["video", good, "-o", out, "--speed", "-1"], "speed"),
         (["video", good, "-o", out, "--size", "101"], "size"),

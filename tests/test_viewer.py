@@ -165,7 +165,7 @@ def _bad_inputs(tmp_path):
         (["view", str(tmp_path / "t.txt")], ".npz"),
         (["view", str(tmp_path / "text.npz")], "cannot read"),
         (["view", str(tmp_path / "partial.npz")], "lacks required arrays"),
-        (["view", good, "-o", str(tmp_path / "no" / "r.html")], "does not exist"),
+        (["view", good, "-o", str(tmp_path / "t.txt" / "r.html")], "is a file"),  # io makes missing folders
         (["view", good, "-o", str(tmp_path / "r.png")], ".html"),
         (["view", good, "--episode", "3"], "episode 3"),
     ]

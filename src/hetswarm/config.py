@@ -14,6 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.model.task import Task, even_counts
 
@@ -27,34 +28,38 @@ class TaskConfig(_Section):
     """The training task (§6): arena, swarm size N, robots per sub-group, spawn distance, seconds."""
 
     arena: str = "circle"
-    n_robots: int = Field(20, ge=1)
-    counts: list[int] = Field(default_factory=lambda: [10, 10], min_length=1)
-    r_dist: float = Field(1.0, ge=0.0)
-    duration: float = Field(600.0, gt=0.0)
+    n_robots: int = Field(20, ge=1, le=limits.MAX_ROBOTS)
+    counts: list[int] = Field(default_factory=lambda: [10, 10], min_length=1, max_length=limits.MAX_GROUPS)
+    r_dist: float = Field(1.0, ge=0.0, le=limits.MAX_R_DIST)
+    duration: float = Field(600.0, gt=0.0, le=limits.MAX_DURATION)
 
 
 class ControllerConfig(_Section):
     """K sub-groups, each with its own reservoir network of `hidden` units per layer (§5)."""
 
-    n_groups: int = Field(2, ge=1)
-    hidden: int = Field(9, ge=1)
+    n_groups: int = Field(2, ge=1, le=limits.MAX_GROUPS)
+    hidden: int = Field(9, ge=1, le=limits.MAX_HIDDEN)
+
+
+MAX_SIGMA0 = 1e3  # CMA-ES step size; weights this far apart already saturate every tanh (§5)
+MAX_BOUND = 1e6  # |box bound| on a genome coordinate
 
 
 class OptimiserConfig(_Section):
     """CMA-ES settings (§7): λ, σ0, box bounds, generations, repetitions per candidate."""
 
-    popsize: int = Field(30, ge=2)
-    sigma0: float = Field(1.0, gt=0.0)
+    popsize: int = Field(30, ge=2, le=limits.MAX_POPSIZE)
+    sigma0: float = Field(1.0, gt=0.0, le=MAX_SIGMA0)
     bounds: list[float] = Field(default_factory=lambda: [-5.0, 5.0], min_length=2, max_length=2)
-    generations: int = Field(100, ge=1)
-    reps: int = Field(3, ge=1)
+    generations: int = Field(100, ge=1, le=limits.MAX_GENERATIONS)
+    reps: int = Field(3, ge=1, le=limits.MAX_REPS)
 
     @field_validator("bounds")
     @classmethod
     def _low_below_high(cls, bounds: list[float]) -> list[float]:
         low, high = bounds
-        if not (math.isfinite(low) and math.isfinite(high) and low < high):
-            raise ValueError("bounds must be [low, high] with finite low < high")
+        if not (math.isfinite(low) and math.isfinite(high) and -MAX_BOUND <= low < high <= MAX_BOUND):
+            raise ValueError(f"bounds must be [low, high] with finite low < high, both within ±{MAX_BOUND:g}")
         return bounds
 
     @field_validator("sigma0")
@@ -69,8 +74,8 @@ class ExperimentConfig(_Section):
     """A whole evolutionary experiment: `runs` independent CMA-ES runs from experiment seed `seed`."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=100)
-    seed: int = Field(0, ge=0)
-    runs: int = Field(1, ge=1)
+    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
+    runs: int = Field(1, ge=1, le=limits.MAX_RUNS)
     task: TaskConfig = Field(default_factory=TaskConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
     optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
@@ -83,6 +88,16 @@ class ExperimentConfig(_Section):
                 f"controller.n_groups is {self.controller.n_groups}"
             )
         self.to_task()  # arena name, counts summing to N, duration a multiple of 0.1 s: Task checks them
+        opt, n, k, h = self.optimiser, self.task.n_robots, self.controller.n_groups, self.controller.hidden
+        episodes = opt.popsize * opt.reps
+        if episodes > limits.MAX_EPISODES:
+            raise ValueError(f"a generation of popsize {opt.popsize:,} × reps {opt.reps:,} = {episodes:,} episodes "
+                             f"is more than the {limits.MAX_EPISODES:,} one batch may hold")
+        limits.check_memory(f"a generation of {episodes:,} episodes × {n:,} robots", limits.batch_bytes(episodes, n, k, h))
+        history = 8.0 * opt.generations * opt.popsize * (self.genome_length + opt.reps + 1)
+        limits.check_memory(f"the history of one run ({opt.generations:,} generations × {opt.popsize:,} genomes of "
+                            f"{self.genome_length:,} numbers)", history)
+        limits.check_memory(f"{k} reservoirs of {h} × {h} units", 8.0 * k * h * (h + 9))
         return self
 
     def to_task(self) -> Task:
@@ -131,14 +146,14 @@ def _read_source(source: str | Path) -> tuple[dict, str]:
             hint = "" if path.suffix == ".toml" else f"; built-in presets: {', '.join(presets())}"
             raise UserError(f"config {str(source)!r} is neither a preset nor an existing TOML file{hint}")
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")  # a BOM some editors write is fine
         except (OSError, UnicodeDecodeError) as exc:
             raise UserError(f"cannot read config {str(path)!r}: {exc}") from None
         where = f"config {str(path)!r}"
     try:
         return tomllib.loads(text), where
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{where} is not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, ValueError, RecursionError) as exc:  # ValueError: an int of > 4300 digits
+        raise UserError(f"{where} is not valid TOML: {limits.shown(str(exc), 300)}") from None
 
 
 def _resolve_key(key: str) -> tuple[str, ...]:
@@ -180,7 +195,8 @@ def _apply(raw: dict, overrides: dict) -> dict:
         elif "counts" not in touched and touched & {"n_groups", "n_robots"}:
             n = task.get("n_robots", TaskConfig.model_fields["n_robots"].default)
             k = ctrl.get("n_groups", ControllerConfig.model_fields["n_groups"].default)
-            if isinstance(n, int) and isinstance(k, int) and n >= 1 and k >= 1:
+            ok = all(isinstance(v, int) and not isinstance(v, bool) for v in (n, k))
+            if ok and 1 <= n <= limits.MAX_ROBOTS and 1 <= k <= limits.MAX_GROUPS:
                 task["counts"] = list(even_counts(n, k))
                 data["task"] = task
     return data
@@ -194,7 +210,8 @@ def _describe(exc: ValidationError, where: str) -> str:
             problems.append(f"unknown key {loc!r}")
             continue
         msg = err["msg"].removeprefix("Value error, ")
-        shown = "" if isinstance(err.get("input"), dict) or err["type"] == "missing" else f" (got {err.get('input')!r})"
+        value = err.get("input")
+        shown = "" if isinstance(value, dict) or err["type"] == "missing" else f" (got {limits.shown(value)})"
         problems.append(f"{loc}: {msg}{shown}" if loc else msg)
     return f"{where}: " + "; ".join(problems)
 

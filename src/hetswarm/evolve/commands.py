@@ -7,7 +7,9 @@ from typing import Optional
 
 import typer
 
+from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.io import ensure_dir
 
 # other areas may add their figures to this group: `from hetswarm.evolve.commands import plot_app`
 plot_app = typer.Typer(name="plot", help="Figures from a run directory.", no_args_is_help=True)
@@ -20,7 +22,7 @@ def _groups(text: str) -> dict:
     text = text.strip()
     if "," in text:
         return {"counts": list(parse_counts(text))}
-    if not text.isdigit() or int(text) < 1:
+    if not text.isdigit() or len(text) > 9 or int(text) < 1:
         raise UserError(f"--groups must be a number of groups ≥ 1 (e.g. 2) or counts like 10,10, got {text!r}")
     return {"n_groups": int(text)}
 
@@ -53,8 +55,11 @@ def evolve(
                  "duration": duration, "seed": seed}
     if groups is not None:
         overrides.update(_groups(groups))
+    limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")
     experiment = load_config(source, overrides)
     out_dir = out if out is not None else Path("runs") / experiment.name
+    if not out_dir.exists():  # (an existing one is the run directory's to check)
+        ensure_dir(out_dir)  # a file in the way or a place like /proc fails here, before any work
     run_experiment(experiment, out_dir, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
 
 

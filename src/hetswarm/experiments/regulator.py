@@ -94,7 +94,7 @@ def load_regulator(path) -> Regulator:
     if not path.is_file():
         raise UserError(f"regulator file {str(path)!r} does not exist")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a BOM some editors write is fine
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"cannot read regulator file {str(path)!r} as TOML: {exc}") from None
     unknown = set(data) - {"thresholds", "p_green", "period"}
@@ -102,16 +102,24 @@ def load_regulator(path) -> Regulator:
     if missing or unknown:
         raise UserError(f"regulator file {str(path)!r} needs keys thresholds, p_green (and optional period); "
                         f"missing {sorted(missing)}, unknown {sorted(unknown)}")
+
+    def numbers(value) -> bool:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+    lists_ok = all(isinstance(data[k], list) and len(data[k]) <= 100 and all(numbers(v) for v in data[k])
+                   for k in ("thresholds", "p_green"))
+    if not lists_ok or not numbers(data.get("period", 5.0)):
+        raise UserError(f"regulator file {str(path)!r}: thresholds and p_green must be lists of numbers "
+                        "(at most 100) and period a number of seconds")
     try:
         thresholds = [float(t) for t in data["thresholds"]]
         p_green = [float(p) for p in data["p_green"]]
         period = float(data.get("period", 5.0))
-    except (TypeError, ValueError):
-        raise UserError(f"regulator file {str(path)!r}: thresholds, p_green and period must be numbers") from None
-    try:
         reg = Regulator(tuple(thresholds), tuple(p_green), period)
         reg.period_steps(CONTROL_DT)  # §3: re-draws happen on control periods
         return reg
+    except OverflowError:
+        raise UserError(f"regulator file {str(path)!r}: a number is too large for a float") from None
     except UserError as exc:
         raise UserError(f"regulator file {str(path)!r}: {exc}") from None
 

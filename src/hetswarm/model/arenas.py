@@ -9,6 +9,7 @@ from typing import Callable
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 
 CELL = 0.04  # §1: side of a grid cell, metres
@@ -137,15 +138,23 @@ def arena(name: str | Arena) -> Arena:
 
 def arena_from_array(values, side: float, name: str = "custom") -> Arena:
     """An arena from a 2-D array of light values (rows = y) covering `side` metres along x."""
-    grid = np.array(values, dtype=np.float64)
+    dtype = getattr(values, "dtype", None)
+    if dtype is not None and dtype.kind not in "biuf":  # strings, complex, records, datetimes
+        raise UserError(f"field {name!r} must hold light values (numbers), got dtype {dtype}")
+    shape = np.shape(values) if dtype is not None else None
+    if shape is not None and len(shape) == 2:
+        limits.check_memory(f"field {name!r} of {shape[0]:,} × {shape[1]:,} cells", 8.0 * shape[0] * shape[1])
+    try:
+        grid = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise UserError(f"field {name!r} must be a 2-D array of numbers") from None
     if grid.ndim != 2 or min(grid.shape) < 1:
         raise UserError(f"field {name!r} must be a 2-D array, got shape {grid.shape}")
     if not np.all(np.isfinite(grid)):
         raise UserError(f"field {name!r} contains NaN or infinite values")
     if grid.min() < 0 or grid.max() > 255:
         raise UserError(f"field {name!r} has values in [{grid.min():g}, {grid.max():g}]; they must lie in [0, 255]")
-    if not (math.isfinite(side) and side > 0):
-        raise UserError(f"field side must be a positive number of metres, got {side!r}")
+    limits.check_number("field side", side, 0.0, limits.MAX_FIELD_SIDE, low_open=True, why="metres along x")
     grid.setflags(write=False)
     cell = side / grid.shape[1]
     made = Arena(name, grid, cell, lambda rng, r: None)
@@ -166,11 +175,15 @@ def arena_from_file(path: str | Path, side: float) -> Arena:
         raise UserError(f"field file {str(path)!r} does not exist")
     try:
         if path.suffix.lower() == ".npy":
-            values = np.load(path, allow_pickle=False)
+            values = np.load(path, mmap_mode="r", allow_pickle=False)  # shape and dtype checked before reading
+            if not isinstance(values, np.ndarray):
+                raise UserError(f"field file {str(path)!r} is not a .npy array")
         elif path.suffix.lower() == ".png":
             from PIL import Image
 
             with Image.open(path) as img:
+                cols, rows = img.size
+                limits.check_memory(f"field image {str(path)!r} of {rows:,} × {cols:,} pixels", 8.0 * rows * cols)
                 if img.mode not in ("L", "I", "I;16", "F"):
                     raise UserError(f"field image {str(path)!r} is not greyscale (mode {img.mode})")
                 # image row 0 is the top; our row 0 is y = 0 (bottom)
@@ -181,4 +194,9 @@ def arena_from_file(path: str | Path, side: float) -> Arena:
         raise
     except Exception as exc:  # unreadable or corrupt file
         raise UserError(f"cannot read field file {str(path)!r}: {exc}") from None
-    return arena_from_array(values, side, name=path.stem)
+    try:
+        return arena_from_array(values, side, name=path.stem)
+    except UserError:
+        raise
+    except Exception as exc:  # a truncated memory-mapped file fails when read
+        raise UserError(f"cannot read field file {str(path)!r}: {exc}") from None

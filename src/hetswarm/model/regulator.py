@@ -7,7 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
+
+LIGHT_MAX = 255.0  # §1: G ∈ [0, 255]; a threshold outside it would cut no band
 
 
 @dataclass(frozen=True)
@@ -30,10 +33,12 @@ class Regulator:
             raise UserError(f"regulator needs one P_green more than thresholds; got {len(t)} thresholds, {len(p)} P_green")
         if not all(math.isfinite(x) for x in t) or any(a <= b for a, b in zip(t, t[1:])):
             raise UserError(f"regulator thresholds must be finite and strictly decreasing, got {list(t)}")
+        if not all(0.0 <= x <= LIGHT_MAX for x in t):
+            raise UserError(f"regulator thresholds are light values and must lie in [0, 255] (§1), got {list(t)}")
         if not all(0.0 <= x <= 1.0 for x in p):
             raise UserError(f"regulator P_green values must lie in [0, 1], got {list(p)}")
-        if not (math.isfinite(self.period) and self.period > 0):
-            raise UserError(f"regulator period must be > 0 seconds, got {self.period!r}")
+        limits.check_number("regulator period", self.period, 0.0, limits.MAX_DURATION, low_open=True,
+                            why="seconds between re-draws; at most one simulated day")
 
     def band(self, light) -> np.ndarray:
         """Band index of each light value."""

@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 
+from hetswarm.errors import UserError
 from hetswarm.model.arenas import Arena, wrap
 
 MIN_GAP = 0.4  # §2: no two robots closer than this at spawn, metres
 MAX_TRIES = 10_000  # §2: failed draws for one robot before the whole set starts over
+MAX_RESTARTS = 100  # whole-set restarts before giving up (never more than a handful at the paper's density)
 _BLOCK = 16  # candidates drawn per numpy call; one draw = one candidate
 
 
@@ -22,7 +24,11 @@ def place_robots(rng: np.random.Generator, centre: np.ndarray, n_robots: int) ->
     """(N, 2) positions in the box around `centre`, each ≥ MIN_GAP from the ones before it."""
     side = spawn_box_side(n_robots)
     low = np.asarray(centre, dtype=np.float64) - side / 2.0
-    while True:
+    if not np.all(np.isfinite(low)) or np.any(np.spacing(np.abs(low) + side) > MIN_GAP / 16):
+        # far from the origin the floats in the box are too coarse to hold robots MIN_GAP apart
+        raise UserError(f"spawn centre {np.asarray(centre).tolist()} is too far from the origin to place robots "
+                        f"{MIN_GAP} m apart; use a smaller r_dist")
+    for _ in range(MAX_RESTARTS):
         placed = np.empty((n_robots, 2))
         for i in range(n_robots):
             tries = 0
@@ -42,6 +48,8 @@ def place_robots(rng: np.random.Generator, centre: np.ndarray, n_robots: int) ->
                 break  # this robot found no room: start the whole set over
         else:
             return placed
+    raise UserError(f"could not place {n_robots} robots ≥ {MIN_GAP} m apart in a {side:g} m square after "
+                    f"{MAX_RESTARTS} restarts of {MAX_TRIES:,} draws per robot (§2)")
 
 
 def spawn(arena: Arena, n_robots: int, r_dist: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS, SWARM_COLOUR
 
@@ -55,7 +56,36 @@ class EpisodeView:
 
 
 def _scalar(trace, name, default, cast=float):
-    return cast(np.asarray(trace[name]).item()) if name in trace else default
+    if name not in trace:
+        return default
+    value = np.asarray(trace[name])
+    if value.size != 1:
+        raise UserError(f"trace {name!r} must be a single value, got shape {value.shape}")
+    try:
+        value = cast(value.item())
+    except (TypeError, ValueError, OverflowError):
+        raise UserError(f"trace {name!r} must be a {cast.__name__}, got {limits.shown(value.item())}") from None
+    if cast is float and not np.isfinite(value):
+        raise UserError(f"trace {name!r} must be finite, got {value}")
+    return value
+
+
+def _numbers(trace, name, dtype=np.float64) -> np.ndarray:
+    """A trace array as numbers of `dtype`; strings, objects or complex values are a UserError."""
+    value = np.asarray(trace[name])
+    kinds = "biu" if np.issubdtype(dtype, np.integer) else "biuf"
+    if value.dtype.kind not in kinds:
+        valid = "integers" if kinds == "biu" else "numbers"
+        raise UserError(f"trace array {name!r} must hold {valid}, got dtype {value.dtype}")
+    return value.astype(dtype)
+
+
+def _finite(name: str, value: np.ndarray) -> None:
+    """§6: a trace holds finite positions, headings and light; NaN or inf would be drawn as nonsense."""
+    bad = ~np.isfinite(value)
+    if bad.any():
+        raise UserError(f"trace array {name!r} holds {int(bad.sum()):,} NaN or infinite values; "
+                        "the trace is corrupt (write it again with `hetswarm simulate --trace`)")
 
 
 def _metrics(trace, episode: int, n_episodes: int) -> dict:
@@ -66,15 +96,20 @@ def _metrics(trace, episode: int, n_episodes: int) -> dict:
         if name not in trace:
             out[key] = None
             continue
-        value = np.asarray(trace[name], dtype=np.float64)
+        value = _numbers(trace, name)
         if value.ndim != ndim or value.shape[0] != n_episodes:
             raise UserError(f"trace array {name!r} has shape {value.shape}; expected {ndim} axes, "
                             f"the first of {n_episodes} episodes")
-        out[key] = value[episode]
+        value = value[episode]
+        top = 255.0 if "light" in name else 1.0  # §6: l_t ∈ [0, 255], Φ_t ∈ [0, 1]
+        inside = (value >= 0) & (value <= top * (1 + 1e-5))
+        if not np.all(inside | (np.isnan(value) if ndim == 3 else False)):  # NaN only for an empty group
+            raise UserError(f"trace array {name!r} holds values outside [0, {top:g}] (or NaN); the trace is corrupt")
+        out[key] = value
     lengths = {len(v) for v in out.values() if v is not None}
     dt = _scalar(trace, "dt", 0.1)
     length = max(lengths, default=0)
-    out["metric_time"] = (np.asarray(trace["metric_time"], dtype=np.float64).reshape(-1) if "metric_time" in trace
+    out["metric_time"] = (_numbers(trace, "metric_time").reshape(-1) if "metric_time" in trace
                           else np.arange(1, length + 1) * dt)
     if len(lengths | {len(out["metric_time"])}) > 1:
         raise UserError("trace metrics disagree in length: " + ", ".join(
@@ -84,51 +119,86 @@ def _metrics(trace, episode: int, n_episodes: int) -> dict:
 
 def episode_view(trace: dict, episode: int = 0) -> EpisodeView:
     """Check a trace (as `run_batch` or `load_trace` give it) and return one episode of it."""
+    try:
+        return _episode_view(trace, episode)
+    except UserError:
+        raise
+    except (TypeError, ValueError, IndexError, OverflowError) as exc:  # a shape or type no check above foresaw
+        raise UserError(f"the trace is malformed: {limits.shown(str(exc), 200)}") from None
+
+
+def _episode_view(trace: dict, episode: int) -> EpisodeView:
     missing = [name for name in REQUIRED if name not in trace]
     if missing:
         raise UserError(f"the trace lacks required arrays: {', '.join(missing)}")
-    pos = np.asarray(trace["positions"], dtype=np.float64)
+    pos = _numbers(trace, "positions")
     if pos.ndim != 4 or pos.shape[-1] != 2:
         raise UserError(f"trace 'positions' must be (episodes, frames, robots, 2), got shape {pos.shape}")
     n_ep, n_frames, n_robots = pos.shape[:3]
     if n_frames < 1 or n_robots < 1:
         raise UserError(f"the trace has {n_frames} frames of {n_robots} robots; need at least one of each")
-    if not isinstance(episode, (int, np.integer)) or not 0 <= episode < n_ep:
-        raise UserError(f"episode {episode!r} is not in the trace; valid: 0 … {n_ep - 1}")
-    head = np.asarray(trace["headings"], dtype=np.float64)
-    time = np.asarray(trace["time"], dtype=np.float64)
-    groups = np.asarray(trace["groups"]).astype(np.int64)
-    field = np.asarray(trace["field"], dtype=np.float64)
+    if isinstance(episode, bool) or not isinstance(episode, (int, np.integer)) or not 0 <= episode < n_ep:
+        raise UserError(f"episode {limits.shown(episode)} is not in the trace; valid: 0 … {n_ep - 1}")
+    head = _numbers(trace, "headings")
+    time = _numbers(trace, "time")
+    groups = _numbers(trace, "groups", np.int64)
+    field = _numbers(trace, "field")
     if head.shape != pos.shape[:3] or time.shape != (n_frames,) or groups.shape != (n_robots,):
         raise UserError(f"trace arrays disagree: positions {pos.shape}, headings {head.shape}, "
                         f"time {time.shape}, groups {groups.shape}")
     if field.ndim != 2 or min(field.shape) < 1:
         raise UserError(f"trace 'field' must be a 2-D grid, got shape {field.shape}")
-    network = np.asarray(trace.get("network", np.broadcast_to(groups, pos.shape[:3]))).astype(np.int64)
+    network = (_numbers(trace, "network", np.int64) if "network" in trace
+               else np.broadcast_to(groups, pos.shape[:3]))
     if network.shape != pos.shape[:3]:
         raise UserError(f"trace 'network' has shape {network.shape}; expected {pos.shape[:3]}")
-    light = np.asarray(trace["light"], dtype=np.float64) if "light" in trace else None
+    light = _numbers(trace, "light") if "light" in trace else None
     if light is not None and light.shape != pos.shape[:3]:
         raise UserError(f"trace 'light' has shape {light.shape}; expected {pos.shape[:3]}")
-    counts = np.asarray(trace.get("counts", np.bincount(groups)))
+    for name, value in (("positions", pos[episode]), ("headings", head[episode]), ("time", time), ("field", field)):
+        _finite(name, value)
+    if light is not None:
+        _finite("light", light[episode])
+    if np.any(np.diff(time) <= 0):
+        at = int(np.flatnonzero(np.diff(time) <= 0)[0])
+        raise UserError(f"trace 'time' must increase from frame to frame; frame {at + 1} is at {time[at + 1]:g} s "
+                        f"after {time[at]:g} s")
+    if field.min() < 0 or field.max() > 255:
+        raise UserError(f"trace 'field' has light values in [{field.min():g}, {field.max():g}]; they must lie in "
+                        "[0, 255] (§1)")
+    if groups.min() < 0 or network.min() < 0:
+        raise UserError("trace 'groups' and 'network' must hold group indices ≥ 0")
+    if max(groups.max(), network.max()) >= limits.MAX_GROUPS:
+        raise UserError(f"trace 'groups' and 'network' must hold group indices below {limits.MAX_GROUPS}")
+    counts = np.asarray(trace.get("counts", np.bincount(groups))).reshape(-1)
+    if len(counts) > limits.MAX_GROUPS:
+        raise UserError(f"trace 'counts' lists {len(counts)} groups; at most {limits.MAX_GROUPS}")
     n_groups = int(max(len(counts), groups.max() + 1, network.max() + 1, 1))
     cell = _scalar(trace, "cell", 0.04)
-    if not cell > 0:
-        raise UserError(f"trace 'cell' must be a positive size in metres, got {cell}")
+    if not 0 < cell * max(field.shape) <= limits.MAX_FIELD_SIDE:
+        raise UserError(f"trace 'cell' must be a positive size in metres (the field at most "
+                        f"{limits.MAX_FIELD_SIDE:g} m wide), got {cell}")
     if "source" in trace:
-        source = np.asarray(trace["source"], dtype=np.float64).reshape(2)
+        source = _numbers(trace, "source")
+        if source.size != 2 or not np.all(np.isfinite(source)):
+            raise UserError(f"trace 'source' must be a finite (x, y), got {limits.shown(source.tolist())}")
+        source = source.reshape(2)
     else:  # §2: the source is the arg-max of G
         r, c = np.unravel_index(np.argmax(field), field.shape)
         source = np.array([(c + 0.5) * cell, (r + 0.5) * cell])
-    if groups.min() < 0 or network.min() < 0:
-        raise UserError("trace 'groups' and 'network' must hold group indices ≥ 0")
-    fitness = np.asarray(trace["fitness"], dtype=np.float64)[episode].item() if "fitness" in trace else None
+    fitness = None
+    if "fitness" in trace:
+        values = _numbers(trace, "fitness").reshape(-1)
+        fitness = float(values[episode]) if len(values) == n_ep else None
+    radius, sense_range = _scalar(trace, "radius", 0.055), _scalar(trace, "sense_range", 2.0)
+    if not (0 < radius <= 10 and 0 <= sense_range <= 1e3):
+        raise UserError(f"trace 'radius' and 'sense_range' must be sizes in metres, got {radius}, {sense_range}")
     return EpisodeView(
         positions=pos[episode], headings=head[episode], network=network[episode],
         light=None if light is None else light[episode], time=time,
         groups=groups, n_groups=n_groups, adaptive=_scalar(trace, "adaptive", False, bool),
-        field=field, cell=cell, source=source, sense_range=_scalar(trace, "sense_range", 2.0),
-        radius=_scalar(trace, "radius", 0.055), **_metrics(trace, episode, n_ep),
+        field=field, cell=cell, source=source, sense_range=sense_range,
+        radius=radius, **_metrics(trace, episode, n_ep),
         arena=_scalar(trace, "arena", "", str), fitness=fitness, episode=int(episode), n_episodes=n_ep,
     )
 

@@ -6,7 +6,7 @@ import io
 from pathlib import Path
 
 from hetswarm.errors import UserError
-from hetswarm.io import write_bytes
+from hetswarm.io import writable_dir, write_bytes
 from hetswarm.report import style
 from hetswarm.report.frames import FramePainter, episode_view, frame_at, view_bounds
 
@@ -14,8 +14,8 @@ PANEL_INCHES = 1.9  # width of one snapshot panel in the strip
 
 
 def _check_target(path: Path) -> None:
-    if not path.parent.is_dir():
-        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+    """A figure's folder must be or become a writable directory (io makes a missing one)."""
+    writable_dir(path.parent)
 
 
 def plot_snapshots(trace: dict, times: list[float], stem, episode: int = 0) -> list[Path]:

@@ -10,35 +10,72 @@ from pathlib import Path
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.io import default_mode, write_bytes
+from hetswarm.io import default_mode, ensure_dir, writable_dir, write_bytes
 from hetswarm.report.frames import EpisodeView, FramePainter, episode_view
 
 FORMATS = (".mp4", ".gif")
-GIF_MEMORY_LIMIT = 1_500_000_000  # bytes of palette frames Pillow must hold at once for a GIF
+GIF_TO_MP4 = 10.0  # a GIF estimated this many times larger than the same MP4 is refused
+MAX_SPEED = 1e6  # simulated seconds per second of video
+
+
+def frame_count(view: EpisodeView, fps: float, speed: float) -> int:
+    """Video frames: one every speed / fps simulated seconds, spawn to end."""
+    span = float(view.time[-1]) - float(view.time[0])
+    return int(np.floor(span * fps / speed + 1e-9)) + 1
 
 
 def frame_times(view: EpisodeView, fps: float, speed: float) -> np.ndarray:
     """Simulated seconds shown by each video frame: one every speed / fps s, spawn to end."""
-    t0, t1 = float(view.time[0]), float(view.time[-1])
-    count = int(np.floor((t1 - t0) * fps / speed + 1e-9)) + 1
-    return t0 + np.arange(count) * speed / fps
+    return float(view.time[0]) + np.arange(frame_count(view, fps, speed)) * speed / fps
 
 
-def check_video_options(path: Path, fps: float, speed: float, size: int) -> None:
+def mp4_bytes(n_frames: int, size: int, n_robots: int = 20) -> float:
+    """Estimated MP4 size. Measured on 20-robot episodes (libx264, quality 7): a header of
+    ≈ 37 kB + 66 B per pixel of side, and ≈ 1.2 B per pixel of side per frame (only the robots,
+    their trails and the clock change); more robots change more pixels, ∝ √(N / 20) here."""
+    crowd = max(1.0, n_robots / 20.0) ** 0.5
+    return 37e3 + 66.0 * size + n_frames * 1.2 * size * crowd
+
+
+def gif_bytes(n_frames: int, size: int, n_robots: int = 20) -> float:
+    """Estimated GIF size, measured like `mp4_bytes`: a first full frame of ≈ 25 kB + 0.15 B per
+    pixel, then ≈ 11 B per pixel of side + 0.008 B per pixel per frame (no motion compression)."""
+    crowd = max(1.0, n_robots / 20.0) ** 0.5
+    return 25e3 + 0.15 * size * size + n_frames * (11.0 * size + 0.008 * size * size) * crowd
+
+
+def check_video_options(path: Path, fps: float, speed: float, size: int, max_mb: float = limits.MAX_OUTPUT_MB) -> None:
     """Refuse bad options before anything is drawn or written."""
     if path.suffix.lower() not in FORMATS:
         raise UserError(f"unknown video format {path.suffix or '(none)'!r} in {str(path)!r}; valid: .mp4, .gif")
-    if not path.parent.is_dir():
-        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
     if path.is_dir():
         raise UserError(f"cannot write {str(path)!r}: it is a directory")
+    writable_dir(path.parent)  # a missing folder is made when the video is written
     if not (np.isfinite(fps) and 1 <= fps <= 120):
         raise UserError(f"fps must be between 1 and 120, got {fps}")
-    if not (np.isfinite(speed) and speed > 0):
-        raise UserError(f"speed must be a positive speed-up (simulated s per real s), got {speed}")
-    if int(size) != size or not 64 <= size <= 4096 or size % 2:
+    if not (np.isfinite(speed) and 0 < speed <= MAX_SPEED):
+        raise UserError(f"speed must be a positive speed-up (simulated s per real s) ≤ {MAX_SPEED:g}, got {speed}")
+    if isinstance(size, bool) or int(size) != size or not 64 <= size <= 4096 or size % 2:
         raise UserError(f"size must be an even number of pixels between 64 and 4096, got {size}")
+    limits.check_max_mb(max_mb)
+
+
+def check_video_size(path: Path, n_frames: int, size: int, n_robots: int, max_mb: float) -> None:
+    """§8.1 video, sized up front: refuse one estimated past `max_mb`, and a GIF that would be more
+    than GIF_TO_MP4 times the MP4 of the same frames (GIFs have no motion compression)."""
+    mp4 = mp4_bytes(n_frames, size, n_robots)
+    what = f"a video of {n_frames:,} frames of {size}×{size} px"
+    if path.suffix.lower() == ".gif":
+        gif = gif_bytes(n_frames, size, n_robots)
+        if gif > GIF_TO_MP4 * mp4:
+            raise UserError(f"{what} as GIF would be ≈ {limits.megabytes(gif)}, more than {GIF_TO_MP4:g}× the "
+                            f"≈ {limits.megabytes(mp4)} of an MP4: write an .mp4, or shorten the GIF "
+                            "(raise --speed, lower --fps or --size)")
+        limits.check_output(what, gif, max_mb)
+    else:
+        limits.check_output(what, mp4, max_mb)
 
 
 class _Renderer:
@@ -122,7 +159,11 @@ def _frames(view: EpisodeView, times: np.ndarray, size: int, progress: bool, lab
 @contextlib.contextmanager
 def _atomic_target(path: Path):
     """A temporary file beside `path` (same suffix) that replaces `path` only on success."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    ensure_dir(path.parent)
+    try:  # ffmpeg picks the container from the suffix: the temporary file keeps it
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    except OSError as exc:
+        raise UserError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         yield Path(tmp)
@@ -133,12 +174,13 @@ def _atomic_target(path: Path):
 
 
 def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: int = 720,
-                episode: int = 0, progress: bool = True) -> Path:
+                episode: int = 0, progress: bool = True, max_mb: float = limits.MAX_OUTPUT_MB) -> Path:
     """Render one episode as MP4 or GIF: `fps` frames per second of video, `speed` simulated
     seconds per video second, `size` × `size` pixels. Returns the path written."""
     path = Path(path)
-    check_video_options(path, fps, speed, size)
+    check_video_options(path, fps, speed, size, max_mb)
     view = episode_view(trace, episode)
+    check_video_size(path, frame_count(view, fps, speed), int(size), view.positions.shape[1], max_mb)
     times = frame_times(view, fps, speed)
     frames = _frames(view, times, int(size), progress, f"video {path.name}")
     if path.suffix.lower() == ".mp4":
@@ -154,9 +196,6 @@ def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: i
             finally:
                 writer.close()
         return path
-    if len(times) * size * size > GIF_MEMORY_LIMIT:
-        raise UserError(f"a GIF of {len(times)} frames of {size}×{size} px is too large to build in memory; "
-                        "raise --speed, lower --fps or --size, or write an .mp4")
     from PIL import Image
 
     palette = gif_palette()

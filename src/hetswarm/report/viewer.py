@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.io import write_text
+from hetswarm.io import writable_dir, write_text
 from hetswarm.report.frames import (MIN_RADIUS_PX, TRAIL_SECONDS, EpisodeView, episode_view, group_labels,
                                     view_bounds)
 from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS, SWARM_COLOUR
@@ -27,6 +28,22 @@ from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS, SWARM_COLOUR
 FIELD_PIXELS = 200  # longest side of the embedded light-field image
 MAX_CURVE_POINTS = 6000  # l_t and Φ_t are thinned to at most this many samples
 _TOKEN = re.compile(r"/\*@(\w+)@\*/")
+
+
+PAGE_BYTES = 150_000  # the page, its script and the field image, about
+
+
+def replay_bytes(n_frames: int, n_robots: int, n_steps: int, n_groups: int) -> float:
+    """Estimated size of a replay page: 7 bytes per robot and frame (positions u2 × 2, heading,
+    network, light u1) and 4 per curve value, base64 (× 4/3), plus the page itself."""
+    curves = min(n_steps, MAX_CURVE_POINTS) * (3 + 2 * n_groups) * 4.0
+    return (float(n_frames) * n_robots * 7.0 + curves) * 4.0 / 3.0 + PAGE_BYTES
+
+
+def check_replay_size(n_frames: int, n_robots: int, n_steps: int, n_groups: int, max_mb: float) -> None:
+    """Refuse a replay estimated larger than `max_mb` megabytes, before anything is drawn."""
+    limits.check_output(f"the replay of {n_frames:,} frames × {n_robots:,} robots",
+                        replay_bytes(n_frames, n_robots, n_steps, n_groups), max_mb)
 
 
 def _b64(values: np.ndarray, dtype: str) -> str:
@@ -123,14 +140,23 @@ def default_title(view: EpisodeView) -> str:
     return f"hetswarm replay — {view.arena or 'custom arena'}, {n} robots ({split}), episode {view.episode}"
 
 
-def write_replay(trace: dict, path, episode: int = 0, title: str | None = None) -> Path:
-    """Write the replay of one episode of `trace` as a self-contained HTML file; return its path."""
+def check_replay_target(path) -> Path:
+    """An .html path that can be written (its folder is made if missing), checked without writing."""
     path = Path(path)
     if path.suffix.lower() not in (".html", ".htm"):
         raise UserError(f"a replay is an .html file, got {str(path)!r}")
-    if not path.parent.is_dir():
-        raise UserError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise UserError(f"cannot write {str(path)!r}: it is a directory")
+    writable_dir(path.parent)
+    return path
+
+
+def write_replay(trace: dict, path, episode: int = 0, title: str | None = None,
+                 max_mb: float = limits.MAX_OUTPUT_MB) -> Path:
+    """Write the replay of one episode of `trace` as a self-contained HTML file; return its path."""
+    path = check_replay_target(path)
     view = episode_view(trace, episode)
+    check_replay_size(len(view.time), view.positions.shape[1], len(view.metric_time), view.n_groups, max_mb)
     data = replay_data(view, title if title is not None else default_title(view))
     write_text(path, render_html(data))
     return path

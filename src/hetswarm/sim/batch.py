@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.model.controllers import Reservoirs, split_genome
 from hetswarm.model.reference import run_episode
@@ -31,6 +32,9 @@ class BatchResult:
 
 def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
     """Spawn positions (E, N, 2) and headings (E, N), each from its episode's own seed (§2, §9)."""
+    limits.check_count("episodes in a batch", len(seeds), 1, limits.MAX_EPISODES)
+    limits.check_memory(f"a batch of {len(seeds):,} episodes × {task.n_robots:,} robots",
+                        limits.batch_bytes(len(seeds), task.n_robots, task.n_groups))
     pos = np.empty((len(seeds), task.n_robots, 2))
     head = np.empty((len(seeds), task.n_robots))
     for e, seed in enumerate(seeds):
@@ -49,8 +53,12 @@ def _check(task, reservoirs, genomes, n_episodes, regulator, engine, trace, trac
     """Every argument check of a batch, before the kernel runs; returns W_out (E, K, 2, H)."""
     if engine not in ENGINES:
         raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
-    if trace and (int(trace_every) != trace_every or trace_every < 1):
-        raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
+    if trace:
+        if isinstance(trace_every, bool) or int(trace_every) != trace_every or trace_every < 1:
+            raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
+        limits.check_memory(f"the trace of {n_episodes:,} episodes × {task.n_robots:,} robots × {task.n_steps:,} "
+                            "control periods", limits.trace_bytes(n_episodes, task.n_robots, task.n_steps,
+                                                                 int(trace_every), reservoirs.n_groups))
     if regulator is not None:
         if reservoirs.n_groups != 2:
             raise UserError(f"the adaptive controller switches between 2 networks; these reservoirs have {reservoirs.n_groups}")

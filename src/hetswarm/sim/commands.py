@@ -10,9 +10,10 @@ from typing import Optional
 import numpy as np
 import typer
 
+from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.io import load_npz, read_json
-from hetswarm.model.controllers import Reservoirs, draw_reservoirs
+from hetswarm.io import ensure_dir, load_npz, read_json, writable_dir
+from hetswarm.model.controllers import Reservoirs, draw_reservoirs, split_genome
 from hetswarm.model.task import Task, even_counts, parse_counts
 from hetswarm.seeds import generator, seed_sequence
 
@@ -20,35 +21,58 @@ from hetswarm.seeds import generator, seed_sequence
 RESERVOIR_KEY, GENOME_KEY, EPISODE_KEY = 0, 1, 2
 
 
+MAX_GENOME = limits.MAX_GROUPS * 2 * limits.MAX_HIDDEN  # §5: 2H numbers per group
+
+
+def read_json_file(path: Path, what: str):
+    """`io.read_json`, plus the JSON a parser refuses late: 5 000-digit numbers, 100 000 nested brackets."""
+    try:
+        return read_json(path)
+    except UserError:
+        raise
+    except (ValueError, RecursionError) as exc:
+        raise UserError(f"cannot read {what} {str(path)!r} as JSON: {limits.shown(str(exc), 200)}") from None
+
+
 def load_genome(path: Path) -> np.ndarray:
     """A genome from .npy (1-D array) or .json (a list, or an object with a 'genome' list)."""
     path = Path(path)
+    what = f"genome in {str(path)!r}"
     if path.suffix.lower() == ".npy":
         if not path.is_file():
             raise UserError(f"genome file {str(path)!r} does not exist")
         try:
-            genome = np.load(path, allow_pickle=False)
+            genome = np.load(path, mmap_mode="r", allow_pickle=False)  # dtype and size checked before reading
+            if not isinstance(genome, np.ndarray):
+                raise UserError(f"genome file {str(path)!r} is not a .npy array")
+            genome = limits.float_array(what, genome, MAX_GENOME)
+        except UserError:
+            raise
         except Exception as exc:
-            raise UserError(f"cannot read genome file {str(path)!r}: {exc}") from None
+            raise UserError(f"cannot read genome file {str(path)!r}: {limits.shown(str(exc), 200)}") from None
     elif path.suffix.lower() == ".json":
-        data = read_json(path)
+        data = read_json_file(path, "genome file")
         genome = data.get("genome") if isinstance(data, dict) else data
         if genome is None:
             raise UserError(f"genome file {str(path)!r} has no 'genome' list")
-        try:
-            genome = np.asarray(genome, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise UserError(f"genome in {str(path)!r} is not a list of numbers") from None
+        genome = limits.float_array(what, genome, MAX_GENOME)
     else:
         raise UserError(f"genome file {str(path)!r} must be .npy or .json")
     if genome.ndim != 1:
         raise UserError(f"genome in {str(path)!r} must be a flat list of numbers, got shape {genome.shape}")
-    return genome.astype(np.float64)
+    return genome
 
 
 def load_reservoirs(path: Path) -> Reservoirs:
+    """Reservoirs (.npz with w1 (K, H, 9), w2 (K, H, H)), checked before they are converted (§5)."""
     data = load_npz(path, required=("w1", "w2"))
-    return Reservoirs(np.asarray(data["w1"], dtype=np.float64), np.asarray(data["w2"], dtype=np.float64))
+    where = str(Path(path))
+    w1, w2 = data["w1"], data["w2"]
+    if w1.ndim != 3 or w1.shape[0] > limits.MAX_GROUPS or w1.shape[1] > limits.MAX_HIDDEN:
+        raise UserError(f"reservoir w1 in {where!r} must have shape (K, H, 9) with K ≤ {limits.MAX_GROUPS} and "
+                        f"H ≤ {limits.MAX_HIDDEN}, got {w1.shape}")
+    return Reservoirs(limits.float_array(f"reservoir w1 in {where!r}", w1),
+                      limits.float_array(f"reservoir w2 in {where!r}", w2))
 
 
 def _summary(result, counts) -> str:
@@ -83,25 +107,43 @@ def simulate(
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
     trace: Optional[Path] = typer.Option(None, help="Save the trace of every episode to this .npz file."),
     trace_every: int = typer.Option(1, help="Record one trace frame every this many control periods."),
+    max_mb: float = typer.Option(limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a trace or replay estimated larger than this many MB."),
 ) -> None:
     """Run episodes of a swarm and print their fitness, per-group fitness and order."""
     from hetswarm.sim.batch import run_batch, save_trace
 
-    counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 0 else (robots,)
+    limits.check_count("--robots", robots, 1, limits.MAX_ROBOTS, "the kernel's cost grows with N² per control period")
+    limits.check_count("--reps", reps, 1, limits.MAX_EPISODES, "episodes in one batch")
+    limits.check_count("--seed", seed, 0, limits.MAX_SEED)
+    limits.check_count("--trace-every", trace_every, 1, 10**9)
+    max_mb = limits.check_max_mb(max_mb)
+    # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
+    counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
     task = Task(arena=arena, n_robots=robots, counts=counts, r_dist=r_dist, duration=duration)
-    if reps < 1:
-        raise UserError(f"--reps must be ≥ 1, got {reps}")
-    if seed < 0:
-        raise UserError(f"--seed must be ≥ 0, got {seed}")
-    if trace is not None and trace.suffix != ".npz":
-        raise UserError(f"--trace must name an .npz file, got {str(trace)!r}")
-    if trace is not None and not trace.parent.is_dir():
-        raise UserError(f"--trace directory {str(trace.parent)!r} does not exist")
+    limits.check_memory(f"a batch of {reps:,} episodes × {robots:,} robots", limits.batch_bytes(reps, robots, task.n_groups))
+    if trace is not None:
+        if trace.suffix != ".npz":
+            raise UserError(f"--trace must name an .npz file, got {str(trace)!r}")
+        for target in (trace, trace.with_suffix(".html")):
+            if target.is_dir():
+                raise UserError(f"cannot write {str(target)!r}: it is a directory")
+        writable_dir(trace.parent)  # a bad folder fails now, not after the episodes ran
+        size = limits.trace_bytes(reps, robots, task.n_steps, trace_every, task.n_groups)
+        limits.check_memory(f"the trace of {reps:,} episodes × {robots:,} robots × {task.n_steps:,} control periods", size)
+        limits.check_output(f"the trace of {reps:,} episode{'s' if reps > 1 else ''} × {robots:,} robots × "
+                            f"{task.n_steps // trace_every + 1:,} frames (--trace-every {trace_every})", size, max_mb)
+        from hetswarm.report.viewer import check_replay_size
+
+        check_replay_size(task.n_steps // trace_every + 1, robots, task.n_steps, task.n_groups, max_mb)
     res = load_reservoirs(reservoirs) if reservoirs else draw_reservoirs(generator(seed, RESERVOIR_KEY), task.n_groups)
     if genome is not None:
         weights = load_genome(genome)
+        if res.n_groups == task.n_groups:  # (other K: run_batch names both)
+            split_genome(weights, res)  # wrong length or NaN: refused before any episode runs
     else:
         weights = generator(seed, GENOME_KEY).uniform(-1.0, 1.0, res.genome_length)
+    if trace is not None:
+        ensure_dir(trace.parent)  # every input is checked: make the folder now, so a refusal comes before the work
     seeds = [seed_sequence(seed, EPISODE_KEY, e) for e in range(reps)]
     result = run_batch(task, res, weights, seeds, trace=trace is not None, trace_every=trace_every)
     replay = None
@@ -109,7 +151,7 @@ def simulate(
         from hetswarm.report.viewer import write_replay
 
         save_trace(trace, result.trace)
-        replay = write_replay(result.trace, trace.with_suffix(".html"))  # episode 0, beside the trace
+        replay = write_replay(result.trace, trace.with_suffix(".html"), max_mb=max_mb)  # episode 0, beside the trace
     if as_json:
         typer.echo(json.dumps({
             "fitness": result.fitness.tolist(),
@@ -135,8 +177,13 @@ def bench(
     """Throughput of the kernel and of the NumPy reference, in robot-control-periods per second."""
     from hetswarm.sim.bench import run_benchmarks
 
-    if repeats < 1 or reference_steps < 1:
-        raise UserError("--repeats and --reference-steps must be ≥ 1")
+    limits.check_count("--repeats", repeats, 1, 1_000)
+    limits.check_count("--reference-steps", reference_steps, 1, 6_000, "the NumPy reference is slow: 600 s at most")
+    if threads is not None:
+        import numba
+
+        limits.check_count("--threads", threads, 1, min(limits.MAX_THREADS, numba.config.NUMBA_NUM_THREADS),
+                           "numba threads: at most the cores numba sees")
     report = run_benchmarks(repeats=repeats, reference_steps=reference_steps, threads=threads)
     if as_json:
         typer.echo(json.dumps(report, indent=2))
