@@ -299,7 +299,8 @@ def damaged_arrays(draw, arrays: dict[str, np.ndarray], time_key: str | None = N
         elif kind == "bool":
             out[name] = a.astype(bool)
         elif kind == "int8":
-            out[name] = a.astype(np.int8)
+            with np.errstate(invalid="ignore", over="ignore"):
+                out[name] = a.astype(np.int8)
         elif kind == "shape":
             out[name] = a.reshape(-1)[: draw(st.integers(0, a.size))] if a.size else np.zeros((2, 3))
         elif kind == "empty":

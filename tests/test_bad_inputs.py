@@ -52,6 +52,14 @@ def _tally(answer: str) -> None:
 SCALES = [pytest.param(1, id="default"), pytest.param(10, id="slow", marks=pytest.mark.slow)]
 
 
+@pytest.fixture(autouse=True)
+def _thousands_only_when_asked(request):
+    """The 10× runs (minutes) run only under `-m slow`; the default suite keeps its few hundred cases."""
+    scale = getattr(request.node, "callspec", None) and request.node.callspec.params.get("scale")
+    if scale and scale > 1 and "slow" not in (request.config.getoption("markexpr") or ""):
+        pytest.skip("thousands of generated cases: run with -m slow")
+
+
 def fuzz(scale: int, examples: int):
     """hypothesis settings: `examples` × scale cases; the default run is derandomised (same cases each time)."""
     return settings(max_examples=examples * scale, deadline=None, database=None, derandomize=scale == 1,

@@ -97,7 +97,7 @@ def _check_task(task: dict) -> None:
     kinds = {"arena": (str,), "n_robots": (int,), "counts": (list,), "r_dist": number, "duration": number}
     for key, types in kinds.items():
         value = task.get(key)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, types)):
+        if key in task and (isinstance(value, bool) or not isinstance(value, types)):  # null too
             raise UserError(f"task {key!r} has the wrong type: {limits.shown(value)}")
     counts = task.get("counts", [10, 10])
     if not all(type(c) is int for c in counts):

@@ -41,7 +41,8 @@ def check_count(name: str, value, low: int, high: int, why: str = "") -> int:
             ok = False
     if not ok or not (low <= value <= high):
         more = f" ({why})" if why else ""
-        raise UserError(f"{name} must be an integer from {low:,} to {high:,}{more}, got {shown(value)}")
+        kind = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer ≥ {low:,}")
+        raise UserError(f"{name} must be {kind} ≤ {high:,}{more}, got {shown(value)}")
     return int(value)
 
 

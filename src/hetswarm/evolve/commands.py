@@ -58,9 +58,15 @@ def evolve(
     limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")
     experiment = load_config(source, overrides)
     out_dir = out if out is not None else Path("runs") / experiment.name
-    if not out_dir.exists():  # (an existing one is the run directory's to check)
+    created = not out_dir.exists()  # (an existing one is the run directory's to check)
+    if created:
         ensure_dir(out_dir)  # a file in the way or a place like /proc fails here, before any work
-    run_experiment(experiment, out_dir, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
+    try:
+        run_experiment(experiment, out_dir, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
+    except BaseException:
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()  # refused before anything was written: leave no empty folder behind
+        raise
 
 
 @plot_app.command("evolution")

@@ -19,6 +19,7 @@ from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS, SWARM_COLOUR
 REQUIRED = ("positions", "headings", "time", "groups", "field", "cell")
 MIN_RADIUS_PX = 3.5  # a 0.055 m robot is ~1 px in a 30 m arena: drawn at least this big
 TRAIL_SECONDS = 10.0  # length of the trails behind the robots, simulated seconds
+MAX_TIME = 10 * limits.MAX_DURATION  # seconds: a trace's times beyond this are corrupt, not long
 
 
 @dataclass(frozen=True)
@@ -111,6 +112,9 @@ def _metrics(trace, episode: int, n_episodes: int) -> dict:
     length = max(lengths, default=0)
     out["metric_time"] = (_numbers(trace, "metric_time").reshape(-1) if "metric_time" in trace
                           else np.arange(1, length + 1) * dt)
+    mt = out["metric_time"]
+    if not np.all((mt >= 0) & (mt <= MAX_TIME)):  # NaN fails too
+        raise UserError(f"trace 'metric_time' must hold seconds in [0, {MAX_TIME:g}]")
     if len(lengths | {len(out["metric_time"])}) > 1:
         raise UserError("trace metrics disagree in length: " + ", ".join(
             f"{k} {len(v)}" for k, v in out.items() if v is not None))
@@ -159,6 +163,8 @@ def _episode_view(trace: dict, episode: int) -> EpisodeView:
         _finite(name, value)
     if light is not None:
         _finite("light", light[episode])
+    if time[0] < 0 or time[-1] > MAX_TIME:
+        raise UserError(f"trace 'time' runs from {time[0]:g} to {time[-1]:g} s; it must lie in [0, {MAX_TIME:g}] s")
     if np.any(np.diff(time) <= 0):
         at = int(np.flatnonzero(np.diff(time) <= 0)[0])
         raise UserError(f"trace 'time' must increase from frame to frame; frame {at + 1} is at {time[at + 1]:g} s "
