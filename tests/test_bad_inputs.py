@@ -5,7 +5,8 @@ and empty values; TOML configs with wrong types, ranges, unknown keys, huge numb
 non-UTF-8 bytes and BOMs; and corrupted genome, reservoir, field, trace, controller and regulator
 files. Each case runs in-process under an alarm (a hang fails it), must not raise out of
 `hetswarm.cli.main` (a traceback), and must leave no temporary file and, on exit 2, no output.
-The default run keeps every valid case cheap (a few robots, ≤ 1 s episodes); `-m slow` runs 10×.
+Every valid case stays cheap (a few robots, ≤ 1 s episodes); the slow-marked variants run 10× as
+many fresh random cases (CI runs them; `-m "not slow"` leaves them out).
 """
 
 from __future__ import annotations
@@ -50,14 +51,6 @@ def _tally(answer: str) -> None:
 
 
 SCALES = [pytest.param(1, id="default"), pytest.param(10, id="slow", marks=pytest.mark.slow)]
-
-
-@pytest.fixture(autouse=True)
-def _thousands_only_when_asked(request):
-    """The 10× runs (minutes) run only under `-m slow`; the default suite keeps its few hundred cases."""
-    scale = getattr(request.node, "callspec", None) and request.node.callspec.params.get("scale")
-    if scale and scale > 1 and "slow" not in (request.config.getoption("markexpr") or ""):
-        pytest.skip("thousands of generated cases: run with -m slow")
 
 
 def fuzz(scale: int, examples: int):

@@ -320,7 +320,7 @@ def test_reproduce_with_a_bad_seed_fails_at_once_and_creates_nothing(tmp_path, c
     """Issue 8: `reproduce --seed -1` is refused before the evolution stage, in well under a second."""
     start = time.perf_counter()
     code, _, err = cli(capsys, "reproduce", "--scale", "smoke", "--out", tmp_path / "r", "--seed", "-1")
-    assert code == 2 and "--seed must be an integer from 0" in err
+    assert code == 2 and "--seed must be a non-negative integer" in err
     assert time.perf_counter() - start < 1.0 and not (tmp_path / "r").exists()
 
 

@@ -68,8 +68,8 @@ def no_temp_files(folder: Path) -> bool:
 
 @pytest.mark.parametrize("signum, code", SIGNALS)
 def test_long_simulate_stops_inside_its_batch(tmp_path, signum, code):
-    """A batch of ≈ 40 s of work answers the signal within a kernel chunk, writing nothing."""
-    proc = start(["simulate", "--reps", 2000, "--duration", 600, "--trace", tmp_path / "t.npz",
+    """A batch of ≈ 15 s of work answers the signal within a kernel chunk, writing nothing."""
+    proc = start(["simulate", "--reps", 400, "--duration", 1200, "--trace", tmp_path / "t.npz",
                   "--trace-every", 100], tmp_path)
     time.sleep(4.0)  # imports and the kernel's cache load, then well inside the batch
     assert proc.poll() is None

@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 
 
@@ -129,6 +131,12 @@ def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise UserError(f"file {str(path)!r} does not exist")
     try:
+        with zipfile.ZipFile(path) as archive:  # sizes before inflating: a small file may unpack to terabytes
+            unpacked = sum(info.file_size for info in archive.infolist())
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise UserError(f"cannot read {str(path)!r} as .npz: {exc}") from None
+    limits.check_memory(f"reading {str(path)!r}", unpacked)
+    try:
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files"):
                 raise UserError(f"{str(path)!r} is not an .npz archive")
@@ -148,6 +156,8 @@ def read_json(path) -> object:
     if not path.is_file():
         raise UserError(f"file {str(path)!r} does not exist")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not an error
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot read {str(path)!r} as JSON: {exc}") from None
+    except (ValueError, RecursionError):  # a number of > 4 300 digits, brackets nested too deep
+        raise UserError(f"cannot read {str(path)!r} as JSON: a number too long or nesting too deep") from None

@@ -25,7 +25,7 @@ from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm import integrity
-from hetswarm.io import json_bytes, load_npz, npz_bytes, read_json
+from hetswarm.io import ensure_dir, json_bytes, load_npz, npz_bytes, read_json
 from hetswarm.model.controllers import Reservoirs, draw_reservoirs
 from hetswarm.seeds import generator
 
@@ -202,7 +202,7 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservo
 
 def start_run(out_dir: Path, config: ExperimentConfig, run: int, reservoirs: Reservoirs) -> Path:
     run_dir = run_path(out_dir, run)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    ensure_dir(run_dir)
     integrity.sweep_temp(run_dir)  # half-written temp files of a killed process (never the real files)
     return run_dir  # the reservoirs are written with the first checkpoint (nothing before work is done)
 
@@ -287,7 +287,7 @@ def saved_config(out_dir: Path) -> ExperimentConfig:
 def create_out_dir(out_dir: Path, config: ExperimentConfig) -> None:
     """DIR and DIR/runs; config.toml comes with the first checkpoint (a failed start leaves no file)."""
     out_dir = Path(out_dir)
-    (out_dir / RUNS).mkdir(parents=True, exist_ok=True)
+    ensure_dir(out_dir / RUNS)
     integrity.sweep_temp(out_dir)
     if (out_dir / CONFIG).is_file() and not has_work(out_dir) and differences(saved_config(out_dir), config):
         integrity.write_file(out_dir, CONFIG, config.to_toml().encode("utf-8"))  # no run used the old one

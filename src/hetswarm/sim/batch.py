@@ -54,6 +54,8 @@ def regulator_draws(task: Task, regulator: Regulator, seeds) -> np.ndarray:
     """The adaptive controller's U[0, 1) numbers (E, updates, N), from each episode's seed (§8.4)."""
     period = regulator.period_steps(task.robot.control_dt)
     updates = -(-task.n_steps // period)
+    limits.check_memory(f"the adaptive controller's draws ({len(seeds)} episodes × {updates} updates × "
+                        f"{task.n_robots} robots)", 8.0 * len(seeds) * updates * task.n_robots)
     return np.stack([generator(s, REGULATOR).random((updates, task.n_robots)) for s in seeds])
 
 
