@@ -151,6 +151,20 @@ def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     return arrays
 
 
+def read_text(path) -> str:
+    """A text file hetswarm wrote, or one UserError line if it is unreadable, not UTF-8 or binary."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    if "\0" in text:
+        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
+    return text
+
+
 def read_json(path) -> object:
     path = Path(path)
     if not path.is_file():

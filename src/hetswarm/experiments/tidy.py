@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from hetswarm.errors import UserError
-from hetswarm.io import write_text
+from hetswarm.io import read_text, write_text
 from hetswarm.seeds import seed_label
 
 # condition columns, then the episode and its metrics (§6)
@@ -72,14 +72,7 @@ def read_rows(path) -> list[dict]:
     path = Path(path)
     if not path.is_file():
         return []
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
-    if "\0" in text:
-        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
+    text = read_text(path)
     if text and not text.endswith("\n"):
         raise UserError(f"{str(path)!r} is truncated: its last line is incomplete")
     try:

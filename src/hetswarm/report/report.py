@@ -20,22 +20,9 @@ from hetswarm import integrity
 from hetswarm.errors import UserError
 from hetswarm.experiments.findings import findings
 from hetswarm.experiments.tidy import markdown_table
-from hetswarm.io import read_json, write_text
+from hetswarm.io import read_json, read_text, write_text
 
 PROGRESS_COLUMNS = ("generation", "best", "mean", "sd", "best_so_far")
-
-
-def read_text(path: Path) -> str:
-    """A text file hetswarm wrote, or one UserError line if it is not UTF-8 text."""
-    try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
-    if "\0" in text:
-        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
-    return text
 
 
 def read_progress(path: Path) -> list[dict[str, float]]:
