@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 
 
@@ -25,9 +27,10 @@ def _os_reason(exc: OSError) -> str:
 
 
 def writable_dir(path) -> Path:
-    """Check, without writing, that `path` is or can be made a directory; UserError naming it otherwise.
+    """Check, leaving nothing behind, that `path` is or can be made a directory; UserError otherwise.
 
-    The nearest existing ancestor must be a writable directory (so `mkdir -p` would work there).
+    The nearest existing ancestor must be a directory where a folder can be made (so `mkdir -p`
+    would work there): probed by making and removing an empty one.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -39,8 +42,10 @@ def writable_dir(path) -> Path:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise UserError(f"cannot create directory {str(path)!r}: {str(probe)!r} is a file")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise UserError(f"cannot write to {str(path)!r}: directory {str(probe)!r} is not writable")
+    try:  # the real test, as root too (os.access says yes to root even on /proc or a read-only mount)
+        os.rmdir(tempfile.mkdtemp(dir=probe, prefix=".hetswarm-probe-"))
+    except OSError as exc:
+        raise UserError(f"cannot write to {str(path)!r}: directory {str(probe)!r}: {_os_reason(exc)}") from None
     return path
 
 
@@ -90,8 +95,25 @@ def write_text(path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
+def json_bytes(obj) -> bytes:
+    """The exact bytes `write_json` writes for `obj` (so they can be hashed before writing)."""
+    return (json.dumps(obj, indent=2, allow_nan=True) + "\n").encode("utf-8")
+
+
 def write_json(path, obj) -> None:
-    write_text(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+    write_bytes(path, json_bytes(obj))
+
+
+def npz_bytes(compressed: bool = True, **arrays) -> bytes:
+    """The bytes of an .npz archive of `arrays`, built in memory; object arrays are refused (no pickle)."""
+    import io as _io
+
+    for name, value in arrays.items():
+        if np.asarray(value).dtype == object:
+            raise TypeError(f"array {name!r} has dtype object; only plain arrays are saved")
+    buf = _io.BytesIO()
+    (np.savez_compressed if compressed else np.savez)(buf, **arrays)
+    return buf.getvalue()
 
 
 def save_npz(path, compressed: bool = True, **arrays) -> None:
@@ -109,6 +131,12 @@ def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     if not path.is_file():
         raise UserError(f"file {str(path)!r} does not exist")
     try:
+        with zipfile.ZipFile(path) as archive:  # sizes before inflating: a small file may unpack to terabytes
+            unpacked = sum(info.file_size for info in archive.infolist())
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise UserError(f"cannot read {str(path)!r} as .npz: {exc}") from None
+    limits.check_memory(f"reading {str(path)!r}", unpacked)
+    try:
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files"):
                 raise UserError(f"{str(path)!r} is not an .npz archive")
@@ -123,11 +151,27 @@ def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     return arrays
 
 
+def read_text(path) -> str:
+    """A text file hetswarm wrote, or one UserError line if it is unreadable, not UTF-8 or binary."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{str(path)!r} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    if "\0" in text:
+        raise UserError(f"{str(path)!r} is damaged: it holds binary data")
+    return text
+
+
 def read_json(path) -> object:
     path = Path(path)
     if not path.is_file():
         raise UserError(f"file {str(path)!r} does not exist")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8-sig"))  # a BOM is not an error
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"cannot read {str(path)!r} as JSON: {exc}") from None
+    except (ValueError, RecursionError):  # a number of > 4 300 digits, brackets nested too deep
+        raise UserError(f"cannot read {str(path)!r} as JSON: a number too long or nesting too deep") from None
