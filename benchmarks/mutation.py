@@ -15,6 +15,7 @@ benchmarks/mutation_equivalent.toml are scored as equivalent, not as survivors.
 from __future__ import annotations
 
 import argparse
+import ast
 import difflib
 import os
 import queue
@@ -76,10 +77,33 @@ def cosmic_ray_config(settings: dict, module: str, subset: str) -> ConfigDict:
     return ConfigDict(cfg)
 
 
+def annotation_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """(start, end) of every annotation, if the module never evaluates them (`from __future__ import annotations`)."""
+    tree = ast.parse(source)
+    lazy = any(isinstance(n, ast.ImportFrom) and n.module == "__future__" and any(a.name == "annotations" for a in n.names)
+               for n in tree.body)
+    if not lazy:
+        return []
+    spans = []
+    for node in ast.walk(tree):
+        notes = []
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            notes.append(node.returns)
+            a = node.args
+            notes += [x.annotation for x in (*a.posonlyargs, *a.args, *a.kwonlyargs, a.vararg, a.kwarg) if x]
+        elif isinstance(node, ast.AnnAssign):
+            notes.append(node.annotation)
+        spans += [((n.lineno, n.col_offset), (n.end_lineno, n.end_col_offset)) for n in notes if n is not None]
+    return spans
+
+
 def skip_rules(settings: dict, db: WorkDB, module: str) -> int:
-    """Mark as skipped the excluded operators and the lines that are equivalent by construction."""
+    """Mark as skipped the excluded operators and the mutants that are equivalent by construction:
+    lines matching `skip-lines`, and annotations that Python never evaluates."""
     exclude = re.compile("|".join(f"(?:{e})$" for e in settings["filters"]["operators-filter"]["exclude-operators"]))
-    lines = (ROOT / module).read_text().splitlines()
+    source = (ROOT / module).read_text()
+    lines = source.splitlines()
+    notes = annotation_spans(source)
     skip_lines = [(re.compile(r["pattern"]), r["reason"]) for r in settings["hetswarm"].get("skip-lines", ())
                   if re.search(r["file"], module)]
     skipped = 0
@@ -89,6 +113,9 @@ def skip_rules(settings: dict, db: WorkDB, module: str) -> int:
         for pattern, reason in skip_lines:
             if why is None and pattern.search(lines[m.start_pos[0] - 1]):
                 why = f"equivalent by construction: {reason}"
+        # cosmic-ray counts columns from 0 like ast, lines from 1 like ast
+        if why is None and any(start <= tuple(m.start_pos) and tuple(m.end_pos) <= end for start, end in notes):
+            why = "equivalent by construction: an annotation (never evaluated: from __future__ import annotations)"
         if why:
             db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output=why))
             skipped += 1
@@ -204,7 +231,12 @@ def _execute(settings, sessions, work, total, workdirs, timeout) -> None:
     dbs: dict[Path, WorkDB] = {}
     try:
         for done in range(1, total + 1):
-            db_path, job_id, result = results.get()
+            while True:  # a timeout keeps Ctrl-C answered; results in flight are simply run again next time
+                try:
+                    db_path, job_id, result = results.get(timeout=1.0)
+                    break
+                except queue.Empty:
+                    continue
             if db_path not in dbs:
                 dbs[db_path] = WorkDB(str(db_path), WorkDB.Mode.open)
             dbs[db_path].set_result(job_id, result)

@@ -494,6 +494,26 @@ def test_a_user_field_may_hold_exactly_0_and_255_but_nothing_outside():
             hs.arena_from_array(np.ones((2, 2)), side)
 
 
+def test_a_user_field_needs_at_least_one_cell_and_any_positive_side():
+    """§2: a 2-D array of ≥ 1 × 1 values, a side of any positive length (0.5 m is fine)."""
+    assert hs.arena_from_array(np.ones((1, 1)), 0.5).cell == 0.5
+    for empty in (np.zeros((0, 3)), np.zeros((3, 0))):
+        with pytest.raises(hs.UserError, match="2-D"):
+            hs.arena_from_array(empty, 1.0)
+
+
+def test_a_name_with_a_colon_but_no_side_is_an_unknown_arena():
+    """§2: 'PATH:SIDE' names a field file only when SIDE is a number; anything else lists the valid names."""
+    for name in ("field.npy:wide", ":12", "circle:"):
+        with pytest.raises(hs.UserError, match="valid: circle"):
+            hs.arena(name)
+
+
+def test_an_arena_prints_as_its_name_and_cell():
+    """An arena's repr stays one short line: the 562 500 grid values and the spawn function are left out."""
+    assert repr(hs.arena("circle")) == "Arena(name='circle', cell=0.04)"
+
+
 def test_a_user_field_spans_its_side_along_x():
     """§2: the side length in metres covers the columns (x); rows follow with the same cell size."""
     a = hs.arena_from_array(np.ones((3, 6)), 12.0)
