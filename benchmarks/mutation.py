@@ -381,6 +381,10 @@ def main(argv=None) -> None:
     parser.add_argument("--jit-recheck", action="store_true",
                         help="after the run, run the survivors again with numba's JIT on")
     args = parser.parse_args(argv)
+    # stop cleanly on SIGTERM and on SIGINT, also when started in the background (where SIGINT is ignored):
+    # the private copies are removed, finished results are kept, a rerun resumes
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    signal.signal(signal.SIGINT, lambda *_: sys.exit(130))
     settings = load_settings()
     chosen = targets(settings, args.only)
     if not chosen:

@@ -91,6 +91,9 @@ def test_source_ties_go_to_the_cell_nearest_the_arena_centre():
     wide = np.zeros((2, 8))  # centre (4, 1): the cell at x = 5.5 is nearer than the one at x = 1.5
     wide[0, 1] = wide[0, 5] = 9.0
     assert hs.arena_from_array(wide, 8.0).source.tolist() == [5.5, 0.5]
+    tall = np.zeros((8, 2))  # centre (1, 4): the cell at y = 5.5 is nearer than the one at y = 1.5
+    tall[1, 0] = tall[5, 0] = 9.0
+    assert hs.arena_from_array(tall, 2.0).source.tolist() == [0.5, 5.5]
 
 
 # ---------------------------------------------------------------- §2 spawn centres
@@ -683,3 +686,45 @@ def test_regulator_period_must_be_positive_and_a_whole_number_of_control_periods
     assert (reg.thresholds, reg.p_green, reg.period) == ((229.0, 76.0), (1.0, 0.75, 0.5), 30.0)
     with pytest.raises(hs.UserError, match="paper"):
         hs.regulator_preset("nope")
+
+
+# ---------------------------------------------------------------- value objects
+
+
+def test_reservoirs_and_regulators_are_frozen_and_reservoirs_compare_by_identity():
+    """§5, §8.4: a run's reservoirs and a regulator never change once made; reservoirs hash by identity."""
+    import dataclasses
+
+    res = hs.draw_reservoirs(generator(1), 2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.w1 = res.w2
+    twin = hs.Reservoirs(res.w1.copy(), res.w2.copy())
+    assert res == res and res != twin and len({res, twin}) == 2
+    reg = hs.regulator_preset("paper")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        reg.period = 1.0
+    assert reg == hs.Regulator((229.0, 76.0), (1.0, 0.75, 0.5), 5.0) and hash(reg) == hash(hs.regulator_preset("paper"))
+
+
+def test_regulator_bands_apply_to_lights_of_any_shape():
+    """§8.3: the band of each light value, for a scalar, a swarm (N,) or a batch (E, N)."""
+    reg = hs.regulator_preset("paper")
+    assert reg.band(229.0) == 1 and reg.band(229.0).shape == ()
+    assert reg.band(np.array([[255.0, 100.0, 76.0], [0.0, 229.0, 229.5]])).tolist() == [[0, 1, 2], [2, 1, 0]]
+    assert reg.probability(np.array([[255.0], [76.0]])).tolist() == [[1.0], [0.5]]
+
+
+def test_a_period_far_below_one_control_period_is_refused():
+    """§8.4: a period that rounds to 0 control periods is no period, even when it is 'a multiple' within 1e-9."""
+    with pytest.raises(hs.UserError, match="multiple"):
+        hs.Regulator((100.0,), (1.0, 0.0), period=1e-12).period_steps(0.1)
+
+
+def test_an_episode_without_trace_returns_the_metrics_only():
+    """§6: the trace is returned only when asked for."""
+    from hetswarm.model.reference import run_episode
+
+    task = hs.Task(n_robots=2, counts=(1, 1), duration=0.2)
+    res = hs.draw_reservoirs(generator(1), 2)
+    out = run_episode(task, res, np.zeros(36), np.array([[5.0, 5.0], [9.0, 9.0]]), np.zeros(2))
+    assert sorted(out) == ["fitness", "group_fitness", "group_order", "order"]
