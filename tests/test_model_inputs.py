@@ -156,3 +156,58 @@ def test_spawn_centres_are_refused_only_where_floats_are_too_coarse_for_the_gap(
     for centre in ((2e14, 15.0), (15.0, -2e14), (np.nan, 15.0), (np.inf, 0.0)):
         with pytest.raises(hs.UserError, match="too far"):
             spawn.place_robots(np.random.default_rng(0), np.array(centre), 3)
+
+
+def test_the_far_from_origin_check_looks_at_the_far_edge_of_the_box():
+    """§2: the box [p0 − s/2, p0 + s/2] must lie where floats are ≤ 0.025 m apart: up to its far edge."""
+    edge = 2.0**47  # floats are 1/64 m apart below it, 1/32 m above
+    assert spawn.place_robots(np.random.default_rng(0), np.array([edge - 2.0, 15.0]), 3).shape == (3, 2)
+    with pytest.raises(hs.UserError, match="too far"):
+        spawn.place_robots(np.random.default_rng(0), np.array([edge, 15.0]), 3)
+
+
+def test_a_robot_gets_exactly_max_tries_draws_whatever_the_block_size(monkeypatch):
+    """§2: the draw limit counts single candidates: with 20 tries and blocks of 16, the 21st candidate is not used."""
+    from test_spec_rules import _script
+
+    monkeypatch.setattr(spawn, "MAX_TRIES", 20)
+    block = spawn._BLOCK
+    rng = _script([[0.0, 0.0]] * 20 + [[0.9, 0.9]] * (2 * block - 20), [[0.5, 0.5]] * block + [[0.0, 0.0]])
+    pos = spawn.place_robots(rng, np.array([1.5, 1.5]), 2)
+    assert pos.ravel().tolist() == pytest.approx([1.5, 1.5, 0.0, 0.0])  # restarted: robot 0 from the next block
+
+
+def test_a_long_bad_count_list_is_shown_shortened_to_40_characters():
+    """Errors stay one short line: a bad --groups value of more than 40 characters is cut to 37 and '…'."""
+    forty = "1," * 19 + "x,"  # 40 characters
+    with pytest.raises(hs.UserError) as whole:
+        parse_counts(forty)
+    assert repr(forty) in str(whole.value)
+    longer = forty + "1"
+    with pytest.raises(hs.UserError) as cut:
+        parse_counts(longer)
+    assert repr(longer[:37] + "…") in str(cut.value) and repr(longer) not in str(cut.value)
+
+
+def test_an_uneven_split_says_how_many_groups_would_be_empty():
+    """§5: the refusal counts the empty groups."""
+    with pytest.raises(hs.UserError, match=r"\(3 would be empty\)"):
+        even_counts(2, 5)
+
+
+def test_a_duration_must_be_positive_before_it_is_a_multiple():
+    """§6: 0 s or less is refused as not positive; a positive one that rounds to 0 periods as not a multiple."""
+    for bad in (0.0, -0.5):
+        with pytest.raises(hs.UserError, match="duration must be a finite number > 0"):
+            hs.Task(duration=bad)
+    with pytest.raises(hs.UserError, match="not a multiple"):
+        hs.Task(duration=1e-9)
+
+
+def test_a_duration_within_a_millionth_of_whole_control_periods_is_taken_as_them():
+    """§6: duration / 0.1 s within 10⁻⁶ (relative, at least 10⁻⁶ absolute) of a whole number is that number."""
+    assert hs.Task(duration=600.0001).n_steps == 6000  # 6000.001 periods: within 6000 × 1e-6
+    assert hs.Task(duration=0.1 * (1 - 0.9999999e-6)).n_steps == 1  # just within 1e-6 of one period
+    for bad in (600.001, 0.1 * (1 + 1.5e-6)):
+        with pytest.raises(hs.UserError, match="not a multiple"):
+            hs.Task(duration=bad)
