@@ -728,3 +728,14 @@ def test_an_episode_without_trace_returns_the_metrics_only():
     res = hs.draw_reservoirs(generator(1), 2)
     out = run_episode(task, res, np.zeros(36), np.array([[5.0, 5.0], [9.0, 9.0]]), np.zeros(2))
     assert sorted(out) == ["fitness", "group_fitness", "group_order", "order"]
+
+
+def test_a_robot_going_straight_raises_no_floating_point_warning():
+    """§3: below |ω| = 1e-9 the line is used and the arc's u/ω never divides by zero (no RuntimeWarning)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        new, _ = unicycle_step(np.array([[1.0, 2.0], [0.0, 0.0]]), np.array([0.0, 1.0]), np.array([0.1, 0.1]),
+                               np.array([0.0, 0.5]), 0.05)
+    assert new[0].tolist() == [1.005, 2.0]
