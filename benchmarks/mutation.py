@@ -73,7 +73,8 @@ def cosmic_ray_config(settings: dict, module: str, subset: str) -> ConfigDict:
     """The cosmic-ray config of one target: `cosmic-ray exec` and `cr-report` can use it as well."""
     cfg = {k: v for k, v in settings.items() if k != "hetswarm"}
     cfg["module-path"] = module
-    cfg["test-command"] = " ".join(test_command(settings, subset))
+    # what the script's workers run, spelled out for `cosmic-ray exec` (which mutates the tree in place)
+    cfg["test-command"] = "env NUMBA_DISABLE_JIT=1 PYTHONPATH=src " + " ".join(test_command(settings, subset))
     return ConfigDict(cfg)
 
 
