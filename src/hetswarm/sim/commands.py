@@ -120,6 +120,7 @@ def simulate(
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
     task = Task(arena=arena, n_robots=robots, counts=counts, r_dist=r_dist, duration=duration)
+    # before the reservoirs, the genome and 10⁶ episode seeds are built (run_batch checks it again)
     limits.check_memory(f"a batch of {reps:,} episodes × {robots:,} robots", limits.batch_bytes(reps, robots, task.n_groups))
     if trace is not None:
         if trace.suffix != ".npz":
