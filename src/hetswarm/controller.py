@@ -48,12 +48,7 @@ class SavedController:
     @classmethod
     def load(cls, path) -> "SavedController":
         where = str(Path(path))
-        try:
-            data = read_json(path)
-        except UserError:
-            raise
-        except (ValueError, RecursionError) as exc:  # 5 000-digit numbers, 100 000 nested brackets
-            raise UserError(f"cannot read {where!r} as JSON: {limits.shown(str(exc), 200)}") from None
+        data = read_json(path)  # 5 000-digit numbers and deep nesting are one UserError there too
         if not isinstance(data, dict) or "genome" not in data or "reservoirs" not in data:
             raise UserError(f"{where!r} is not a controller file (needs 'genome' and 'reservoirs')")
         res = data["reservoirs"]

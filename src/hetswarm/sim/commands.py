@@ -24,16 +24,6 @@ RESERVOIR_KEY, GENOME_KEY, EPISODE_KEY = 0, 1, 2
 MAX_GENOME = limits.MAX_GROUPS * 2 * limits.MAX_HIDDEN  # §5: 2H numbers per group
 
 
-def read_json_file(path: Path, what: str):
-    """`io.read_json`, plus the JSON a parser refuses late: 5 000-digit numbers, 100 000 nested brackets."""
-    try:
-        return read_json(path)
-    except UserError:
-        raise
-    except (ValueError, RecursionError) as exc:
-        raise UserError(f"cannot read {what} {str(path)!r} as JSON: {limits.shown(str(exc), 200)}") from None
-
-
 def load_genome(path: Path) -> np.ndarray:
     """A genome from .npy (1-D array) or .json (a list, or an object with a 'genome' list)."""
     path = Path(path)
@@ -51,7 +41,7 @@ def load_genome(path: Path) -> np.ndarray:
         except Exception as exc:
             raise UserError(f"cannot read genome file {str(path)!r}: {limits.shown(str(exc), 200)}") from None
     elif path.suffix.lower() == ".json":
-        data = read_json_file(path, "genome file")
+        data = read_json(path)
         genome = data.get("genome") if isinstance(data, dict) else data
         if genome is None:
             raise UserError(f"genome file {str(path)!r} has no 'genome' list")
