@@ -30,10 +30,10 @@ app = typer.Typer(
 
 # modules with a `register(app)` function; one line each, in the order they appear in --help
 COMMAND_MODULES = [
-    "hetswarm.sim.commands",  # simulate, bench
-    "hetswarm.report.commands",  # view, video
-    "hetswarm.evolve.commands",  # evolve, plot evolution
-    "hetswarm.experiments.commands",  # validate, report, reproduce
+    "hetswarm.commands.simulate",  # simulate, bench
+    "hetswarm.commands.view",  # view, video
+    "hetswarm.commands.evolve",  # evolve, plot evolution
+    "hetswarm.commands.experiments",  # validate, report, reproduce, check
 ]
 
 

@@ -11,7 +11,7 @@ from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.io import ensure_dir
 
-# other areas may add their figures to this group: `from hetswarm.evolve.commands import plot_app`
+# other areas may add their figures to this group: `from hetswarm.commands.evolve import plot_app`
 plot_app = typer.Typer(name="plot", help="Figures from a run directory.", no_args_is_help=True)
 
 
