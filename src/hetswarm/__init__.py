@@ -2,7 +2,8 @@
 
 from hetswarm.errors import UserError
 from hetswarm.model.arenas import ARENAS, Arena, arena, arena_from_array, arena_from_file
-from hetswarm.model.controllers import Reservoirs, draw_reservoirs, split_genome
+from hetswarm.model.controllers import KINDS, Networks, Reservoirs, draw_networks, draw_reservoirs
+from hetswarm.model.fitness import FITNESS
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.sensors import observe
@@ -11,7 +12,7 @@ from hetswarm.sim.batch import BatchResult, load_trace, run_batch, save_trace
 
 __version__ = "0.1.0"
 __all__ = [
-    "ARENAS", "Arena", "BatchResult", "Regulator", "Reservoirs", "RobotParams", "Task", "UserError",
-    "arena", "arena_from_array", "arena_from_file", "draw_reservoirs", "load_trace", "observe",
-    "regulator_preset", "run_batch", "save_trace", "split_genome",
+    "ARENAS", "FITNESS", "KINDS", "Arena", "BatchResult", "Networks", "Regulator", "Reservoirs", "RobotParams", "Task",
+    "UserError", "arena", "arena_from_array", "arena_from_file", "draw_networks", "draw_reservoirs", "load_trace",
+    "observe", "regulator_preset", "run_batch", "save_trace",
 ]

@@ -1,4 +1,8 @@
-"""One experiment in one TOML file: task, controller, optimiser, runs and seed (SPEC §7), validated.
+"""One experiment in one TOML file: task, robot, controller, optimiser, runs and seed (SPEC §7), validated.
+
+The sections are the file's schema; `ExperimentConfig.to_task()` turns [task], [robot] and the
+controller's kind into the one `Task` that the evaluators, the run directory and the validation
+experiments pass on.
 
 `load_config("quick")` reads a built-in preset (`src/hetswarm/presets/*.toml`), `load_config("my.toml")`
 a file; `overrides` set single values (`{"generations": 5}` or `{"optimiser.generations": 5}`).
@@ -6,16 +10,21 @@ a file; `overrides` set single values (`{"generations": 5}` or `{"optimiser.gene
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
 
 from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.model.controllers import KINDS, controller_kind
+from hetswarm.model.fitness import FITNESS
+from hetswarm.model.robot import RobotParams
 from hetswarm.model.task import Task, even_counts
 
 
@@ -32,13 +41,40 @@ class TaskConfig(_Section):
     counts: list[int] = Field(default_factory=lambda: [10, 10], min_length=1, max_length=limits.MAX_GROUPS)
     r_dist: float = Field(1.0, ge=0.0, le=limits.MAX_R_DIST)
     duration: float = Field(600.0, gt=0.0, le=limits.MAX_DURATION)
+    fitness: str = "light"
+
+    @field_validator("fitness")
+    @classmethod
+    def _known_fitness(cls, name: str) -> str:
+        if name not in FITNESS:
+            raise ValueError(f"unknown fitness {name!r}; valid: {', '.join(FITNESS)}")
+        return name
+
+
+# [robot]: the constants of §3–§4, one key per RobotParams field with its default; RobotParams checks values
+class _RobotBase(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+RobotConfig = create_model(
+    "RobotConfig", __base__=_RobotBase,
+    **{f.name: (int if f.type in (int, "int") else float, f.default) for f in dataclasses.fields(RobotParams)},
+)
 
 
 class ControllerConfig(_Section):
-    """K sub-groups, each with its own reservoir network of `hidden` units per layer (§5)."""
+    """The controller kind (hetswarm.model.controllers.KINDS) and K sub-groups of `hidden` units per layer (§5)."""
 
+    kind: str = "reservoir"
     n_groups: int = Field(2, ge=1, le=limits.MAX_GROUPS)
     hidden: int = Field(9, ge=1, le=limits.MAX_HIDDEN)
+
+    @field_validator("kind")
+    @classmethod
+    def _known_kind(cls, name: str) -> str:
+        if name not in KINDS:
+            raise ValueError(f"unknown controller kind {name!r}; valid: {', '.join(KINDS)}")
+        return name
 
 
 MAX_SIGMA0 = 1e3  # CMA-ES step size; weights this far apart already saturate every tanh (§5)
@@ -77,6 +113,7 @@ class ExperimentConfig(_Section):
     seed: int = Field(0, ge=0, le=limits.MAX_SEED)
     runs: int = Field(1, ge=1, le=limits.MAX_RUNS)
     task: TaskConfig = Field(default_factory=TaskConfig)
+    robot: RobotConfig = Field(default_factory=RobotConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
     optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
 
@@ -97,27 +134,34 @@ class ExperimentConfig(_Section):
         history = 8.0 * opt.generations * opt.popsize * (self.genome_length + opt.reps + 1)
         limits.check_memory(f"the history of one run ({opt.generations:,} generations × {opt.popsize:,} genomes of "
                             f"{self.genome_length:,} numbers)", history)
-        limits.check_memory(f"{k} reservoirs of {h} × {h} units", 8.0 * k * h * (h + 9))
+        fixed = sum(math.prod(shape) for shape in controller_kind(self.controller.kind).fixed(k, h).values())
+        limits.check_memory(f"the fixed arrays of {k} {self.controller.kind} networks of {h} units", 8.0 * fixed)
+        limits.check_memory(f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
+                            3 * 8.0 * self.genome_length**2)
         return self
 
-    def to_task(self) -> Task:
-        """The training task as the simulator's `Task`."""
+    @cached_property
+    def _task(self) -> Task:
         t = self.task
-        return Task(arena=t.arena, n_robots=t.n_robots, counts=tuple(t.counts), r_dist=t.r_dist, duration=t.duration)
+        try:
+            robot = RobotParams(**self.robot.model_dump())
+        except UserError as exc:
+            raise ValueError(f"robot: {exc}") from None
+        return Task(arena=t.arena, n_robots=t.n_robots, counts=tuple(t.counts), r_dist=t.r_dist, duration=t.duration,
+                    robot=robot, fitness=t.fitness, controller=self.controller.kind)
+
+    def to_task(self) -> Task:
+        """The training task: [task], [robot] and the controller's kind as the one `Task`."""
+        return self._task
 
     @property
     def genome_length(self) -> int:
-        """18 per group for the paper's networks (§5)."""
-        return self.controller.n_groups * 2 * self.controller.hidden
+        """Genome length of the configured networks (the kind's genes per group × K)."""
+        return controller_kind(self.controller.kind).genes(self.controller.hidden) * self.controller.n_groups
 
     @property
     def episodes_per_generation(self) -> int:
         return self.optimiser.popsize * self.optimiser.reps
-
-    def task_dict(self) -> dict:
-        """The training task's settings as SavedController records them."""
-        t = self.task
-        return {"arena": t.arena, "n_robots": t.n_robots, "counts": list(t.counts), "r_dist": t.r_dist, "duration": t.duration}
 
     def to_toml(self) -> str:
         import tomli_w
@@ -125,7 +169,7 @@ class ExperimentConfig(_Section):
         return tomli_w.dumps(self.model_dump())
 
 
-SECTIONS = {"task": TaskConfig, "controller": ControllerConfig, "optimiser": OptimiserConfig}
+SECTIONS = {"task": TaskConfig, "robot": RobotConfig, "controller": ControllerConfig, "optimiser": OptimiserConfig}
 TOP_LEVEL = ("name", "seed", "runs")
 
 

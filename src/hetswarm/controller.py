@@ -1,4 +1,5 @@
-"""A saved controller: genome + reservoirs + where it came from, in one self-contained JSON file."""
+"""Controller files: a saved controller (genome + networks + task + record) in one JSON file, and
+the networks' fixed arrays in an .npz (a run directory's `reservoirs.npz`, `simulate --reservoirs`)."""
 
 from __future__ import annotations
 
@@ -9,37 +10,76 @@ import numpy as np
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.io import read_json, write_json
-from hetswarm.model.controllers import Reservoirs, split_genome
+from hetswarm.io import load_npz, read_json, save_npz, write_json
+from hetswarm.model.controllers import HIDDEN, N_INPUTS, Networks, controller_kind
+from hetswarm.model.task import Task
+
+MAX_WEIGHTS = limits.MAX_GROUPS * limits.MAX_HIDDEN * (limits.MAX_HIDDEN + N_INPUTS + 2)
+
+
+def save_networks(path, networks: Networks) -> None:
+    """The networks' fixed arrays as an .npz (w1, w2 for the paper's reservoirs; none for mlp), atomically."""
+    save_npz(path, **networks.fixed)
+
+
+def load_networks(path, kind: str = "reservoir", n_groups: int | None = None, hidden: int | None = None) -> Networks:
+    """Networks of `kind` from the fixed arrays in an .npz, checked before they are converted (§5).
+
+    K and H are read from the reservoirs' shapes when not given (w1 is (K, H, 9)).
+    """
+    spec = controller_kind(kind)
+    data = load_npz(path)
+    where = str(Path(path))
+    if kind == "reservoir" and (n_groups is None or hidden is None):
+        w1 = data.get("w1")
+        if w1 is None or "w2" not in data:
+            raise UserError(f"{where!r} needs the reservoir arrays w1 and w2")
+        if w1.ndim != 3 or w1.shape[0] > limits.MAX_GROUPS or w1.shape[1] > limits.MAX_HIDDEN:
+            raise UserError(f"reservoir w1 in {where!r} must have shape (K, H, {N_INPUTS}) with K ≤ {limits.MAX_GROUPS} "
+                            f"and H ≤ {limits.MAX_HIDDEN}, got {w1.shape}")
+        n_groups, hidden = w1.shape[0], w1.shape[1]
+    n_groups = 2 if n_groups is None else n_groups
+    hidden = HIDDEN if hidden is None else hidden
+    missing = [name for name in spec.fixed(n_groups, hidden) if name not in data]
+    if missing:
+        raise UserError(f"{where!r} lacks the {kind} array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    fixed = {name: limits.float_array(f"{kind} array {name} in {where!r}", data[name], MAX_WEIGHTS)
+             for name in spec.fixed(n_groups, hidden)}
+    try:
+        return Networks(kind, n_groups, hidden, fixed)
+    except UserError as exc:
+        raise UserError(f"{where!r}: {exc}") from None
 
 
 @dataclass(frozen=True, eq=False)
 class SavedController:
-    """The best controller of a run (SPEC §7): its genome, its run's reservoirs and its record.
-
-    `task` holds the training task's settings (arena, n_robots, counts, r_dist, duration).
-    """
+    """The best controller of a run (SPEC §7): its genome, its run's networks, the task it was
+    evolved on and where it came from."""
 
     genome: np.ndarray
-    reservoirs: Reservoirs
+    networks: Networks
     fitness: float = float("nan")
     run: int = -1
     generation: int = -1
     candidate: int = -1
-    task: dict = field(default_factory=dict)
+    task: Task = field(default_factory=Task)
 
     def __post_init__(self):
-        split_genome(self.genome, self.reservoirs)  # wrong length or NaN → UserError
+        self.networks.weights(self.genome)  # wrong length or NaN → UserError
+        if self.task.controller != self.networks.kind:
+            raise UserError(f"the task's controller is {self.task.controller!r} but the networks are {self.networks.kind!r}")
 
     def to_json(self) -> dict:
+        net = self.networks
         return {
             "genome": np.asarray(self.genome, dtype=float).tolist(),
             "fitness": float(self.fitness),
             "run": int(self.run),
             "generation": int(self.generation),
             "candidate": int(self.candidate),
-            "task": self.task,
-            "reservoirs": {"w1": self.reservoirs.w1.tolist(), "w2": self.reservoirs.w2.tolist()},
+            "task": self.task.to_dict(),
+            "networks": {"kind": net.kind, "n_groups": net.n_groups, "hidden": net.hidden,
+                         "fixed": {name: value.tolist() for name, value in net.fixed.items()}},
         }
 
     def save(self, path) -> None:
@@ -49,30 +89,46 @@ class SavedController:
     def load(cls, path) -> "SavedController":
         where = str(Path(path))
         data = read_json(path)  # 5 000-digit numbers and deep nesting are one UserError there too
-        if not isinstance(data, dict) or "genome" not in data or "reservoirs" not in data:
-            raise UserError(f"{where!r} is not a controller file (needs 'genome' and 'reservoirs')")
-        res = data["reservoirs"]
-        if not isinstance(res, dict) or "w1" not in res or "w2" not in res:
-            raise UserError(f"controller file {where!r} is malformed: 'reservoirs' needs 'w1' and 'w2'")
-        task = data.get("task", {})
-        if not isinstance(task, dict):
-            raise UserError(f"controller file {where!r} is malformed: 'task' must be an object, got {limits.shown(task)}")
+        if not isinstance(data, dict) or "genome" not in data or not ("networks" in data or "reservoirs" in data):
+            raise UserError(f"{where!r} is not a controller file (needs 'genome' and 'networks')")
         try:
-            reservoirs = Reservoirs(limits.float_array(f"reservoir w1 in {where!r}", res["w1"], MAX_WEIGHTS),
-                                    limits.float_array(f"reservoir w2 in {where!r}", res["w2"], MAX_WEIGHTS))
-            genome = limits.float_array(f"genome in {where!r}", data["genome"], MAX_WEIGHTS)
-            record = {name: _record(data, name, kind, where) for name, kind in
+            networks = _networks(data)
+            task = data.get("task", {})
+            if isinstance(task, dict) and "controller" not in task:
+                task = {**task, "controller": networks.kind}  # files written before controller kinds
+            task = Task.from_dict(task)
+            genome = limits.float_array("genome", data["genome"], MAX_WEIGHTS)
+            record = {name: _record(data, name, kind) for name, kind in
                       (("fitness", float), ("run", int), ("generation", int), ("candidate", int))}
-            _check_task(task)
-            return cls(genome=genome, reservoirs=reservoirs, task=dict(task), **record)
+            return cls(genome=genome, networks=networks, task=task, **record)
         except UserError as exc:
             raise UserError(f"controller file {where!r}: {exc}") from None
 
 
-MAX_WEIGHTS = limits.MAX_GROUPS * limits.MAX_HIDDEN * (limits.MAX_HIDDEN + 9)
+def _networks(data: dict) -> Networks:
+    """The 'networks' object of a controller file, or the 'reservoirs' (w1, w2) of files before kinds."""
+    if "networks" not in data:
+        res = data["reservoirs"]
+        if not isinstance(res, dict) or "w1" not in res or "w2" not in res:
+            raise UserError("'reservoirs' needs 'w1' and 'w2'")
+        w1 = limits.float_array("reservoir w1", res["w1"], MAX_WEIGHTS)
+        if w1.ndim != 3:
+            raise UserError(f"reservoir w1 must have shape (K, H, {N_INPUTS}), got {w1.shape}")
+        res = {"kind": "reservoir", "n_groups": w1.shape[0], "hidden": w1.shape[1], "fixed": res}
+    else:
+        res = data["networks"]
+    if not isinstance(res, dict) or not isinstance(res.get("fixed"), dict):
+        raise UserError(f"'networks' must be an object with 'kind', 'n_groups', 'hidden' and 'fixed', got {limits.shown(res)}")
+    for key in ("n_groups", "hidden"):
+        if type(res.get(key)) is not int:
+            raise UserError(f"networks {key!r} must be an integer, got {limits.shown(res.get(key))}")
+    kind = res.get("kind")
+    controller_kind(kind)  # unknown kinds: the valid ones listed
+    fixed = {name: limits.float_array(f"{kind} array {name}", value, MAX_WEIGHTS) for name, value in res["fixed"].items()}
+    return Networks(kind, res["n_groups"], res["hidden"], fixed)
 
 
-def _record(data: dict, name: str, kind: type, where: str):
+def _record(data: dict, name: str, kind: type):
     """fitness (a number or null) and run, generation, candidate (integers) of a controller file."""
     value = data.get(name)
     if value is None:
@@ -82,22 +138,3 @@ def _record(data: dict, name: str, kind: type, where: str):
     if kind is int and isinstance(value, int) and not isinstance(value, bool) and abs(value) < 2**63:
         return value
     raise UserError(f"{name!r} must be {'a number' if kind is float else 'an integer'}, got {limits.shown(value)}")
-
-
-def _check_task(task: dict) -> None:
-    """The training task a controller records: the types `Training.from_task` expects, and a valid Task (§6)."""
-    if not task:
-        return
-    number = (int, float)
-    kinds = {"arena": (str,), "n_robots": (int,), "counts": (list,), "r_dist": number, "duration": number}
-    for key, types in kinds.items():
-        value = task.get(key)
-        if key in task and (isinstance(value, bool) or not isinstance(value, types)):  # null too
-            raise UserError(f"task {key!r} has the wrong type: {limits.shown(value)}")
-    counts = task.get("counts", [10, 10])
-    if not all(type(c) is int for c in counts):
-        raise UserError(f"task 'counts' must be a list of integers, got {limits.shown(counts)}")
-    from hetswarm.model.task import Task
-
-    Task(arena=task.get("arena", "circle"), n_robots=task.get("n_robots", 20), counts=tuple(counts),
-         r_dist=task.get("r_dist", 1.0), duration=task.get("duration", 600.0))

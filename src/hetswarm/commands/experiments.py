@@ -74,7 +74,7 @@ def reproduce(
     config = load_config(scale)
     vscale = validation_scale(scale)
     # issue 8: every setting of every stage is checked before the evolution stage writes anything
-    training, label, reg = check_settings(config.task_dict(), target / "validation", reps=vscale.reps, seed=seed,
+    training, label, reg = check_settings(config.to_task(), target / "validation", reps=vscale.reps, seed=seed,
                                           duration=vscale.duration)
     check_out_dir(target, config)
     check_resumable(target / "validation", training, vscale.reps, seed, label, reg)

@@ -12,8 +12,10 @@ import typer
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.io import ensure_dir, load_npz, read_json, writable_dir
-from hetswarm.model.controllers import Reservoirs, draw_reservoirs, split_genome
+from hetswarm.io import ensure_dir, read_json, writable_dir
+from hetswarm.controller import MAX_WEIGHTS, load_networks
+from hetswarm.model.controllers import HIDDEN, KINDS, draw_networks
+from hetswarm.model.fitness import FITNESS
 from hetswarm.model.task import Task, even_counts, parse_counts
 from hetswarm.seeds import generator, seed_sequence
 
@@ -21,7 +23,7 @@ from hetswarm.seeds import generator, seed_sequence
 RESERVOIR_KEY, GENOME_KEY, EPISODE_KEY = 0, 1, 2
 
 
-MAX_GENOME = limits.MAX_GROUPS * 2 * limits.MAX_HIDDEN  # §5: 2H numbers per group
+MAX_GENOME = MAX_WEIGHTS  # the longest genome of any kind at the limits of K and H
 
 
 def load_genome(path: Path) -> np.ndarray:
@@ -53,18 +55,6 @@ def load_genome(path: Path) -> np.ndarray:
     return genome
 
 
-def load_reservoirs(path: Path) -> Reservoirs:
-    """Reservoirs (.npz with w1 (K, H, 9), w2 (K, H, H)), checked before they are converted (§5)."""
-    data = load_npz(path, required=("w1", "w2"))
-    where = str(Path(path))
-    w1, w2 = data["w1"], data["w2"]
-    if w1.ndim != 3 or w1.shape[0] > limits.MAX_GROUPS or w1.shape[1] > limits.MAX_HIDDEN:
-        raise UserError(f"reservoir w1 in {where!r} must have shape (K, H, 9) with K ≤ {limits.MAX_GROUPS} and "
-                        f"H ≤ {limits.MAX_HIDDEN}, got {w1.shape}")
-    return Reservoirs(limits.float_array(f"reservoir w1 in {where!r}", w1),
-                      limits.float_array(f"reservoir w2 in {where!r}", w2))
-
-
 def _summary(result, counts) -> str:
     lines = []
     fit = result.fitness
@@ -93,7 +83,10 @@ def simulate(
     seed: int = typer.Option(0, help="Seed of the episodes (and of the reservoirs and genome when not given)."),
     reps: int = typer.Option(1, "--reps", help="Episodes to run, as one batch."),
     genome: Optional[Path] = typer.Option(None, help="Genome file (.npy or .json); a seeded random genome if omitted."),
-    reservoirs: Optional[Path] = typer.Option(None, help="Reservoirs (.npz with w1, w2); drawn from --seed if omitted."),
+    reservoirs: Optional[Path] = typer.Option(None, help="The networks' fixed arrays (.npz; the reservoirs w1, w2); drawn from --seed if omitted."),
+    controller: str = typer.Option("reservoir", help=f"Controller kind: {', '.join(KINDS)}."),
+    hidden: int = typer.Option(HIDDEN, help="Hidden units per layer of each network."),
+    fitness: str = typer.Option("light", help=f"Fitness function: {', '.join(FITNESS)}."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
     trace: Optional[Path] = typer.Option(None, help="Save the trace of every episode to this .npz file."),
     trace_every: int = typer.Option(1, help="Record one trace frame every this many control periods."),
@@ -109,7 +102,9 @@ def simulate(
     max_mb = limits.check_max_mb(max_mb)
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
-    task = Task(arena=arena, n_robots=robots, counts=counts, r_dist=r_dist, duration=duration)
+    task = Task(arena=arena, n_robots=robots, counts=counts, r_dist=r_dist, duration=duration, fitness=fitness,
+                controller=controller)
+    limits.check_count("--hidden", hidden, 1, limits.MAX_HIDDEN)
     # before the reservoirs, the genome and 10⁶ episode seeds are built (run_batch checks it again)
     limits.check_memory(f"a batch of {reps:,} episodes × {robots:,} robots", limits.batch_bytes(reps, robots, task.n_groups))
     if trace is not None:
@@ -126,11 +121,15 @@ def simulate(
         from hetswarm.report.viewer import check_replay_size
 
         check_replay_size(task.n_steps // trace_every + 1, robots, task.n_steps, task.n_groups, max_mb)
-    res = load_reservoirs(reservoirs) if reservoirs else draw_reservoirs(generator(seed, RESERVOIR_KEY), task.n_groups)
+    if reservoirs:
+        res = load_networks(reservoirs, controller, None if controller == "reservoir" else task.n_groups,
+                            None if controller == "reservoir" else hidden)
+    else:
+        res = draw_networks(controller, generator(seed, RESERVOIR_KEY), task.n_groups, hidden)
     if genome is not None:
         weights = load_genome(genome)
         if res.n_groups == task.n_groups:  # (other K: run_batch names both)
-            split_genome(weights, res)  # wrong length or NaN: refused before any episode runs
+            res.weights(weights)  # wrong length or NaN: refused before any episode runs
     else:
         weights = generator(seed, GENOME_KEY).uniform(-1.0, 1.0, res.genome_length)
     if trace is not None:
@@ -150,7 +149,8 @@ def simulate(
             "order": result.order.tolist(),
             "group_order": [_nan_to_none(row) for row in result.group_order.tolist()],
             "arena": task.arena_name, "robots": task.n_robots, "groups": list(task.counts),
-            "r_dist": task.r_dist, "duration": task.duration, "seed": seed,
+            "r_dist": task.r_dist, "duration": task.duration, "seed": seed, "fitness_name": task.fitness,
+            "controller": task.controller,
         }))
     else:
         typer.echo(_summary(result, task.counts))

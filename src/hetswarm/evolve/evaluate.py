@@ -1,7 +1,7 @@
 """Evaluating a generation: λ × reps episodes, locally in one kernel call or in chunks over Dask (§7, §9).
 
-`episode_fitness` is the unit of work on both paths: plain arguments in (task settings, reservoir
-arrays, genomes, the experiment seed and each episode's key path), fitness out. Per-episode
+`episode_fitness` is the unit of work on both paths: plain arguments in (the task's and the networks'
+`to_dict` forms, genomes, the experiment seed and each episode's key path), fitness out. Per-episode
 results do not depend on the batch they are in (§9), so any chunking gives the same numbers.
 """
 
@@ -15,11 +15,11 @@ import numpy as np
 
 from hetswarm import interrupt
 from hetswarm.errors import UserError
-from hetswarm.model.controllers import Reservoirs
+from hetswarm.evolve.cmaes import EPISODE_KEY
+from hetswarm.model.controllers import Networks
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
-
-from hetswarm.evolve.cmaes import EPISODE_KEY
+from hetswarm.sim.batch import run_batch
 
 
 def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarray:
@@ -30,14 +30,10 @@ def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarr
     ]).astype(np.int64)
 
 
-def episode_fitness(task: dict, w1: np.ndarray, w2: np.ndarray, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
+def episode_fitness(task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
     """Fitness (E,) of one episode per row of `genomes` (E, L), seeded by seed_sequence(seed, *keys[e])."""
-    from hetswarm.sim.batch import run_batch
-
-    sim_task = Task(arena=task["arena"], n_robots=task["n_robots"], counts=tuple(task["counts"]),
-                    r_dist=task["r_dist"], duration=task["duration"])
     seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
-    return run_batch(sim_task, Reservoirs(w1, w2), genomes, seeds).fitness
+    return run_batch(Task.from_dict(task), Networks.from_dict(networks), genomes, seeds).fitness
 
 
 class LocalEvaluator:
@@ -45,8 +41,9 @@ class LocalEvaluator:
 
     name = "local numba threads"
 
-    def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
-        return episode_fitness(task, reservoirs.w1, reservoirs.w2, genomes, seed, keys)
+    def evaluate(self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+        seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
+        return run_batch(task, networks, genomes, seeds).fitness
 
     def close(self) -> None:
         pass
@@ -71,13 +68,14 @@ class DaskEvaluator:
         threads = sum(self.client.nthreads().values()) or 1
         return max(1, min(episodes, 2 * threads))
 
-    def evaluate(self, task: dict, reservoirs: Reservoirs, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+    def evaluate(self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
         from distributed import wait
 
+        task, networks = task.to_dict(), networks.to_dict()  # plain values travel; files are read where they run
         parts = np.array_split(np.arange(len(genomes)), self.n_chunks(len(genomes)))
         futures = [
             self.client.submit(
-                episode_fitness, task, reservoirs.w1, reservoirs.w2, genomes[idx], int(seed), keys[idx],
+                episode_fitness, task, networks, genomes[idx], int(seed), keys[idx],
                 key=f"hetswarm-{self.token}-{label}-chunk{i}", pure=False, retries=self.retries,
             )
             for i, idx in enumerate(parts)

@@ -41,12 +41,12 @@ class RunSummary:
                 f"{100 * (1 - self.eval_s / max(self.wall_s, 1e-9)):.1f} % outside evaluation) → {where}")
 
 
-def evaluate_generation(evaluator, config: ExperimentConfig, reservoirs, genomes: np.ndarray, run: int, generation: int) -> np.ndarray:
+def evaluate_generation(evaluator, config: ExperimentConfig, networks, genomes: np.ndarray, run: int, generation: int) -> np.ndarray:
     """(λ, reps) fitness: every candidate in `reps` independent episodes, all in one batch (§7)."""
     lam, reps = config.optimiser.popsize, config.optimiser.reps
     keys = episode_keys(run, generation, lam, reps)
     rows = np.repeat(genomes, reps, axis=0)  # candidate-major, matching the keys
-    fit = evaluator.evaluate(config.task_dict(), reservoirs, rows, config.seed, keys, f"run{run}-gen{generation}")
+    fit = evaluator.evaluate(config.to_task(), networks, rows, config.seed, keys, f"run{run}-gen{generation}")
     return np.asarray(fit, dtype=np.float64).reshape(lam, reps)
 
 
@@ -54,14 +54,14 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
     """Run (or resume) run `run` to the configured number of generations."""
     started = time.perf_counter()
     total = config.optimiser.generations
-    reservoirs, history = rundir.open_run(out_dir, config, run)
+    networks, history = rundir.open_run(out_dir, config, run)
     es = cmaes.new_strategy(config, run)
     where = str(rundir.run_path(out_dir, run) / rundir.HISTORY)
     cmaes.replay(es, history.genomes, history.fitness, where)  # resume: replayed asks must equal the record
-    run_dir = rundir.start_run(out_dir, config, run, reservoirs)
+    run_dir = rundir.start_run(out_dir, config, run)
     done_before = history.generations
     if done_before:
-        rundir.checkpoint(run_dir, config, reservoirs, history, run)  # heal files a crash left one generation behind
+        rundir.checkpoint(run_dir, config, networks, history, run)  # heal files a crash left one generation behind
     progress.start(run, done_before, total)
     eval_s = 0.0
     for generation in range(done_before, total):
@@ -69,13 +69,13 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
         candidates = cmaes.ask(es)
         genomes = np.asarray(candidates, dtype=np.float64)
         t0 = time.perf_counter()
-        fitness_reps = evaluate_generation(evaluator, config, reservoirs, genomes, run, generation)
+        fitness_reps = evaluate_generation(evaluator, config, networks, genomes, run, generation)
         dt = time.perf_counter() - t0
         eval_s += dt
         fitness = np.median(fitness_reps, axis=1)  # §7: a candidate's fitness is the median of its repetitions
         cmaes.tell(es, candidates, fitness)
         history = history.append(genomes, fitness_reps, fitness)
-        rundir.checkpoint(run_dir, config, reservoirs, history, run)
+        rundir.checkpoint(run_dir, config, networks, history, run)
         progress.generation(run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9))
     return RunSummary(run, total, total - done_before, history.best(), time.perf_counter() - started, eval_s)
 

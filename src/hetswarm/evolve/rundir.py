@@ -1,7 +1,8 @@
-"""The run directory (§7): resolved config, per-run reservoirs, history, progress, status and bests.
+"""The run directory (§7): resolved config, per-run networks, history, progress, status and bests.
 
 DIR/config.toml, DIR/best.json, DIR/runs/run_RRR/{reservoirs.npz, history.npz, progress.csv,
-best.json, status.json}. history.npz is the one source of truth: the other files of a run are
+best.json, status.json}; reservoirs.npz holds the fixed arrays of the run's networks (the paper's
+reservoirs w1, w2; no arrays for kinds that evolve every weight). history.npz is the one source of truth: the other files of a run are
 derived from it and rewritten after every generation, so after each generation (and after a
 crash anywhere) the directory is a valid checkpoint. Every write is atomic (hetswarm.io).
 
@@ -22,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from hetswarm.config import ExperimentConfig, differences, load_config
-from hetswarm.controller import SavedController
+from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
 from hetswarm import integrity
 from hetswarm.io import ensure_dir, json_bytes, load_npz, npz_bytes, read_json
-from hetswarm.model.controllers import Reservoirs, draw_reservoirs
+from hetswarm.model.controllers import Networks, draw_networks
 from hetswarm.seeds import generator
 
 from hetswarm.evolve.cmaes import RESERVOIR_KEY
@@ -140,15 +141,15 @@ def read_status(path: Path) -> dict | None:
     return status
 
 
-def controller_of(config: ExperimentConfig, reservoirs: Reservoirs, history: History, run: int) -> SavedController:
+def controller_of(config: ExperimentConfig, networks: Networks, history: History, run: int) -> SavedController:
     g, c, f = history.best()
-    return SavedController(history.genomes[g, c].copy(), reservoirs, f, run, g, c, config.task_dict())
+    return SavedController(history.genomes[g, c].copy(), networks, f, run, g, c, config.to_task())
 
 
-def checkpoint(run_dir: Path, config: ExperimentConfig, reservoirs: Reservoirs, history: History, run: int) -> None:
+def checkpoint(run_dir: Path, config: ExperimentConfig, networks: Networks, history: History, run: int) -> None:
     """Write the history first (the truth), then what derives from it; each run's manifest with them.
 
-    The first checkpoint of the directory also writes DIR/config.toml, and of a run its reservoirs.
+    The first checkpoint of the directory also writes DIR/config.toml, and of a run its networks' fixed arrays.
     """
     run_dir = Path(run_dir)
     out_dir = run_dir.parent.parent
@@ -157,37 +158,38 @@ def checkpoint(run_dir: Path, config: ExperimentConfig, reservoirs: Reservoirs, 
             integrity.write_file(out_dir, CONFIG, config.to_toml().encode("utf-8"))
     items = {}
     if not (run_dir / RESERVOIRS).exists():
-        items[RESERVOIRS] = npz_bytes(w1=reservoirs.w1, w2=reservoirs.w2)  # as Reservoirs.save writes them
+        items[RESERVOIRS] = npz_bytes(**networks.fixed)  # as controller.save_networks writes them
     items[HISTORY] = history_bytes(history)
     items[PROGRESS] = progress_table(history, config.controller.n_groups).encode("utf-8")
     if history.generations:
-        items[BEST] = json_bytes(controller_of(config, reservoirs, history, run).to_json())
+        items[BEST] = json_bytes(controller_of(config, networks, history, run).to_json())
     done, total = history.generations, config.optimiser.generations
     items[STATUS] = json_bytes({"generations_done": done, "generations": total, "finished": done == total})
     integrity.write_files(run_dir, items)
 
 
-def run_reservoirs(config: ExperimentConfig, run: int) -> Reservoirs:
-    """The run's reservoirs, drawn from the run's seed (§5, §9)."""
-    return draw_reservoirs(generator(config.seed, run, RESERVOIR_KEY), config.controller.n_groups, config.controller.hidden)
+def run_networks(config: ExperimentConfig, run: int) -> Networks:
+    """The run's networks, their fixed arrays drawn from the run's seed (§5, §9)."""
+    ctrl = config.controller
+    return draw_networks(ctrl.kind, generator(config.seed, run, RESERVOIR_KEY), ctrl.n_groups, ctrl.hidden)
 
 
-def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservoirs, History]:
-    """The run's reservoirs and recorded history (empty for a new run), checked against the config."""
+def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Networks, History]:
+    """The run's networks and recorded history (empty for a new run), checked against the config."""
     run_dir = run_path(out_dir, run)
-    reservoirs = run_reservoirs(config, run)
+    networks = run_networks(config, run)
     history = History.empty(config)
     if not run_dir.exists():
-        return reservoirs, history
+        return networks, history
     integrity.require_intact(run_dir, RUN_FILES, top=out_dir)  # issue 8: what is read is what hetswarm wrote
     res_file, hist_file = run_dir / RESERVOIRS, run_dir / HISTORY
     if res_file.exists():
         try:
-            saved = Reservoirs.load(res_file)
+            saved = load_networks(res_file, networks.kind, networks.n_groups, networks.hidden)
         except UserError as exc:
             raise UserError(f"{exc}; {RESTART_HINT}") from None
-        if saved.w1.tobytes() != reservoirs.w1.tobytes() or saved.w2.tobytes() != reservoirs.w2.tobytes():
-            raise UserError(f"{str(res_file)!r} is not the reservoirs of run {run} of this config; {RESTART_HINT}")
+        if any(saved.fixed[name].tobytes() != value.tobytes() for name, value in networks.fixed.items()):
+            raise UserError(f"{str(res_file)!r} is not the networks of run {run} of this config; {RESTART_HINT}")
     status = read_status(run_dir / STATUS)
     if hist_file.exists():
         history = load_history(hist_file, config)
@@ -197,14 +199,14 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Reservo
             f"{str(hist_file)!r} holds {history.generations} generations but status.json records {done}: "
             f"the history is truncated; {RESTART_HINT}"
         )
-    return reservoirs, history
+    return networks, history
 
 
-def start_run(out_dir: Path, config: ExperimentConfig, run: int, reservoirs: Reservoirs) -> Path:
+def start_run(out_dir: Path, config: ExperimentConfig, run: int) -> Path:
     run_dir = run_path(out_dir, run)
     ensure_dir(run_dir)
     integrity.sweep_temp(run_dir)  # half-written temp files of a killed process (never the real files)
-    return run_dir  # the reservoirs are written with the first checkpoint (nothing before work is done)
+    return run_dir  # the networks are written with the first checkpoint (nothing before work is done)
 
 
 def _leftovers_only(out_dir: Path) -> bool:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from hetswarm.errors import UserError
+from hetswarm.model.task import Task
 
 RATIO_SHARES = (1.0, 0.75, 0.5, 0.25, 0.0)  # §8.2: group 0's share, 20:0 … 0:20
 R_DISTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)  # §8.2
@@ -14,28 +15,6 @@ PERIODS = (1.0, 5.0, 10.0, 30.0, 60.0, 100.0)  # §8.4: period sweep, seconds
 SWARM_SIZES = (10, 20, 50)  # §8.5
 ROBUSTNESS_ARENAS = ("bimodal", "linear", "banana")  # §8.6
 RATIO_ROBOTS = 20  # §8.2, §8.6: N
-
-
-@dataclass(frozen=True)
-class Training:
-    """The training task a controller was evolved on (SavedController.task) and the episode length."""
-
-    arena: str = "circle"
-    n_robots: int = 20
-    counts: tuple[int, int] = (10, 10)
-    r_dist: float = 1.0
-    duration: float = 600.0
-
-    @classmethod
-    def from_task(cls, task: dict, duration: float | None = None) -> "Training":
-        t = cls(
-            arena=str(task.get("arena", "circle")), n_robots=int(task.get("n_robots", 20)),
-            counts=tuple(int(c) for c in task.get("counts", (10, 10))), r_dist=float(task.get("r_dist", 1.0)),
-            duration=float(task.get("duration", 600.0)),
-        )
-        if len(t.counts) != 2:
-            raise UserError(f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(t.counts)}")
-        return t if duration is None else cls(t.arena, t.n_robots, t.counts, t.r_dist, float(duration))
 
 
 @dataclass(frozen=True)
@@ -69,12 +48,12 @@ def split(n: int, share: float) -> tuple[int, int]:
     return (n0, n - n0)
 
 
-def _retest(t: Training, regs: dict) -> list[Condition]:
-    return [Condition("retest", 0, t.arena, t.n_robots, t.counts, t.r_dist)]
+def _retest(t: Task, regs: dict) -> list[Condition]:
+    return [Condition("retest", 0, t.arena_name, t.n_robots, t.counts, t.r_dist)]
 
 
-def _ratios(t: Training, regs: dict) -> list[Condition]:
-    return [Condition("ratios", i, t.arena, RATIO_ROBOTS, split(RATIO_ROBOTS, s), r)
+def _ratios(t: Task, regs: dict) -> list[Condition]:
+    return [Condition("ratios", i, t.arena_name, RATIO_ROBOTS, split(RATIO_ROBOTS, s), r)
             for i, r in enumerate(R_DISTS) for s in RATIO_SHARES]
 
 
@@ -83,20 +62,20 @@ def _adaptive_variants(exp, config, arena, n, r, regs, period=None):
             for label, reg in regs.items()]
 
 
-def _adaptive(t: Training, regs: dict) -> list[Condition]:
+def _adaptive(t: Task, regs: dict) -> list[Condition]:
     # §8.4: fixed 1:1 split vs every regulator at hand (derived, the `paper` preset, a user file)
-    fixed = Condition("adaptive", 0, t.arena, t.n_robots, split(t.n_robots, 0.5), t.r_dist)
-    return [fixed] + _adaptive_variants("adaptive", 0, t.arena, t.n_robots, t.r_dist, regs)
+    fixed = Condition("adaptive", 0, t.arena_name, t.n_robots, split(t.n_robots, 0.5), t.r_dist)
+    return [fixed] + _adaptive_variants("adaptive", 0, t.arena_name, t.n_robots, t.r_dist, regs)
 
 
-def _periods(t: Training, regs: dict) -> list[Condition]:
+def _periods(t: Task, regs: dict) -> list[Condition]:
     label, reg = next(iter(regs.items()))  # the main regulator
-    return [c for p in PERIODS for c in _adaptive_variants("periods", 0, t.arena, t.n_robots, t.r_dist, {label: reg}, p)]
+    return [c for p in PERIODS for c in _adaptive_variants("periods", 0, t.arena_name, t.n_robots, t.r_dist, {label: reg}, p)]
 
 
 def _fixed_vs_adaptive(exp: str, configs) -> Callable:
     """Per configuration the fixed 1:1 split and every regulator at hand, on the same spawns (§8.5, §8.6)."""
-    def build(t: Training, regs: dict) -> list[Condition]:
+    def build(t: Task, regs: dict) -> list[Condition]:
         out = []
         for i, (arena, n) in enumerate(configs(t)):
             out.append(Condition(exp, i, arena, n, split(n, 0.5), t.r_dist))
@@ -113,7 +92,7 @@ class Experiment:
     id: int
     title: str
     section: str
-    conditions: Callable[[Training, dict], list[Condition]] | None = None
+    conditions: Callable[[Task, dict], list[Condition]] | None = None
     needs: tuple[str, ...] = ()
     uses_regulator: bool = False
 
@@ -125,7 +104,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("adaptive", 4, "Adaptive controller", "§8.4", _adaptive, needs=("regulator",), uses_regulator=True),
     Experiment("periods", 5, "Regulator period sweep", "§8.4", _periods, needs=("regulator",), uses_regulator=True),
     Experiment("scalability", 6, "Scalability", "§8.5",
-               _fixed_vs_adaptive("scalability", lambda t: [(t.arena, n) for n in SWARM_SIZES]),
+               _fixed_vs_adaptive("scalability", lambda t: [(t.arena_name, n) for n in SWARM_SIZES]),
                needs=("regulator",), uses_regulator=True),
     Experiment("robustness", 7, "Robustness", "§8.6",
                _fixed_vs_adaptive("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),

@@ -20,7 +20,7 @@ from hetswarm.controller import SavedController
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.experiments import paper, summaries
-from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
+from hetswarm.experiments.registry import EXPERIMENTS, Condition, parse_only, with_needs
 from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, regulator_toml, resolve_regulator, training_thresholds
 from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, markdown_table, read_rows, rows_text
 from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
@@ -34,16 +34,17 @@ SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator")
 UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
 
 
-def check_settings(task: dict, out_dir, *, reps=60, seed=0, duration=None, regulator: str = "derived"):
+def check_settings(task: Task, out_dir, *, reps=60, seed=0, duration=None, regulator: str = "derived"):
     """Every validation setting checked, nothing written: (training, main label, main regulator).
 
     `reproduce` calls it before its evolution stage (issue 8), `Validation` before its first write.
     """
     limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
-    training = Training.from_task(task, duration)
-    Task(arena=training.arena, n_robots=training.n_robots, counts=training.counts,
-         duration=training.duration)  # a bad duration fails here, before anything is written
+    if task.n_groups != 2:
+        raise UserError(f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}")
+    # the training task with the validation's episode length: a bad duration fails here, before anything is written
+    training = task if duration is None else task.replace(duration=duration)
     label, reg = resolve_regulator(regulator)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -52,7 +53,7 @@ def check_settings(task: dict, out_dir, *, reps=60, seed=0, duration=None, regul
     return training, label, reg
 
 
-def check_resumable(out_dir, training: Training, reps: int, seed: int, label: str, reg: Regulator | None) -> None:
+def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, reg: Regulator | None) -> None:
     """Refuse, before any work, a validation directory with results of other settings (the controller
     aside: `reproduce` checks this before its evolution has chosen one)."""
     out = Path(out_dir)
@@ -110,8 +111,8 @@ class Validation:
 
     def __init__(self, ctrl: SavedController, out_dir, *, reps: int = 60, seed: int = 0, duration: float | None = None,
                  regulator: str = "derived", echo: Callable[[str], None] = print):
-        if ctrl.reservoirs.n_groups != 2:
-            raise UserError(f"the validation experiments need a 2-group controller; this one has {ctrl.reservoirs.n_groups} groups")
+        if ctrl.networks.n_groups != 2:
+            raise UserError(f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups")
         self.training, self.main_label, self.main_reg = check_settings(
             ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator)
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
@@ -140,7 +141,7 @@ class Validation:
         integrity.write_file(self.out, rel, data)
 
     def _write_manifest(self) -> None:
-        self.write(MANIFEST, json_bytes({**self.settings, "training": vars(self.training) | {"counts": list(self.training.counts)},
+        self.write(MANIFEST, json_bytes({**self.settings, "training": self.training.to_dict(),
                                          "controller": {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}}))
 
     def path(self, exp: str, name: str = "episodes.csv") -> Path:
@@ -209,8 +210,9 @@ class Validation:
         return self.out
 
     def _task(self, cond: Condition) -> Task:
-        return Task(arena=cond.arena, n_robots=cond.n_robots, counts=cond.counts, r_dist=cond.r_dist,
-                    duration=self.training.duration)
+        """The training task (robot, fitness, controller, duration) in the condition's setting."""
+        arena = self.training.arena if cond.arena == self.training.arena_name else cond.arena
+        return self.training.replace(arena=arena, n_robots=cond.n_robots, counts=cond.counts, r_dist=cond.r_dist)
 
     def _run_conditions(self, exp: str) -> None:
         from hetswarm.sim.batch import run_batch
@@ -230,7 +232,7 @@ class Validation:
                 continue
             start = time.perf_counter()
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
-            result = run_batch(self._task(cond), self.ctrl.reservoirs, self.ctrl.genome, seeds, regulator=reg)
+            result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
             done += episode_rows(cond, self.training.duration, seeds, result)
             self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
             self.echo(f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
@@ -258,7 +260,7 @@ class Validation:
         trace_path = self.path(exp, "trace.npz")
         rows = finished(read_rows(self.path(exp)), cond, seeds)
         if rows is None or not trace_path.is_file():
-            result = run_batch(self._task(cond), self.ctrl.reservoirs, self.ctrl.genome, seeds, trace=True)
+            result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, trace=True)
             self.write(f"{exp}/trace.npz", npz_bytes(**result.trace))  # as sim.batch.save_trace writes it
             rows = episode_rows(cond, self.training.duration, seeds, result)
             self._write_rows(exp, rows)

@@ -9,7 +9,8 @@ import warnings
 
 import numpy as np
 
-from hetswarm.model.controllers import Reservoirs, forward, split_genome
+from hetswarm.model.controllers import Networks
+from hetswarm.model.fitness import EpisodeMeans, fitness_function
 from hetswarm.model.metrics import G_MAX, group_means, order_per_robot
 from hetswarm.model.regulator import Regulator
 from hetswarm.model.robot import resolve_collisions, unicycle_step, wheel_commands
@@ -19,7 +20,7 @@ from hetswarm.model.task import Task
 
 def run_episode(
     task: Task,
-    reservoirs: Reservoirs,
+    networks: Networks,
     genome: np.ndarray,
     positions: np.ndarray,
     headings: np.ndarray,
@@ -27,13 +28,14 @@ def run_episode(
     regulator: Regulator | None = None,
     trace_every: int = 0,
 ) -> dict:
-    """One episode from a given spawn; returns the metrics of §6 and, if `trace_every`, the trace.
+    """One episode from a given spawn; returns the metrics of §6 (fitness by `task.fitness`) and,
+    if `trace_every`, the trace.
 
     `regulator_draws` (updates, N) are the U[0, 1) numbers of the adaptive controller (§8.4).
     """
     arena, params = task.field, task.robot
-    w_out = split_genome(genome, reservoirs)
-    k = reservoirs.n_groups
+    weights = networks.weights(genome)
+    k = networks.n_groups
     pos, head = positions.astype(np.float64).copy(), headings.astype(np.float64).copy()
     network = task.groups.copy()
     period = regulator.period_steps(params.control_dt) if regulator is not None else 0
@@ -50,7 +52,7 @@ def run_episode(
             # §8.4: each robot independently expresses group 0's network with P_green(ℓ)
             network = np.where(regulator_draws[t // period] < regulator.probability(light), 0, 1)
         inputs = observe(pos, head, arena, params)  # §4: sensed at the start of the period
-        u, omega = wheel_commands(forward(reservoirs, w_out, inputs, network), params)
+        u, omega = wheel_commands(networks.forward(weights, inputs, network), params)
         for _ in range(params.substeps):  # §3: exact arcs, then one collision pass
             pos, head = unicycle_step(pos, head, u, omega, params.substep_dt)
             resolve_collisions(pos, params.contact_distance)
@@ -64,14 +66,12 @@ def run_episode(
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an empty group's mean is NaN (§6)
-        result = {
-            "fitness": l_t.mean() / G_MAX,
-            "group_fitness": np.nanmean(l_t_group, axis=0) / G_MAX if steps else np.full(k, np.nan),
-            "order": phi_t.mean(),
-            "group_order": np.nanmean(phi_t_group, axis=0),
-        }
+        means = EpisodeMeans(l_t.mean(), phi_t.mean(), np.nanmean(l_t_group, axis=0), np.nanmean(phi_t_group, axis=0))
+    fit, group_fit = fitness_function(task.fitness).of(means)
+    result = {"fitness": fit, "group_fitness": group_fit, "order": means.order, "group_order": means.group_order,
+              "light": means.light / G_MAX, "group_light": means.group_light / G_MAX}
     if trace_every:
         result["frames"] = frames
-        result["swarm_light"], result["group_light"] = l_t, l_t_group
+        result["light_t"], result["group_light_t"] = l_t, l_t_group
         result["order_t"], result["group_order_t"] = phi_t, phi_t_group
     return result

@@ -36,6 +36,9 @@ class RobotParams:
                 raise UserError(f"robot parameter {name} must be > 0, got {getattr(self, name)!r}")
         if self.substeps < 1 or int(self.substeps) != self.substeps:
             raise UserError(f"robot parameter substeps must be a positive integer, got {self.substeps!r}")
+        for name, high in ROBOT_LIMITS.items():  # settable from TOML ([robot]): bounded like every input
+            if abs(getattr(self, name)) > high:
+                raise UserError(f"robot parameter {name} must be within ±{high:g}, got {getattr(self, name)!r}")
 
     @property
     def substep_dt(self) -> float:
@@ -45,6 +48,12 @@ class RobotParams:
     def contact_distance(self) -> float:
         """Centre distance below which two bodies overlap (0.11 m)."""
         return 2.0 * self.radius
+
+
+# |value| bounds of the settable constants: far past any robot, short of overflow or a hung kernel
+ROBOT_LIMITS = {"radius": 10.0, "axle": 10.0, "wheel_max": 100.0, "speed_offset": 100.0, "speed_scale": 100.0,
+                "turn_scale": 1000.0, "control_dt": 60.0, "substeps": 1000, "sense_range": 1000.0,
+                "empty_distance": 1000.0}
 
 
 def wheel_commands(outputs: np.ndarray, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,10 @@
-"""What an episode is about: arena, swarm, spawn distance and duration (SPEC §6)."""
+"""What an episode is about, described once (SPEC §2–§6): arena, swarm, spawn, duration, robot,
+fitness and controller kind. The config, the evaluators, the run directory and the validation
+experiments all pass this one `Task` (or its `to_dict` form, in TOML and JSON files)."""
 
 from __future__ import annotations
 
+import dataclasses
 import operator
 from dataclasses import dataclass, field
 
@@ -10,6 +13,8 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.model.arenas import Arena, arena as get_arena
+from hetswarm.model.controllers import controller_kind
+from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 
 
@@ -39,7 +44,11 @@ def even_counts(n_robots: int, n_groups: int = 2) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class Task:
-    """One episode's setting; `counts` are the robots per sub-group, in index order (§5)."""
+    """One episode's setting; `counts` are the robots per sub-group, in index order (§5).
+
+    `fitness` names a function of `hetswarm.model.fitness.FITNESS`, `controller` a kind of
+    `hetswarm.model.controllers.KINDS`; `robot` holds the constants of §3–§4.
+    """
 
     arena: str | Arena = "circle"
     n_robots: int = 20
@@ -47,8 +56,14 @@ class Task:
     r_dist: float = 1.0
     duration: float = 600.0
     robot: RobotParams = field(default_factory=RobotParams)
+    fitness: str = "light"
+    controller: str = "reservoir"
 
     def __post_init__(self):
+        if not isinstance(self.robot, RobotParams):
+            raise UserError(f"robot must be RobotParams, got {limits.shown(self.robot)}")
+        fitness_function(self.fitness)  # unknown names fail with the valid ones listed
+        controller_kind(self.controller)
         try:
             counts = tuple(operator.index(c) for c in self.counts)  # ints (numpy ints too), never 2.5
         except TypeError:
@@ -76,6 +91,45 @@ class Task:
         object.__setattr__(self, "r_dist", float(self.r_dist))
         object.__setattr__(self, "duration", float(self.duration))
 
+    def replace(self, **changes) -> "Task":
+        """This task with some settings changed (and checked again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain JSON/TOML values; `Task.from_dict(task.to_dict()) == task` for named arenas."""
+        return {
+            "arena": self.arena_name, "n_robots": self.n_robots, "counts": list(self.counts), "r_dist": self.r_dist,
+            "duration": self.duration, "fitness": self.fitness, "controller": self.controller,
+            "robot": dataclasses.asdict(self.robot),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Task":
+        """A Task from `to_dict`'s form; missing keys take the defaults (files older than `fitness`,
+        `controller` and `robot` lack them), an unknown key or a wrong type is one UserError."""
+        if not isinstance(data, dict):
+            raise UserError(f"a task must be a table of settings, got {limits.shown(data)}")
+        unknown = sorted(set(data) - set(TASK_TYPES))
+        if unknown:
+            raise UserError(f"unknown task setting {unknown[0]!r}; valid: {', '.join(TASK_TYPES)}")
+        for key, types in TASK_TYPES.items():
+            value = data.get(key)
+            if key in data and (isinstance(value, bool) or not isinstance(value, types)):  # null too
+                raise UserError(f"task {key!r} has the wrong type: {limits.shown(value)}")
+        counts = data.get("counts", [10, 10])
+        if not all(type(c) is int for c in counts):
+            raise UserError(f"task 'counts' must be a list of integers, got {limits.shown(counts)}")
+        robot = data.get("robot", {})
+        robot_fields = {f.name: f.type for f in dataclasses.fields(RobotParams)}
+        for key, value in robot.items():
+            if key not in robot_fields:
+                raise UserError(f"unknown robot parameter {key!r}; valid: {', '.join(robot_fields)}")
+            wanted = int if robot_fields[key] in (int, "int") else (int, float)
+            if isinstance(value, bool) or not isinstance(value, wanted):
+                raise UserError(f"robot parameter {key!r} has the wrong type: {limits.shown(value)}")
+        settings = {k: v for k, v in data.items() if k not in ("counts", "robot")}
+        return cls(counts=tuple(counts), robot=RobotParams(**robot), **settings)
+
     @property
     def field(self) -> Arena:
         return get_arena(self.arena)
@@ -95,4 +149,10 @@ class Task:
 
     @property
     def groups(self) -> np.ndarray:
+        """(N,) group index per robot: the first n_1 robots are group 0, the next n_2 group 1, … (§5)."""
         return np.repeat(np.arange(self.n_groups), self.counts)
+
+
+_NUMBER = (int, float)
+TASK_TYPES = {"arena": (str,), "n_robots": (int,), "counts": (list, tuple), "r_dist": _NUMBER, "duration": _NUMBER,
+              "fitness": (str,), "controller": (str,), "robot": (dict,)}

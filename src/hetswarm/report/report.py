@@ -138,6 +138,8 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         body += (f"- Controller validated: {where}{fit}\n"
                  f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
                  f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
+                 f"- Controller kind `{t.get('controller', 'reservoir')}`, fitness `{t.get('fitness', 'light')}` "
+                 f"(hetswarm.model.controllers, hetswarm.model.fitness)\n"
                  f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
                  f"main regulator `{manifest.get('regulator', {}).get('label')}`\n")
     timings = read_json(val / "timings.json") if (val / "timings.json").is_file() else {}

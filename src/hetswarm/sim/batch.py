@@ -1,4 +1,4 @@
-"""The batch API: a task, reservoirs, genomes and episode seeds in; metrics and traces out."""
+"""The batch API: a task, networks, genomes and episode seeds in; metrics and traces out."""
 
 from __future__ import annotations
 
@@ -8,13 +8,16 @@ import numpy as np
 
 from hetswarm import interrupt, limits
 from hetswarm.errors import UserError
-from hetswarm.model.controllers import Reservoirs, split_genome
+from hetswarm.io import load_npz, save_npz
+from hetswarm.model.controllers import Networks
+from hetswarm.model.fitness import EpisodeMeans, fitness_function
+from hetswarm.model.metrics import G_MAX
 from hetswarm.model.reference import run_episode
 from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
-from hetswarm.sim.kernel import robot_vector, run_kernel
+from hetswarm.sim.kernel import Means, State, Switching, Trace, World, robot_vector, run_kernel
 
 ENGINES = ("kernel", "reference")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
@@ -29,13 +32,22 @@ def chunk_steps(n_episodes: int, n_robots: int, n_steps: int) -> int:
 
 @dataclass
 class BatchResult:
-    """Per-episode metrics of §6: fitness (E,), group_fitness (E, K), order (E,), group_order (E, K)."""
+    """Per-episode metrics of §6: fitness (E,) and group_fitness (E, K) by the task's fitness
+    function, order (E,), group_order (E, K), and the light fitness light (E,), group_light (E, K)
+    whatever the task's fitness is."""
 
     fitness: np.ndarray
     group_fitness: np.ndarray
     order: np.ndarray
     group_order: np.ndarray
+    light: np.ndarray
+    group_light: np.ndarray
     trace: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    @classmethod
+    def of(cls, task: Task, means: EpisodeMeans) -> "BatchResult":
+        fit, group_fit = fitness_function(task.fitness).of(means)
+        return cls(fit, group_fit, means.order, means.group_order, means.light / G_MAX, means.group_light / G_MAX)
 
 
 def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
@@ -59,32 +71,36 @@ def regulator_draws(task: Task, regulator: Regulator, seeds) -> np.ndarray:
     return np.stack([generator(s, REGULATOR).random((updates, task.n_robots)) for s in seeds])
 
 
-def _check(task, reservoirs, genomes, n_episodes, regulator, engine, trace, trace_every) -> np.ndarray:
-    """Every argument check of a batch, before the kernel runs; returns W_out (E, K, 2, H)."""
+def _check(task, networks, genomes, n_episodes, regulator, engine, trace, trace_every) -> np.ndarray:
+    """Every argument check of a batch, before the kernel runs; returns the weights (E, K, genes)."""
     if engine not in ENGINES:
         raise UserError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}")
+    if not isinstance(networks, Networks):
+        raise UserError(f"networks must be hetswarm Networks (draw_networks, Reservoirs), got {limits.shown(networks)}")
+    if networks.kind != task.controller:
+        raise UserError(f"the task's controller is {task.controller!r} but the networks are {networks.kind!r}")
     if trace:
         if isinstance(trace_every, bool) or int(trace_every) != trace_every or trace_every < 1:
             raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
         limits.check_memory(f"the trace of {n_episodes:,} episodes × {task.n_robots:,} robots × {task.n_steps:,} "
                             "control periods", limits.trace_bytes(n_episodes, task.n_robots, task.n_steps,
-                                                                 int(trace_every), reservoirs.n_groups))
+                                                                 int(trace_every), networks.n_groups))
     if regulator is not None:
-        if reservoirs.n_groups != 2:
-            raise UserError(f"the adaptive controller switches between 2 networks; these reservoirs have {reservoirs.n_groups}")
-    elif reservoirs.n_groups != task.n_groups:
-        raise UserError(f"the task has {task.n_groups} groups but the reservoirs {reservoirs.n_groups}")
+        if networks.n_groups != 2:
+            raise UserError(f"the adaptive controller switches between 2 networks; these networks have {networks.n_groups}")
+    elif networks.n_groups != task.n_groups:
+        raise UserError(f"the task has {task.n_groups} groups but the networks {networks.n_groups}")
     genomes = np.asarray(genomes, dtype=np.float64)
     if genomes.ndim == 1:
         genomes = np.broadcast_to(genomes, (n_episodes, genomes.size))
     if genomes.ndim != 2 or genomes.shape[0] != n_episodes:
         raise UserError(f"genomes must be (episodes, length) with one row per episode; got {genomes.shape} for {n_episodes}")
-    return np.stack([split_genome(g, reservoirs) for g in genomes])  # wrong length or NaN → UserError
+    return np.stack([networks.weights(g) for g in genomes])  # wrong length or NaN → UserError
 
 
 def run_batch(
     task: Task,
-    reservoirs: Reservoirs,
+    networks: Networks,
     genomes,
     seeds,
     *,
@@ -104,13 +120,13 @@ def run_batch(
         raise UserError("a batch needs at least one episode seed")
     pos0, head0 = initial_states(task, seeds)
     draws = regulator_draws(task, regulator, seeds) if regulator is not None else None
-    return simulate_states(task, reservoirs, genomes, pos0, head0, regulator=regulator, draws=draws,
+    return simulate_states(task, networks, genomes, pos0, head0, regulator=regulator, draws=draws,
                            trace=trace, trace_every=trace_every, engine=engine)
 
 
 def simulate_states(
     task: Task,
-    reservoirs: Reservoirs,
+    networks: Networks,
     genomes: np.ndarray,
     pos0: np.ndarray,
     head0: np.ndarray,
@@ -122,9 +138,8 @@ def simulate_states(
     engine: str = "kernel",
 ) -> BatchResult:
     """Like `run_batch`, from given spawns pos0 (E, N, 2), head0 (E, N) and regulator draws (E, updates, N)."""
-    e, n, k, steps = len(pos0), task.n_robots, reservoirs.n_groups, task.n_steps
-    w_out = _check(task, reservoirs, genomes, e, regulator, engine, trace, trace_every)
-    genomes = w_out.reshape(e, -1)
+    e, n, k, steps = len(pos0), task.n_robots, networks.n_groups, task.n_steps
+    weights = _check(task, networks, genomes, e, regulator, engine, trace, trace_every)
     if pos0.shape != (e, n, 2) or head0.shape != (e, n):
         raise UserError(f"spawn arrays must be (E, {n}, 2) and (E, {n}); got {pos0.shape} and {head0.shape}")
     if draws is None:
@@ -132,55 +147,48 @@ def simulate_states(
     pos0 = np.ascontiguousarray(pos0, dtype=np.float64)
     head0 = np.ascontiguousarray(head0, dtype=np.float64)
     if engine == "reference":
-        return _run_reference(task, reservoirs, genomes, pos0, head0, draws, regulator, trace_every if trace else 0)
+        genomes = weights.reshape(e, -1)
+        return _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace_every if trace else 0)
     every = int(trace_every) if trace else 0
     frames = steps // every + 1 if trace else 0
     e_tr = e if trace else 0
-    tr_pos = np.zeros((e_tr, frames, n, 2), dtype=np.float32)
-    tr_head = np.zeros((e_tr, frames, n), dtype=np.float32)
-    tr_net = np.zeros((e_tr, frames, n), dtype=np.int8)
-    tr_light = np.zeros((e_tr, frames, n), dtype=np.float32)
     tr_lt = np.zeros((e_tr, steps if trace else 0, k + 1), dtype=np.float32)
-    tr_phi = np.zeros_like(tr_lt)
-    out = BatchResult(np.empty(e), np.empty((e, k)), np.empty(e), np.empty((e, k)))
-    thresholds = np.asarray(regulator.thresholds if regulator else (), dtype=np.float64)
-    p_green = np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64)
-    period = regulator.period_steps(task.robot.control_dt) if regulator else 0
-    grid = np.ascontiguousarray(task.field.grid, dtype=np.float64)
-    robot, draws = robot_vector(task.robot), np.ascontiguousarray(draws, dtype=np.float64)
-    w_out = np.ascontiguousarray(w_out)
+    tr = Trace(every, np.zeros((e_tr, frames, n, 2), dtype=np.float32), np.zeros((e_tr, frames, n), dtype=np.float32),
+               np.zeros((e_tr, frames, n), dtype=np.int8), np.zeros((e_tr, frames, n), dtype=np.float32),
+               tr_lt, np.zeros_like(tr_lt))
+    out = Means(np.empty(e), np.empty(e), np.empty((e, k)), np.empty((e, k)))
+    sw = Switching(np.asarray(regulator.thresholds if regulator else (), dtype=np.float64),
+                   np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64),
+                   regulator.period_steps(task.robot.control_dt) if regulator else 0,
+                   np.ascontiguousarray(draws, dtype=np.float64))
+    world = World(np.ascontiguousarray(task.field.grid, dtype=np.float64), float(task.field.cell),
+                  robot_vector(task.robot), steps, networks.spec.work(networks.hidden))
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
-    st_x, st_y, st_h = pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy()
-    st_net = np.repeat(task.groups.astype(np.int64)[None], e, axis=0)
-    acc, g_acc, g_steps = np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64)
+    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(),
+               np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
+               np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64))
+    act, ctrl = networks.spec.act, networks.kernel_arrays(weights)
     chunk = chunk_steps(e, n, steps)
     for t0 in range(0, steps, chunk):
-        run_kernel(
-            grid, float(task.field.cell), st_x, st_y, st_h, st_net, acc, g_acc, g_steps,
-            reservoirs.w1, reservoirs.w2, w_out, t0, min(t0 + chunk, steps), steps, robot,
-            thresholds, p_green, period, draws, every, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
-            out.fitness, out.group_fitness, out.order, out.group_order,
-        )
+        run_kernel(act, ctrl, world, st, sw, tr, out, t0, min(t0 + chunk, steps))
         interrupt.check()  # a signal stops the batch here, within one chunk (docs/reliability.md)
+    result = BatchResult.of(task, EpisodeMeans(out.light, out.order, out.group_light, out.group_order))
     if trace:
-        out.trace = _trace_arrays(task, regulator, every, out, tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi)
-    return out
+        result.trace = _trace_arrays(task, regulator, every, result, tr.pos, tr.head, tr.network, tr.light, tr.lt, tr.phi)
+    return result
 
 
-def _run_reference(task, reservoirs, genomes, pos0, head0, draws, regulator, trace_every) -> BatchResult:
+def _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace_every) -> BatchResult:
     runs = [
-        run_episode(task, reservoirs, genomes[e], pos0[e], head0[e], draws[e], regulator, trace_every)
+        run_episode(task, networks, genomes[e], pos0[e], head0[e], draws[e], regulator, trace_every)
         for e in range(len(genomes))
     ]
-    out = BatchResult(
-        np.array([r["fitness"] for r in runs]),
-        np.array([r["group_fitness"] for r in runs]),
-        np.array([r["order"] for r in runs]),
-        np.array([r["group_order"] for r in runs]),
-    )
+    column = lambda key: np.array([r[key] for r in runs])  # noqa: E731
+    out = BatchResult(*(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light",
+                                                 "group_light")))
     if trace_every:
         stack = lambda i, dtype: np.array([[f[i] for f in r["frames"]] for r in runs], dtype=dtype)  # noqa: E731
-        tr_lt = np.array([np.column_stack([r["swarm_light"], r["group_light"]]) for r in runs], dtype=np.float32)
+        tr_lt = np.array([np.column_stack([r["light_t"], r["group_light_t"]]) for r in runs], dtype=np.float32)
         tr_phi = np.array([np.column_stack([r["order_t"], r["group_order_t"]]) for r in runs], dtype=np.float32)
         out.trace = _trace_arrays(task, regulator, trace_every, out, stack(0, np.float32), stack(1, np.float32),
                                   stack(2, np.int8), stack(3, np.float32), tr_lt, tr_phi)
@@ -200,7 +208,7 @@ def _trace_arrays(task, regulator, every, out, pos, head, net, light, lt, phi) -
         "swarm_light": lt[..., 0], "group_light": lt[..., 1:],
         "order": phi[..., 0], "group_order": phi[..., 1:],
         "metric_time": (np.arange(1, lt.shape[1] + 1) * dt).astype(np.float32),
-        "fitness": out.fitness, "group_fitness": out.group_fitness,
+        "fitness": out.fitness, "group_fitness": out.group_fitness, "fitness_name": np.asarray(task.fitness),
         "field": arena.grid.astype(np.float32), "cell": np.asarray(arena.cell),
         "source": arena.source, "arena": np.asarray(arena.name),
         "dt": np.asarray(dt), "sense_range": np.asarray(task.robot.sense_range),
@@ -213,13 +221,9 @@ TRACE_REQUIRED = ("positions", "headings", "network", "time", "groups", "swarm_l
 
 def save_trace(path, trace: dict[str, np.ndarray]) -> None:
     """Write a trace as a compressed .npz (no pickle), atomically."""
-    from hetswarm.io import save_npz
-
     save_npz(path, **trace)
 
 
 def load_trace(path) -> dict[str, np.ndarray]:
     """Read a trace written by `save_trace`, checking the arrays a viewer needs."""
-    from hetswarm.io import load_npz
-
     return load_npz(path, required=TRACE_REQUIRED)

@@ -3,20 +3,36 @@
 Sense → act → move → metrics are fused in one time loop without allocation. Sensing after a
 move serves twice: it gives the metrics of step t and the inputs of step t + 1. Every
 floating-point expression mirrors `hetswarm.model` so that trajectories agree to rounding.
+
+The kernel's arguments are records (named tuples of arrays), one per concern, so that a new
+controller, fitness or trace array changes one record, not every signature:
+
+- `act`, `ctrl`: the controller kind's numba step and the arrays it reads (`ControllerKind`);
+- `World`: the arena's light grid and cell, the robot constants, T and the controller's scratch size;
+- `State`: what an episode carries between chunks (positions, headings, networks, running sums);
+- `Switching`: the adaptive controller of §8.4 (period 0: off);
+- `Trace`: the frames and per-period metrics of §6 (every 0: off);
+- `Means`: the outputs, the §6 means that `hetswarm.model.fitness` turns into fitness.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, prange
 
+from hetswarm.model.sensors import N_INPUTS
+
 # indices into the robot-parameter vector built by `robot_vector`
 RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
-TWO_PI = 2.0 * math.pi
-QUARTER = math.pi / 4.0
-THREE_QUARTERS = 3.0 * math.pi / 4.0
+
+World = namedtuple("World", "grid cell robot n_steps work")
+State = namedtuple("State", "x y h network acc g_acc g_steps")
+Switching = namedtuple("Switching", "thresholds p_green period draws")
+Trace = namedtuple("Trace", "every pos head network light lt phi")
+Means = namedtuple("Means", "light order group_light group_order")
 
 
 def robot_vector(params) -> np.ndarray:
@@ -127,39 +143,11 @@ def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, bes
 
 
 @njit(cache=True)
-def _act(inputs, network, w1t, w2t, w_out, p, u, omega, hid1, hid2):
-    """§5 network of each robot, then §3 wheel mapping and clipping.
-
-    w1t (K, 9, H) and w2t (K, H, H) are the reservoirs transposed: looping over inputs outside
-    and hidden units inside keeps every unit's sum in the reference's order (bit for bit)
-    while the inner loop runs over contiguous, independent units (SIMD).
-    """
-    n = inputs.shape[0]
-    n_in = w1t.shape[1]
-    n_hidden = w1t.shape[2]
-    for i in range(n):
-        k = network[i]
-        for a in range(n_hidden):
-            hid1[a] = 0.0
-            hid2[a] = 0.0
-        for b in range(n_in):
-            s = inputs[i, b]
-            for a in range(n_hidden):
-                hid1[a] += w1t[k, b, a] * s
-        for b in range(n_hidden):
-            s = hid1[b] if hid1[b] > 0.0 else 0.0  # ReLU
-            for a in range(n_hidden):
-                hid2[a] += w2t[k, b, a] * s
-        v = 0.0
-        w = 0.0
-        for a in range(n_hidden):
-            s = hid2[a] if hid2[a] > 0.0 else 0.0
-            v += w_out[k, 0, a] * s
-            w += w_out[k, 1, a] * s
-        v = math.tanh(v)
-        w = math.tanh(w)
-        u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * v
-        om = p[TURN_SCALE] * w
+def _wheels(out, p, u, omega):
+    """§3: the controller's outputs (v, w) → wheel speeds, clipped, → forward speed u and turn rate ω."""
+    for i in range(out.shape[0]):
+        u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * out[i, 0]
+        om = p[TURN_SCALE] * out[i, 1]
         half = om * p[AXLE] / 2.0
         vmax = p[WHEEL_MAX]
         vl = min(max(u0 - half, -vmax), vmax)
@@ -213,44 +201,44 @@ def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sensed):
 
 
 @njit(cache=True)
-def _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light):
+def _record(e, frame, x, y, h, network, light, tr):
     """One trace frame of episode e: the state and each robot's network and light."""
     for i in range(x.shape[0]):
-        tr_pos[e, frame, i, 0] = x[i]
-        tr_pos[e, frame, i, 1] = y[i]
-        tr_head[e, frame, i] = h[i]
-        tr_net[e, frame, i] = network[i]
-        tr_light[e, frame, i] = light[i]
+        tr.pos[e, frame, i, 0] = x[i]
+        tr.pos[e, frame, i, 1] = y[i]
+        tr.head[e, frame, i] = h[i]
+        tr.network[e, frame, i] = network[i]
+        tr.light[e, frame, i] = light[i]
 
 
 @njit(cache=True)
-def _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, w2t, w_out,
-             t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
-             tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
-             fitness, group_fitness, order, group_order):
-    """Control periods t0 … t1 − 1 of episode e, from and back into its state (st_*, acc, g_*).
+def _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1):
+    """Control periods t0 … t1 − 1 of episode e, from and back into its state `st`.
 
     The state after a chunk is exactly the state the one-call loop would hold at t1: positions,
     headings, expressed networks and the running sums of §6. The inputs of step t0 are sensed
     anew from that state, which gives the very numbers the previous chunk's last sensing gave.
     """
-    n = st_x.shape[1]
-    k = w1t.shape[0]
-    n_hidden = w1t.shape[2]
-    adaptive = period > 0
-    x = st_x[e]
-    y = st_y[e]
-    h = st_h[e]
-    network = st_net[e]
-    inputs = np.empty((n, w1t.shape[1]))
+    n = st.x.shape[1]
+    k = st.g_steps.shape[1]
+    n_steps = world.n_steps
+    grid = world.grid
+    cell = world.cell
+    p = world.robot
+    adaptive = sw.period > 0
+    x = st.x[e]
+    y = st.y[e]
+    h = st.h[e]
+    network = st.network[e]
+    inputs = np.empty((n, N_INPUTS))
+    outputs = np.empty((n, 2))
+    work = np.empty(world.work)
     light = np.empty(n)
     phi = np.empty(n)
     cos_h = np.empty(n)
     sin_h = np.empty(n)
     u = np.empty(n)
     omega = np.empty(n)
-    hid1 = np.empty(n_hidden)
-    hid2 = np.empty(n_hidden)
     best_q = np.empty((n, 4))
     best_j = np.empty((n, 4), dtype=np.int64)
     sum_c = np.empty(n)
@@ -262,24 +250,25 @@ def _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, 
     substeps = int(p[SUBSTEPS])
     dt = p[CONTROL_DT] / substeps
     contact = 2.0 * p[RADIUS]
-    light_acc = acc[e, 0]
-    phi_acc = acc[e, 1]
+    light_acc = st.acc[e, 0]
+    phi_acc = st.acc[e, 1]
     _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
     frame = 0
-    if trace_every > 0:
+    if tr.every > 0:
         if t0 == 0:
-            _record(e, 0, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
-        frame = 1 + t0 // trace_every
+            _record(e, 0, x, y, h, network, light, tr)
+        frame = 1 + t0 // tr.every
     for t in range(t0, t1):
-        if adaptive and t % period == 0:
-            row = t // period
+        if adaptive and t % sw.period == 0:
+            row = t // sw.period
             for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
                 band = 0
-                for b in range(thresholds.shape[0]):
-                    if light[i] <= thresholds[b]:
+                for b in range(sw.thresholds.shape[0]):
+                    if light[i] <= sw.thresholds[b]:
                         band += 1
-                network[i] = 0 if draws[e, row, i] < p_green[band] else 1
-        _act(inputs, network, w1t, w2t, w_out[e], p, u, omega, hid1, hid2)
+                network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
+        act(ctrl, e, inputs, network, outputs, work)
+        _wheels(outputs, p, u, omega)
         for sub in range(substeps):
             _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sub == 0)
         _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
@@ -303,55 +292,49 @@ def _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, 
         phi_acc += phi_t
         for g in range(k):
             if g_count[g] > 0:
-                g_acc[e, g, 0] += g_light[g] / g_count[g]
-                g_acc[e, g, 1] += g_phi[g] / g_count[g]
-                g_steps[e, g] += 1
-        if trace_every > 0:
-            tr_lt[e, t, 0] = l_t
-            tr_phi[e, t, 0] = phi_t
+                st.g_acc[e, g, 0] += g_light[g] / g_count[g]
+                st.g_acc[e, g, 1] += g_phi[g] / g_count[g]
+                st.g_steps[e, g] += 1
+        if tr.every > 0:
+            tr.lt[e, t, 0] = l_t
+            tr.phi[e, t, 0] = phi_t
             for g in range(k):
-                tr_lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
-                tr_phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
-            if (t + 1) % trace_every == 0:
-                _record(e, frame, x, y, h, network, light, tr_pos, tr_head, tr_net, tr_light)
+                tr.lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
+                tr.phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
+            if (t + 1) % tr.every == 0:
+                _record(e, frame, x, y, h, network, light, tr)
                 frame += 1
-    acc[e, 0] = light_acc
-    acc[e, 1] = phi_acc
+    st.acc[e, 0] = light_acc
+    st.acc[e, 1] = phi_acc
     if t1 == n_steps:
-        fitness[e] = light_acc / n_steps / 255.0
-        order[e] = phi_acc / n_steps
+        out.light[e] = light_acc / n_steps
+        out.order[e] = phi_acc / n_steps
         for g in range(k):
-            group_fitness[e, g] = g_acc[e, g, 0] / g_steps[e, g] / 255.0 if g_steps[e, g] > 0 else np.nan
-            group_order[e, g] = g_acc[e, g, 1] / g_steps[e, g] if g_steps[e, g] > 0 else np.nan
+            steps = st.g_steps[e, g]
+            out.group_light[e, g] = st.g_acc[e, g, 0] / steps if steps > 0 else np.nan
+            out.group_order[e, g] = st.g_acc[e, g, 1] / steps if steps > 0 else np.nan
 
 
 @njit(cache=True, parallel=True)
-def run_kernel(grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1, w2, w_out,
-               t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
-               tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
-               fitness, group_fitness, order, group_order):
-    """Advance E episodes from control period t0 to t1 (≤ n_steps); results land at t1 = n_steps.
+def run_kernel(act, ctrl, world, st, sw, tr, out, t0, t1):
+    """Advance E episodes from control period t0 to t1 (≤ T); the §6 means land in `out` at t1 = T.
 
-    State, updated in place: st_x, st_y, st_h (E, N) positions and headings, st_net (E, N) the
-    network each robot expresses, acc (E, 2) running sums of l_t and Φ_t, g_acc (E, K, 2) and
-    g_steps (E, K) the per-group sums and their step counts. Start from the spawn, st_net = each
-    robot's group (§5), zeros. w1 (K, H, 9), w2 (K, H, H), w_out (E, K, 2, H).
-    `period` > 0 switches on the adaptive controller with `draws` (E, updates, N).
-    `trace_every` > 0 fills tr_* (E, frames, N, …) and tr_lt, tr_phi (E, T, K + 1).
+    `act(ctrl, e, inputs, network, outputs, work)` is the controller kind's step (`ControllerKind`).
+    State `st` (a `State`), updated in place: x, y, h (E, N) positions and headings, network (E, N)
+    the network each robot expresses, acc (E, 2) running sums of l_t and Φ_t, g_acc (E, K, 2) and
+    g_steps (E, K) the per-group sums and their step counts. Start from the spawn, network = each
+    robot's group (§5), zeros. `sw.period` > 0 switches on the adaptive controller with
+    `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …) and tr.lt,
+    tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
-    w1t = np.ascontiguousarray(w1.transpose(0, 2, 1))
-    w2t = np.ascontiguousarray(w2.transpose(0, 2, 1))
-    for e in prange(st_x.shape[0]):
-        _episode(e, grid, cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, w1t, w2t, w_out,
-                 t0, t1, n_steps, p, thresholds, p_green, period, draws, trace_every,
-                 tr_pos, tr_head, tr_net, tr_light, tr_lt, tr_phi,
-                 fitness, group_fitness, order, group_order)
+    for e in prange(st.x.shape[0]):
+        _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1)
 
 
 @njit(cache=True)
 def _sense_once(x, y, h, grid, cell, p):
     n = x.shape[0]
-    inputs = np.empty((n, 9))
+    inputs = np.empty((n, N_INPUTS))
     light = np.empty(n)
     phi = np.empty(n)
     _sense(x, y, h, grid, cell, p, inputs, light, phi, np.empty(n), np.empty(n), np.empty((n, 4)),

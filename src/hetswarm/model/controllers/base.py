@@ -1,0 +1,46 @@
+"""What a controller kind is: the interface every module in `hetswarm.model.controllers` fills (SPEC §5).
+
+A kind says how long a group's genome is, which arrays it draws once per run and keeps fixed
+(the reservoirs of the paper's networks), how a robot's network turns its 9 inputs (§4) into the
+outputs (v, w) ∈ [−1, 1]² of §3, once as readable NumPy for the reference and once as the
+kernel's numba step. The wheel mapping of §3 is the simulator's, not the controller's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hetswarm.model.sensors import N_INPUTS
+
+N_OUTPUTS = 2  # (v, w), §3
+HIDDEN = 9  # §5: both hidden layers have the input's size
+__all__ = ["HIDDEN", "N_INPUTS", "N_OUTPUTS", "ControllerKind"]
+
+
+@dataclass(frozen=True)
+class ControllerKind:
+    """One controller kind, registered by `name` in `hetswarm.model.controllers.KINDS`.
+
+    - `genes(hidden)`: genome length of one group; a genome holds K such blocks, group 0 first.
+    - `fixed(k, hidden)`: {name: shape} of the arrays drawn once per run and never evolved.
+    - `draw(rng, k, hidden)`: those arrays, from the run's own generator (§9).
+    - `forward(fixed, weights, hidden, inputs, network)`: the NumPy reference: weights (K, genes),
+      inputs (N, 9), network (N,) the network each robot expresses → outputs (N, 2) in [−1, 1].
+    - `kernel_arrays(fixed, weights, hidden)`: weights (E, K, genes) → the tuple of arrays `act` reads.
+    - `act(arrays, e, inputs, network, out, work)`: numba step of episode e, writing out (N, 2);
+      `work` is a scratch vector of `work(hidden)` floats the kernel allocates once per episode.
+    """
+
+    name: str
+    summary: str
+    genes: Callable[[int], int]
+    fixed: Callable[[int, int], dict[str, tuple[int, ...]]]
+    draw: Callable[[np.random.Generator, int, int], dict[str, np.ndarray]]
+    forward: Callable[[dict, np.ndarray, int, np.ndarray, np.ndarray], np.ndarray]
+    kernel_arrays: Callable[[dict, np.ndarray, int], tuple]
+    act: Any  # a numba dispatcher
+    work: Callable[[int], int]

@@ -1,0 +1,67 @@
+"""`mlp`: the paper's 9 → H → H → 2 shape with every weight evolved (H·9 + H·H + 2·H genes per group).
+
+Nothing is drawn and kept fixed: W_1, W_2 and W_out all come from the genome, so users can test
+the paper's reason for reservoirs (a smaller search space, §5). 180 genes per group for H = 9.
+A group's block is W_1 (H × 9), W_2 (H × H), W_out (2 × H), each row-major, in that order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
+from hetswarm.model.controllers.reservoir import layers_step, two_layers
+
+
+def genes(hidden: int) -> int:
+    return hidden * N_INPUTS + hidden * hidden + N_OUTPUTS * hidden
+
+
+def fixed(k: int, hidden: int) -> dict[str, tuple[int, ...]]:
+    return {}
+
+
+def draw(rng: np.random.Generator, k: int, hidden: int) -> dict[str, np.ndarray]:
+    return {}  # everything evolves; no randomness is used
+
+
+def split(weights: np.ndarray, hidden: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """weights (..., genes) → W_1 (..., H, 9), W_2 (..., H, H), W_out (..., 2, H)."""
+    lead = weights.shape[:-1]
+    a, b = hidden * N_INPUTS, hidden * N_INPUTS + hidden * hidden
+    return (weights[..., :a].reshape(*lead, hidden, N_INPUTS), weights[..., a:b].reshape(*lead, hidden, hidden),
+            weights[..., b:].reshape(*lead, N_OUTPUTS, hidden))
+
+
+def forward(fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray) -> np.ndarray:
+    return two_layers(*split(weights, hidden), inputs, network)
+
+
+def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
+    """(W_1ᵀ (E, K, 9, H), W_2ᵀ (E, K, H, H), W_out (E, K, 2, H)) of every episode's genome."""
+    w1, w2, w_out = split(weights, hidden)
+    return (np.ascontiguousarray(w1.transpose(0, 1, 3, 2)), np.ascontiguousarray(w2.transpose(0, 1, 3, 2)),
+            np.ascontiguousarray(w_out))
+
+
+@njit(cache=True)
+def act(arrays, e, inputs, network, out, work):
+    w1t, w2t, w_out = arrays
+    n_hidden = w1t.shape[3]
+    hid1 = work[:n_hidden]
+    hid2 = work[n_hidden:]
+    for i in range(inputs.shape[0]):
+        k = network[i]
+        layers_step(w1t[e, k], w2t[e, k], w_out[e, k], inputs, i, out, hid1, hid2)
+
+
+def work(hidden: int) -> int:
+    return 2 * hidden
+
+
+KIND = ControllerKind(
+    name="mlp",
+    summary="the same 9 → H → H → 2 network with every weight evolved (H·9 + H·H + 2·H genes per group)",
+    genes=genes, fixed=fixed, draw=draw, forward=forward, kernel_arrays=kernel_arrays, act=act, work=work,
+)

@@ -1,0 +1,104 @@
+"""`reservoir`: the paper's network (SPEC §5), the default controller kind.
+
+y = tanh(W_out · ReLU(W_2 · ReLU(W_1 · s))). W_1 (H × 9) and W_2 (H × H) are a reservoir drawn
+once per run from U[−1, 1] and shared by every robot of the group; only W_out (2 × H) evolves:
+18 genes per group, the first H weights giving v.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
+
+
+def genes(hidden: int) -> int:
+    return N_OUTPUTS * hidden
+
+
+def fixed(k: int, hidden: int) -> dict[str, tuple[int, ...]]:
+    return {"w1": (k, hidden, N_INPUTS), "w2": (k, hidden, hidden)}
+
+
+def draw(rng: np.random.Generator, k: int, hidden: int) -> dict[str, np.ndarray]:
+    """K reservoirs with every weight from U[−1, 1], drawn once per run (§5)."""
+    w1 = rng.uniform(-1.0, 1.0, size=(k, hidden, N_INPUTS))
+    w2 = rng.uniform(-1.0, 1.0, size=(k, hidden, hidden))
+    return {"w1": w1, "w2": w2}
+
+
+def two_layers(w1, w2, w_out, inputs, network) -> np.ndarray:
+    """(N, 2) y = tanh(W_out · ReLU(W_2 · ReLU(W_1 · s))) with the weights of each robot's network.
+
+    w1 (K, H, 9), w2 (K, H, H), w_out (K, 2, H); `network` (N,) picks each robot's row of them.
+    """
+    h1 = np.maximum(0.0, np.einsum("nij,nj->ni", w1[network], inputs))
+    h2 = np.maximum(0.0, np.einsum("nij,nj->ni", w2[network], h1))
+    return np.tanh(np.einsum("nij,nj->ni", w_out[network], h2))
+
+
+def forward(fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray) -> np.ndarray:
+    w_out = weights.reshape(len(weights), N_OUTPUTS, hidden)  # x[2H·k : 2H·(k+1)] row-major (§5)
+    return two_layers(fixed_arrays["w1"], fixed_arrays["w2"], w_out, inputs, network)
+
+
+def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
+    """(W_1ᵀ (K, 9, H), W_2ᵀ (K, H, H), W_out (E, K, 2, H)); transposed so `act` runs over contiguous units."""
+    w1t = np.ascontiguousarray(fixed_arrays["w1"].transpose(0, 2, 1))
+    w2t = np.ascontiguousarray(fixed_arrays["w2"].transpose(0, 2, 1))
+    w_out = np.ascontiguousarray(weights.reshape(weights.shape[0], weights.shape[1], N_OUTPUTS, hidden))
+    return w1t, w2t, w_out
+
+
+@njit(cache=True, inline="always")
+def layers_step(w1t, w2t, w_out, inputs, i, out, hid1, hid2):
+    """Robot i's two ReLU layers and tanh outputs; w1t (9, H), w2t (H, H), w_out (2, H) of its network.
+
+    Looping over inputs outside and hidden units inside keeps every unit's sum in the
+    reference's order (bit for bit) while the inner loop runs over contiguous units (SIMD).
+    """
+    n_hidden = w1t.shape[1]
+    for a in range(n_hidden):
+        hid1[a] = 0.0
+        hid2[a] = 0.0
+    for b in range(w1t.shape[0]):
+        s = inputs[i, b]
+        for a in range(n_hidden):
+            hid1[a] += w1t[b, a] * s
+    for b in range(n_hidden):
+        s = hid1[b] if hid1[b] > 0.0 else 0.0  # ReLU
+        for a in range(n_hidden):
+            hid2[a] += w2t[b, a] * s
+    v = 0.0
+    w = 0.0
+    for a in range(n_hidden):
+        s = hid2[a] if hid2[a] > 0.0 else 0.0
+        v += w_out[0, a] * s
+        w += w_out[1, a] * s
+    out[i, 0] = math.tanh(v)
+    out[i, 1] = math.tanh(w)
+
+
+@njit(cache=True)
+def act(arrays, e, inputs, network, out, work):
+    w1t, w2t, w_out = arrays
+    n_hidden = w1t.shape[2]
+    hid1 = work[:n_hidden]
+    hid2 = work[n_hidden:]
+    for i in range(inputs.shape[0]):
+        k = network[i]
+        layers_step(w1t[k], w2t[k], w_out[e, k], inputs, i, out, hid1, hid2)
+
+
+def work(hidden: int) -> int:
+    return 2 * hidden
+
+
+KIND = ControllerKind(
+    name="reservoir",
+    summary="the paper's network: fixed random reservoirs, evolved output weights (2·H genes per group)",
+    genes=genes, fixed=fixed, draw=draw, forward=forward, kernel_arrays=kernel_arrays, act=act, work=work,
+)
