@@ -4,7 +4,9 @@ import json
 import pytest
 
 import hetswarm as h
+from hetswarm import integrity
 from hetswarm.cli import main
+from hetswarm.commands.experiments import draw_validation, validate_and_draw
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import registry
@@ -27,7 +29,7 @@ def controller(seed=1):
 def validated(tmp_path_factory):
     out = tmp_path_factory.mktemp("val") / "validation"
     lines = []
-    run_validation(controller(), out, reps=REPS, seed=5, echo=lines.append)
+    validate_and_draw(controller(), out, reps=REPS, seed=5, echo=lines.append)
     return out, lines
 
 
@@ -131,7 +133,7 @@ def test_resume_skips_finished_conditions(validated, monkeypatch):
 
     monkeypatch.setattr(batch, "run_batch", boom)
     lines = []
-    run_validation(controller(), out, reps=REPS, seed=5, echo=lines.append)
+    validate_and_draw(controller(), out, reps=REPS, seed=5, echo=lines.append)
     assert sum("done earlier, skipped" in line for line in lines) == 1 + 30 + 3 + 6 + 9 + 9
     assert {p: p.read_bytes() for p in out.glob("*/episodes.csv")} == before
 
@@ -230,7 +232,27 @@ def test_retest_writes_trace_replay_video_and_figures(validated):
     trace = h.load_trace(out / "retest" / "trace.npz")
     assert trace["positions"].shape[:2] == (1, int(round(TASK["duration"] / 0.1)) + 1)
     assert read_rows(out / "retest" / "episodes.csv")[0]["fitness"] == pytest.approx(float(trace["fitness"][0]))
-    pytest.importorskip("hetswarm.report.viewer")
     assert (out / "retest" / "replay.html").is_file() and (out / "retest" / "retest.mp4").stat().st_size > 0
     for stem in ("retest", "snapshots", "ratios", "periods", "scalability", "robustness"):
         assert (out / "figures" / f"{stem}.png").is_file() and (out / "figures" / f"{stem}.pdf").is_file()
+
+
+def test_validation_writes_results_and_the_command_layer_draws_them(tmp_path):
+    """Issue 9: run_validation simulates and writes results only; draw_validation (the command layer)
+    then writes the re-test's replay and video once, and the figures, each recorded in checksums.json."""
+    out = tmp_path / "v"
+    run_validation(controller(), out, reps=REPS, seed=5, only="retest", echo=lambda s: None)
+    assert (out / "retest" / "trace.npz").is_file() and (out / "retest" / "summary.md").is_file()
+    assert not (out / "retest" / "replay.html").exists() and not (out / "retest" / "retest.mp4").exists()
+    assert not (out / "figures").exists()
+    lines = []
+    draw_validation(out, lines.append)
+    assert lines[0] == f"replay {out / 'retest' / 'replay.html'}" and lines[1] == f"video {out / 'retest' / 'retest.mp4'}"
+    assert len(lines) > 3 and all(line.startswith("figure ") for line in lines[2:-1])
+    assert lines[-1] == f"validation results in {out}"
+    assert (out / "figures" / "retest.png").is_file() and integrity.verify(out) == []
+    replay = (out / "retest" / "replay.html").stat().st_mtime_ns
+    again = []
+    draw_validation(out, again.append)  # a resumed validation: replay and video are not redrawn
+    assert not any(line.startswith(("replay", "video")) for line in again)
+    assert (out / "retest" / "replay.html").stat().st_mtime_ns == replay and integrity.verify(out) == []

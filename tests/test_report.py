@@ -8,7 +8,7 @@ import hetswarm as h
 from hetswarm.cli import main
 from hetswarm.controller import SavedController
 from hetswarm.experiments.findings import FAILS, HOLDS, fixed_vs_adaptive_findings, ratio_findings, specialisation
-from hetswarm.experiments.validate import run_validation
+from hetswarm.commands.experiments import validate_and_draw
 from hetswarm.report.report import write_report
 from hetswarm.seeds import generator
 
@@ -20,7 +20,7 @@ def reported(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
     res = h.draw_reservoirs(generator(3), 2)
     ctrl = SavedController(generator(4).uniform(-1, 1, res.genome_length), res, task=dict(TASK))
-    run_validation(ctrl, runs / "validation", reps=2, seed=1, echo=lambda s: None)
+    validate_and_draw(ctrl, runs / "validation", reps=2, seed=1, echo=lambda s: None)
     md, page = write_report(runs)
     return runs, md.read_text(), page.read_text()
 

@@ -1,4 +1,9 @@
-"""`hetswarm validate`, `report`, `reproduce` (SPEC §8, issue 4) and `check` (issue 8)."""
+"""`hetswarm validate`, `report`, `reproduce` (SPEC §8, issue 4) and `check` (issue 8).
+
+A validation is run in two steps: hetswarm.experiments.validate simulates and writes the results,
+then `draw_validation` draws them (replay, video, figures) with hetswarm.report; this layer is the
+one that may import both (issue 9).
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,44 @@ from hetswarm.errors import UserError
 from hetswarm.io import writable_dir
 
 SCALES = ("smoke", "quick", "paper")
+# §8.1: the re-test video at 20× real time, 15 frames per second (30 s of video for a 600 s episode)
+VIDEO_FPS, VIDEO_SPEED, VIDEO_SIZE = 15, 20.0, 480
+
+
+def draw_validation(out_dir, echo=print) -> Path:
+    """Draw a validation directory's results: the re-test's replay and video (if not there yet), then
+    every figure its data allows; each file is recorded in its checksums (issue 8). Returns `out_dir`."""
+    from hetswarm import integrity
+    from hetswarm.report.validation_figures import make_figures
+    from hetswarm.report.video import write_video
+    from hetswarm.report.viewer import write_replay
+    from hetswarm.sim.batch import load_trace
+
+    out = Path(out_dir)
+    trace_path, replay, video = out / "retest" / "trace.npz", out / "retest" / "replay.html", out / "retest" / "retest.mp4"
+    if trace_path.is_file() and not (replay.is_file() and video.is_file()):
+        trace = load_trace(trace_path)
+        if not replay.is_file():
+            with integrity.writing(out, ["retest/replay.html"]):
+                write_replay(trace, replay)
+            echo(f"replay {replay}")
+        if not video.is_file():
+            with integrity.writing(out, ["retest/retest.mp4"]):
+                write_video(trace, video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
+            echo(f"video {video}")
+    with integrity.writing(out, folder="figures"):
+        made = make_figures(out)
+    for path in made:
+        echo(f"figure {path}")
+    echo(f"validation results in {out}")
+    return out
+
+
+def validate_and_draw(ctrl, out_dir, *, echo=print, **settings) -> Path:
+    """What `hetswarm validate` writes: `run_validation(ctrl, out_dir, **settings)`, then `draw_validation`."""
+    from hetswarm.experiments.validate import run_validation
+
+    return draw_validation(run_validation(ctrl, out_dir, echo=echo, **settings), echo)
 
 
 def validate(
@@ -29,14 +72,14 @@ def validate(
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
     from hetswarm.experiments.registry import parse_only
-    from hetswarm.experiments.validate import load_controller, run_validation
+    from hetswarm.experiments.validate import load_controller
 
     parse_only(only)
     ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
-    run_validation(ctrl, target, reps=reps, seed=seed, only=only, duration=duration, regulator=regulator,
-                   echo=(lambda _: None) if quiet else typer.echo)
+    validate_and_draw(ctrl, target, reps=reps, seed=seed, only=only, duration=duration, regulator=regulator,
+                      echo=(lambda _: None) if quiet else typer.echo)
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
 
 
@@ -63,7 +106,6 @@ def reproduce(
     from hetswarm.config import load_config
     from hetswarm.evolve import finished_best, run_experiment
     from hetswarm.experiments.scales import validation_scale
-    from hetswarm.experiments.validate import run_validation
     from hetswarm.report.report import write_report
 
     from hetswarm.evolve.rundir import check_out_dir
@@ -84,8 +126,8 @@ def reproduce(
     run_experiment(config, target, quiet=quiet)
     t_evolve = time.perf_counter() - start
     typer.echo(f"[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
-    run_validation(finished_best(target), target / "validation", reps=vscale.reps, seed=seed,
-                   duration=vscale.duration, echo=echo)
+    validate_and_draw(finished_best(target), target / "validation", reps=vscale.reps, seed=seed,
+                      duration=vscale.duration, echo=echo)
     t_validate = time.perf_counter() - start - t_evolve
     typer.echo(f"[3/3] report after {time.perf_counter() - start:.0f} s (evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)")
     md, page = write_report(target)

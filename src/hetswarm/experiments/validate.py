@@ -1,5 +1,8 @@
 """Run the validation experiments of SPEC §8 on a saved controller, resumably, into a directory.
 
+This writes results only (episodes, summaries, the re-test's trace); the figures, replay and video
+drawn from them are the command layer's (hetswarm.commands.experiments), above the report.
+
 Integrity (issue 8): every file hetswarm writes in the directory is listed in its checksums.json
 (hetswarm.integrity), and a resumed validation verifies them before it reads any. manifest.json holds
 the settings; a directory whose settings differ is refused only once it holds results (a command that
@@ -19,6 +22,7 @@ from hetswarm import integrity
 from hetswarm.controller import SavedController
 from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.evolve import finished_best
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, Training, parse_only, with_needs
 from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, regulator_toml, resolve_regulator, training_thresholds
@@ -29,7 +33,6 @@ from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
 MANIFEST = "manifest.json"
-VIDEO_FPS, VIDEO_SPEED, VIDEO_SIZE = 15, 20.0, 480  # the re-test video: 30 s of video for a 600 s episode
 SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator")
 UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
 
@@ -85,15 +88,7 @@ def load_controller(runs_dir, controller: str | Path | None = None) -> SavedCont
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir():
         raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
-    try:
-        from hetswarm.evolve import finished_best
-    except ImportError:
-        finished_best = None
-    if finished_best is not None:
-        return finished_best(runs_dir)
-    if (runs_dir / "best.json").is_file():
-        return SavedController.load(runs_dir / "best.json")
-    raise UserError(f"no finished run in {str(runs_dir)!r} (no best.json); run `hetswarm evolve` first or pass --controller")
+    return finished_best(runs_dir)
 
 
 def controller_digest(ctrl: SavedController) -> str:
@@ -199,13 +194,6 @@ class Validation:
             timings[name] = round(time.perf_counter() - start, 2)
         old = read_json(self.out / "timings.json") if (self.out / "timings.json").is_file() else {}
         self.write("timings.json", json_bytes({**(old if isinstance(old, dict) else {}), **timings}))
-        from hetswarm.report.validation_figures import make_figures
-
-        with integrity.writing(self.out, folder="figures"):
-            made = make_figures(self.out)
-        for path in made:
-            self.echo(f"figure {path}")
-        self.echo(f"validation results in {self.out}")
         return self.out
 
     def _task(self, cond: Condition) -> Task:
@@ -265,31 +253,7 @@ class Validation:
             self.echo(f"  trace {trace_path}")
         else:
             self.echo("  done earlier, skipped")
-        replay = self.path(exp, "replay.html")
-        if not replay.is_file():
-            try:
-                from hetswarm.report.viewer import write_replay
-            except ImportError:
-                write_replay = None
-            if write_replay is not None:
-                from hetswarm.sim.batch import load_trace
-
-                with integrity.writing(self.out, [f"{exp}/replay.html"]):
-                    write_replay(load_trace(trace_path), replay)
-                self.echo(f"  replay {replay}")
-        video = self.path(exp, "retest.mp4")
-        if not video.is_file():
-            try:
-                from hetswarm.report.video import write_video
-            except ImportError:
-                write_video = None
-            if write_video is not None:  # §8.1: a video; 20× real time, 15 frames per second
-                from hetswarm.sim.batch import load_trace
-
-                with integrity.writing(self.out, [f"{exp}/retest.mp4"]):
-                    write_video(load_trace(trace_path), video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
-                self.echo(f"  video {video}")
-        self._summarise(exp, summaries.retest(rows))
+        self._summarise(exp, summaries.retest(rows))  # its replay and video: hetswarm.commands.experiments
 
     def _run_regulator(self, exp: str) -> None:
         rows = read_rows(self.path("ratios"))
@@ -335,6 +299,10 @@ def _band_text(low: float, high: float) -> str:
 
 def run_validation(ctrl: SavedController, out_dir, *, reps: int = 60, seed: int = 0, only: str | None = None,
                    duration: float | None = None, regulator: str = "derived", echo=print) -> Path:
-    """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`."""
+    """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
+
+    Results only: `hetswarm validate` then draws the figures, replay and video
+    (hetswarm.commands.experiments.draw_validation).
+    """
     parse_only(only)  # unknown names fail before anything is written
     return Validation(ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, echo=echo).run(only)
