@@ -67,11 +67,9 @@ def evolution_numbers(runs_dir: Path) -> dict | None:
 
 
 def evolution_figure(runs_dir: Path, stem: Path) -> list[Path]:
-    """Figure 5 from the evolution engineer's plotting code, when it is installed (else nothing)."""
-    try:
-        from hetswarm.report.evolution_figure import plot_evolution as plot
-    except ImportError:
-        return []
+    """Figure 5 (hetswarm.report.evolution_figure), when the run directory has runs (else nothing)."""
+    from hetswarm.report.evolution_figure import plot_evolution as plot
+
     if not (runs_dir / "runs").is_dir():
         return []
     result = plot(runs_dir, stem)
@@ -164,13 +162,10 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
         body += fig("snapshots", "Figure 6: snapshots at the dotted times (field as background, group 0 green, group 1 red, source marked)")
         still = figs / "retest_still.png"
         if not still.is_file() and (val / "retest" / "trace.npz").is_file():
-            try:
-                from hetswarm.report.snapshots import render_still
-                from hetswarm.sim.batch import load_trace
+            from hetswarm.report.snapshots import render_still
+            from hetswarm.sim.batch import load_trace
 
-                render_still(load_trace(val / "retest" / "trace.npz"), still)
-            except ImportError:
-                pass
+            render_still(load_trace(val / "retest" / "trace.npz"), still)
         body += fig("retest_still", "The re-test's last frame, with trails")
         if (val / "retest" / "retest.mp4").is_file():
             body += f"\n[Video of the re-test episode (MP4, 20× real time)]({(val / 'retest' / 'retest.mp4').relative_to(runs_dir).as_posix()})\n"

@@ -161,10 +161,7 @@ def make_figures(out_dir) -> list[Path]:
         trace = load_trace(trace_path)
         times = snapshot_times(float(np.asarray(trace["metric_time"])[-1]))
         paths += retest_figure(trace, figs / "retest", times)
-        try:
-            paths += snapshot_strip(trace, times, figs / "snapshots")
-        except ImportError:
-            pass
+        paths += snapshot_strip(trace, times, figs / "snapshots")
     rows = read_rows(out / "ratios" / "episodes.csv")
     if rows:
         paths += ratio_heatmap(summaries.ratios(rows), figs / "ratios")
