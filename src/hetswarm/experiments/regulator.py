@@ -10,16 +10,16 @@ import numpy as np
 
 from hetswarm.errors import UserError
 from hetswarm.io import write_text
-from hetswarm.model.arenas import arena as get_arena
+from hetswarm.model.arenas import SPAWN_DISTANCE, arena as get_arena, circle_light
 from hetswarm.model.regulator import Regulator, regulator_preset
+from hetswarm.model.robot import RobotParams
+from hetswarm.seeds import generator
 
 # §8.3: band midpoints between the tested r_dist values, as fractions of the training distance
 SPAWN_RADII = (0.125, 0.375, 0.625, 0.875)
 # §8.3: the r_dist whose best ratio sets each band's P_green (the last band is r_dist ≥ 1.0)
 BAND_R_DIST = (0.0, 0.25, 0.5, 0.75, 1.0)
 TIE = 0.005  # §8.3: means within this of the best count as tied
-TRAINING_DISTANCE = 12.0  # §2: metres from the centre of `circle` at r_dist = 1
-CONTROL_DT = 0.1  # §3: seconds per control period
 
 
 def training_thresholds(arena_name: str = "circle") -> tuple[float, ...]:
@@ -29,9 +29,7 @@ def training_thresholds(arena_name: str = "circle") -> tuple[float, ...]:
     grid's cell value; other fields use the mean cell light at 64 spawn centres per radius.
     """
     if arena_name == "circle":
-        return tuple(255.0 * (15.0 - TRAINING_DISTANCE * r) / 15.0 for r in SPAWN_RADII)
-    from hetswarm.seeds import generator
-
+        return tuple(circle_light(SPAWN_DISTANCE * r) for r in SPAWN_RADII)
     field = get_arena(arena_name)
     rng = generator(0, 0)
     out = []
@@ -116,7 +114,7 @@ def load_regulator(path) -> Regulator:
         p_green = [float(p) for p in data["p_green"]]
         period = float(data.get("period", 5.0))
         reg = Regulator(tuple(thresholds), tuple(p_green), period)
-        reg.period_steps(CONTROL_DT)  # §3: re-draws happen on control periods
+        reg.period_steps(RobotParams().control_dt)  # §3: re-draws happen on control periods
         return reg
     except OverflowError:
         raise UserError(f"regulator file {str(path)!r}: a number is too large for a float") from None

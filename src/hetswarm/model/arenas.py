@@ -15,6 +15,7 @@ from hetswarm.errors import UserError
 CELL = 0.04  # §1: side of a grid cell, metres
 SIDE = 30.0  # §1: L, the built-in arenas' side, metres
 CENTRE = (15.0, 15.0)  # §2: C
+SPAWN_DISTANCE = 12.0  # §2: metres from C to the spawn centre of `circle` at r_dist = 1
 
 
 def wrap(angle):
@@ -71,6 +72,15 @@ def _circle_field(x, y):
     return 255.0 * np.maximum(0.0, 1.0 - np.hypot(x - 15.0, y - 15.0) / 15.0)
 
 
+def circle_light(distance: float) -> float:
+    """G of the `circle` field at `distance` metres from C, from the formula rather than the grid (§1).
+
+    Written 255·(15 − d)/15, so that §8.3's thresholds are exact (229.5, ..., 76.5); the grid's
+    255·(1 − d/15) can differ from it in the last bit.
+    """
+    return 255.0 * max(0.0, 15.0 - distance) / 15.0
+
+
 def _linear_field(x, y):
     return 255.0 * (1.0 - x / 30.0)
 
@@ -89,7 +99,7 @@ def _banana_field(x, y):
 
 def _spawn_circle(rng: np.random.Generator, r_dist: float) -> np.ndarray:
     alpha = rng.uniform(0.0, 2.0 * math.pi)  # §2: p0 = C + 12·r_dist·(cos α, sin α)
-    return np.array(CENTRE) + 12.0 * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
+    return np.array(CENTRE) + SPAWN_DISTANCE * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
 
 
 def _spawn_top_edge(rng: np.random.Generator, r_dist: float) -> np.ndarray:
