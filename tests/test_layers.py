@@ -1,4 +1,4 @@
-"""The package's layers run one way (STYLE.md, "Layers"; issue 9): no module imports a higher layer.
+"""The package's layers run one way (issue 9, the table LAYERS below): no module imports a higher layer.
 
 Every `import` in src/hetswarm is read with `ast`, function-level ones included, so an import moved
 into a function to dodge a cycle is still a dependency. The same parse gives the package-level
