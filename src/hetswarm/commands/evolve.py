@@ -37,6 +37,8 @@ def evolve(
     groups: Optional[str] = typer.Option(None, help="Sub-groups: K (N split evenly) or robots per group, e.g. 10,10."),
     duration: Optional[float] = typer.Option(None, help="Episode length in seconds."),
     seed: Optional[int] = typer.Option(None, help="Experiment seed."),
+    controller: Optional[str] = typer.Option(None, help="Controller kind ([controller] kind): reservoir, mlp, …"),
+    fitness: Optional[str] = typer.Option(None, help="Fitness function ([task] fitness): light, flocking, …"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
     dask: Optional[str] = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
     dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
@@ -52,7 +54,7 @@ def evolve(
     if source is None:
         raise UserError("give a config TOML file or --preset (paper, quick, smoke)")
     overrides = {"generations": generations, "runs": runs, "popsize": popsize, "reps": reps,
-                 "duration": duration, "seed": seed}
+                 "duration": duration, "seed": seed, "controller.kind": controller, "task.fitness": fitness}
     if groups is not None:
         overrides.update(_groups(groups))
     limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")

@@ -16,7 +16,7 @@ from hetswarm.seeds import seed_label
 # condition columns, then the episode and its metrics (§6)
 COLUMNS = (
     "experiment", "condition", "arena", "n_robots", "counts", "r_dist", "controller", "regulator", "period",
-    "duration", "repetition", "episode_seed", "fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1",
+    "duration", "repetition", "episode_seed", "fitness_name", "fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1",
 )
 INTEGER = ("n_robots", "repetition")
 NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1",
@@ -24,17 +24,20 @@ NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1"
 UNIT = ("fitness", "order")  # §6: always defined, in [0, 1]
 GROUP_UNIT = ("fitness_g0", "fitness_g1", "order_g0", "order_g1")  # in [0, 1], NaN for an empty group
 MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
+BOUNDED_FITNESS = ("light", "flocking")  # built-in fitness in [0, 1]; a plugin's may have any range
+COLUMNS_BEFORE_FITNESS_NAME = tuple(c for c in COLUMNS if c != "fitness_name")
 
 
-def episode_rows(cond, duration: float, seeds, result) -> list[dict]:
-    """The rows of one condition's batch: every condition column, the seed, and the §6 metrics."""
+def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "light") -> list[dict]:
+    """The rows of one condition's batch: every condition column, the seed, and the §6 metrics
+    (`fitness` by the task's fitness function, named in `fitness_name`)."""
     rows = []
     for rep, seed in enumerate(seeds):
         rows.append({
             "experiment": cond.experiment, "condition": cond.name, "arena": cond.arena,
             "n_robots": cond.n_robots, "counts": cond.counts_label, "r_dist": cond.r_dist,
             "controller": cond.controller, "regulator": cond.regulator, "period": cond.period,
-            "duration": duration, "repetition": rep, "episode_seed": seed_label(seed),
+            "duration": duration, "repetition": rep, "episode_seed": seed_label(seed), "fitness_name": fitness_name,
             "fitness": result.fitness[rep], "fitness_g0": result.group_fitness[rep, 0],
             "fitness_g1": result.group_fitness[rep, 1], "order": result.order[rep],
             "order_g0": result.group_order[rep, 0], "order_g1": result.group_order[rep, 1],
@@ -80,6 +83,9 @@ def read_rows(path) -> list[dict]:
         lines = list(reader)
     except csv.Error as exc:
         raise UserError(f"{str(path)!r} is damaged: {exc}") from None
+    if lines and tuple(lines[0]) == COLUMNS_BEFORE_FITNESS_NAME:  # tables written before fitness by name
+        at = COLUMNS.index("fitness_name")
+        lines = [list(COLUMNS)] + [cells[:at] + ["light"] + cells[at:] for cells in lines[1:]]
     if not lines or tuple(lines[0]) != COLUMNS:
         raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {lines[0] if lines else None})")
     rows = []
@@ -109,7 +115,8 @@ def _parse_row(row: dict, path: Path, number: int) -> dict:
             raise UserError(f"{where}: column {c!r} is NaN, and it is always defined (§6)")
         if math.isinf(value):
             raise UserError(f"{where}: column {c!r} is infinite")
-        if (c in UNIT or c in GROUP_UNIT) and not math.isnan(value) and not 0.0 <= value <= 1.0:
+        bounded = c.startswith("order") or row["fitness_name"] in BOUNDED_FITNESS
+        if bounded and (c in UNIT or c in GROUP_UNIT) and not math.isnan(value) and not 0.0 <= value <= 1.0:
             raise UserError(f"{where}: {c} {value!r} is outside [0, 1] (§6)")
         row[c] = value
     return row

@@ -221,7 +221,7 @@ class Validation:
             start = time.perf_counter()
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
             result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
-            done += episode_rows(cond, self.training.duration, seeds, result)
+            done += episode_rows(cond, self.training.duration, seeds, result, self.training.fitness)
             self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
             self.echo(f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
                       f"({len(seeds)} episodes, {time.perf_counter() - start:.1f} s)")
@@ -250,7 +250,7 @@ class Validation:
         if rows is None or not trace_path.is_file():
             result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, trace=True)
             self.write(f"{exp}/trace.npz", npz_bytes(**result.trace))  # as sim.batch.save_trace writes it
-            rows = episode_rows(cond, self.training.duration, seeds, result)
+            rows = episode_rows(cond, self.training.duration, seeds, result, self.training.fitness)
             self._write_rows(exp, rows)
             self.echo(f"  trace {trace_path}")
         else:
