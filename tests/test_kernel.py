@@ -45,7 +45,7 @@ def test_kernel_and_reference_agree_for_200_control_periods(counts):
 def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     """§3: positions after 200 control periods within 1e-9 (float64 end state, not the float32 trace)."""
     from hetswarm.model.reference import run_episode
-    from hetswarm.sim.kernel import robot_vector, run_kernel
+    from hetswarm.sim.kernel import Means, State, Switching, Trace, World, robot_vector, run_kernel
 
     task = hs.Task(duration=20.0)
     res = hs.draw_reservoirs(generator(2), 2)
@@ -54,16 +54,17 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     ref = run_episode(task, res, genome, pos0[0], head0[0], trace_every=200)
     end_ref = ref["frames"][-1]
     # the kernel's float64 state at the end: its state arrays, advanced in two chunks
-    st_x, st_y, st_h = pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy()
-    st_net = task.groups.astype(np.int64)[None].copy()
-    out = [np.empty(1), np.empty((1, 2)), np.empty(1), np.empty((1, 2))]
-    no_trace = [np.zeros((0, 0, 20, 2)), np.zeros((0, 0, 20)), np.zeros((0, 0, 20), np.int8), np.zeros((0, 0, 20)),
-                np.zeros((0, 0, 3)), np.zeros((0, 0, 3))]
+    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(), task.groups.astype(np.int64)[None].copy(),
+               np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 2), np.int64))
+    st_x, st_y, st_h = st.x, st.y, st.h
+    out = Means(np.empty(1), np.empty(1), np.empty((1, 2)), np.empty((1, 2)))
+    no_trace = Trace(0, np.zeros((0, 0, 20, 2)), np.zeros((0, 0, 20)), np.zeros((0, 0, 20), np.int8),
+                     np.zeros((0, 0, 20)), np.zeros((0, 0, 3)), np.zeros((0, 0, 3)))
+    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
+    off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)))
+    act, ctrl = res.spec.act, res.kernel_arrays(res.weights(genome)[None].copy())
     for t0, t1 in ((0, 77), (77, task.n_steps)):
-        run_kernel(task.field.grid, task.field.cell, st_x, st_y, st_h, st_net, np.zeros((1, 2)), np.zeros((1, 2, 2)),
-                   np.zeros((1, 2), np.int64), res.w1, res.w2, hs.split_genome(genome, res)[None].copy(), t0, t1,
-                   task.n_steps, robot_vector(task.robot), np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)), 0,
-                   *no_trace, *out)
+        run_kernel(act, ctrl, world, st, off, no_trace, out, t0, t1)
     assert np.abs(np.column_stack([st_x[0], st_y[0]]) - end_ref[0]).max() < 1e-9
     assert np.abs(np.angle(np.exp(1j * (st_h[0] - end_ref[1])))).max() < 1e-9
 

@@ -15,11 +15,13 @@ from hypothesis import assume, given, settings, strategies as st
 
 import hetswarm as hs
 import hetswarm.sim.batch as batch
+from hetswarm.model.metrics import G_MAX
 from hetswarm.model.reference import run_episode
 from hetswarm.model.sensors import quadrant
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import simulate_states
-from hetswarm.sim.kernel import _light, _move, _quadrant, robot_vector, run_kernel, sense as kernel_sense
+from hetswarm.sim.kernel import (Means, State, Switching, Trace, World, _light, _move, _quadrant, robot_vector,
+                                 run_kernel, sense as kernel_sense)
 
 from conftest import random_genomes
 
@@ -290,18 +292,20 @@ def _crowd(n_episodes, n_robots, seed):
 def _kernel_state(task, res, genomes, pos0, head0, chunks):
     """The kernel's float64 end state and metrics, advanced over `chunks` (t0, t1) pairs."""
     e, n, k = pos0.shape[0], task.n_robots, res.n_groups
-    st_x, st_y, st_h = pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy()
-    st_net = np.repeat(task.groups.astype(np.int64)[None], e, axis=0)
-    acc, g_acc, g_steps = np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64)
-    out = [np.full(e, -1.0), np.full((e, k), -1.0), np.full(e, -1.0), np.full((e, k), -1.0)]
-    no_trace = [np.zeros((0, 0, n, 2)), np.zeros((0, 0, n)), np.zeros((0, 0, n), np.int8), np.zeros((0, 0, n)),
-                np.zeros((0, 0, k + 1)), np.zeros((0, 0, k + 1))]
-    w_out = np.stack([hs.split_genome(g, res) for g in genomes])
+    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(),
+               np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
+               np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64))
+    out = Means(np.full(e, -1.0), np.full(e, -1.0), np.full((e, k), -1.0), np.full((e, k), -1.0))
+    no_trace = Trace(0, np.zeros((0, 0, n, 2)), np.zeros((0, 0, n)), np.zeros((0, 0, n), np.int8), np.zeros((0, 0, n)),
+                     np.zeros((0, 0, k + 1)), np.zeros((0, 0, k + 1)))
+    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
+    off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((e, 0, n)))
+    act, ctrl = res.spec.act, res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
     for t0, t1 in chunks:
-        run_kernel(task.field.grid, task.field.cell, st_x, st_y, st_h, st_net, acc, g_acc, g_steps, res.w1, res.w2,
-                   w_out, t0, t1, task.n_steps, robot_vector(task.robot), np.zeros(0), np.ones(1), 0,
-                   np.zeros((e, 0, n)), 0, *no_trace, *out)
-    return np.stack([st_x, st_y], axis=2), st_h, out
+        run_kernel(act, ctrl, world, st, off, no_trace, out, t0, t1)
+    # the §6 means as the reference reports them: light / 255 (the light fitness), order as is
+    metrics = [out.light / G_MAX, out.group_light / G_MAX, out.order, out.group_order]
+    return np.stack([st.x, st.y], axis=2), st.h, metrics
 
 
 def _agree(task, res, genomes, pos0, head0):
@@ -316,7 +320,7 @@ def _agree(task, res, genomes, pos0, head0):
         end_pos, end_head = ref["frames"][-1][:2]
         assert np.abs(pos[e] - end_pos).max() < 1e-9
         assert np.abs(np.angle(np.exp(1j * (head[e] - end_head)))).max() < 1e-9
-        for got, name in zip(metrics, ("fitness", "group_fitness", "order", "group_order")):
+        for got, name in zip(metrics, ("light", "group_light", "order", "group_order")):
             np.testing.assert_allclose(got[e], ref[name], rtol=1e-10, atol=1e-14, err_msg=name)
     return pos
 

@@ -12,7 +12,7 @@ import pytest
 import hetswarm as hs
 from hetswarm.model import spawn as spawn_module
 from hetswarm.model.arenas import CELL, SIDE, cell_centres, wrap
-from hetswarm.model.controllers import HIDDEN, N_OUTPUTS, forward, group_of_robots
+from hetswarm.model.controllers import HIDDEN, N_OUTPUTS
 from hetswarm.model.metrics import G_MAX, group_means, order_per_robot
 from hetswarm.model.robot import resolve_collisions, unicycle_step, wheel_commands
 from hetswarm.model.sensors import N_INPUTS, neighbours, quadrant
@@ -397,10 +397,10 @@ def test_network_has_two_relu_layers_of_9_and_tanh_outputs():
     w_out = rng.uniform(-1, 1, (1, 2, 9))
     s = rng.uniform(-1, 1, (5, 9))
     s[0] = 0.0
-    y = forward(res, w_out, s, np.zeros(5, dtype=np.int64))
+    y = res.forward(w_out.reshape(1, 18), s, np.zeros(5, dtype=np.int64))
     for n in range(5):
-        h1 = np.maximum(0.0, res.w1[0] @ s[n])
-        h2 = np.maximum(0.0, res.w2[0] @ h1)
+        h1 = np.maximum(0.0, res.fixed["w1"][0] @ s[n])
+        h2 = np.maximum(0.0, res.fixed["w2"][0] @ h1)
         assert y[n] == pytest.approx(np.tanh(w_out[0] @ h2), abs=1e-15)
     assert y[0].tolist() == [0.0, 0.0]  # no biases
 
@@ -408,7 +408,7 @@ def test_network_has_two_relu_layers_of_9_and_tanh_outputs():
 def test_reservoir_weights_fill_minus_1_1_evenly():
     """§5: every reservoir weight from U[−1, 1]."""
     res = hs.draw_reservoirs(generator(9), 40)
-    w = np.concatenate([res.w1.ravel(), res.w2.ravel()])
+    w = np.concatenate([res.fixed["w1"].ravel(), res.fixed["w2"].ravel()])
     assert w.min() >= -1.0 and w.max() <= 1.0 and w.min() < -0.99 and w.max() > 0.99
     counts = np.histogram(w, bins=4, range=(-1.0, 1.0))[0]
     assert np.all(np.abs(counts / w.size - 0.25) < 0.02)
@@ -416,7 +416,6 @@ def test_reservoir_weights_fill_minus_1_1_evenly():
 
 def test_groups_are_consecutive_index_blocks_and_may_be_empty():
     """§5: robots 0 … n_1−1 are group 0, the next n_2 group 1, …; a count may be 0."""
-    assert group_of_robots((2, 0, 3)).tolist() == [0, 0, 2, 2, 2]
     assert hs.Task(n_robots=5, counts=(2, 0, 3)).groups.tolist() == [0, 0, 2, 2, 2]
 
 
@@ -454,7 +453,7 @@ def test_metrics_are_sampled_after_each_move_not_at_the_spawn():
     out = run_episode(task, res, np.zeros(18), np.array([[x0, 5.0]]), np.array([0.0]), trace_every=1)
     xs = x0 + 0.0025 * np.arange(1, 11)
     light = hs.arena("linear").light(np.column_stack([xs, np.full(10, 5.0)]))
-    assert out["swarm_light"] == pytest.approx(light, abs=1e-12)
+    assert out["light_t"] == pytest.approx(light, abs=1e-12)
     assert out["fitness"] == pytest.approx(light.mean() / 255.0, abs=1e-15)
     assert out["frames"][-1][0][0].tolist() == pytest.approx([x0 + 0.025, 5.0], abs=1e-13)
 
@@ -604,11 +603,12 @@ def test_reservoirs_of_the_wrong_shape_or_not_finite_are_refused(w1, w2, word):
 def test_genome_of_a_run_must_be_one_row_of_18k_finite_numbers():
     """§5: x ∈ ℝ^{18K}, nothing else."""
     res = hs.draw_reservoirs(generator(1), 2)
-    assert hs.split_genome(np.arange(36.0), res).shape == (2, 2, 9)
-    assert hs.split_genome(np.arange(36.0), res)[1, 0, 0] == 18.0 and hs.split_genome(np.arange(36.0), res)[0, 1, 0] == 9.0
+    w_out = res.weights(np.arange(36.0)).reshape(2, 2, 9)  # (K, 2H) genes viewed as W_out (K, 2, H)
+    assert res.weights(np.arange(36.0)).shape == (2, 18)
+    assert w_out[1, 0, 0] == 18.0 and w_out[0, 1, 0] == 9.0
     for bad in (np.zeros((2, 18)), np.zeros(37)):
         with pytest.raises(hs.UserError, match="36"):
-            hs.split_genome(bad, res)
+            res.weights(bad)
 
 
 # ---------------------------------------------------------------- §6 the episode, §8.3–§8.4 regulator values
@@ -697,8 +697,8 @@ def test_reservoirs_and_regulators_are_frozen_and_reservoirs_compare_by_identity
 
     res = hs.draw_reservoirs(generator(1), 2)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        res.w1 = res.w2
-    twin = hs.Reservoirs(res.w1.copy(), res.w2.copy())
+        res.fixed = {"w1": res.fixed["w2"], "w2": res.fixed["w2"]}
+    twin = hs.Reservoirs(res.fixed["w1"].copy(), res.fixed["w2"].copy())
     assert res == res and res != twin and len({res, twin}) == 2
     reg = hs.regulator_preset("paper")
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -727,7 +727,7 @@ def test_an_episode_without_trace_returns_the_metrics_only():
     task = hs.Task(n_robots=2, counts=(1, 1), duration=0.2)
     res = hs.draw_reservoirs(generator(1), 2)
     out = run_episode(task, res, np.zeros(36), np.array([[5.0, 5.0], [9.0, 9.0]]), np.zeros(2))
-    assert sorted(out) == ["fitness", "group_fitness", "group_order", "order"]
+    assert sorted(out) == ["fitness", "group_fitness", "group_light", "group_order", "light", "order"]
 
 
 def test_a_robot_going_straight_raises_no_floating_point_warning():
