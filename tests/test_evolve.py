@@ -20,6 +20,7 @@ from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, parse_dask
 from hetswarm.evolve.loop import evaluate_generation
 from hetswarm.io import load_npz, save_npz, write_json
 from hetswarm.model.controllers import draw_reservoirs
+from hetswarm.model.task import Task
 from hetswarm.seeds import generator, seed_sequence
 
 
@@ -58,8 +59,8 @@ def rerecord(out: Path) -> None:
 def started(out: Path, config) -> None:
     """A run directory whose run 0 is checkpointed with no generation finished."""
     rundir.create_out_dir(out, config)
-    res = rundir.run_reservoirs(config, 0)
-    rundir.checkpoint(rundir.start_run(out, config, 0, res), config, res, rundir.History.empty(config), 0)
+    res = rundir.run_networks(config, 0)
+    rundir.checkpoint(rundir.start_run(out, config, 0), config, res, rundir.History.empty(config), 0)
 
 
 class CountingEvaluator(LocalEvaluator):
@@ -144,11 +145,11 @@ def test_candidate_fitness_is_the_median_of_its_repetitions():
     """§7: each candidate is evaluated in `reps` episodes; its fitness is their median."""
 
     class Fixed:
-        def evaluate(self, task, reservoirs, genomes, seed, keys, label):
+        def evaluate(self, task, networks, genomes, seed, keys, label):
             return keys[:, 3] * 10.0 + np.array([0.3, 0.1, 0.2] * (len(keys) // 3))  # candidate·10 + rep value
 
     config = tiny(reps=3)
-    res = rundir.run_reservoirs(config, 0)
+    res = rundir.run_networks(config, 0)
     fit = evaluate_generation(Fixed(), config, res, np.zeros((6, config.genome_length)), 0, 0)
     assert fit.shape == (6, 3)
     assert np.allclose(np.median(fit, axis=1), np.arange(6) * 10 + 0.2)
@@ -164,7 +165,7 @@ def test_recorded_fitness_is_each_episode_rerun_alone(finished):
     """§9: fitness_reps[g, c, j] is the episode seeded by seed_sequence(s, r, 3, g, c, j), whatever the batch."""
     out, config = finished
     h = history(out, 1)
-    res = rundir.run_reservoirs(config, 1)
+    res = rundir.run_networks(config, 1)
     g, c, j = 2, 4, 1
     alone = run_batch(config.to_task(), res, h["genomes"][g, c], [seed_sequence(config.seed, 1, 3, g, c, j)])
     assert alone.fitness[0] == h["fitness_reps"][g, c, j]
@@ -177,7 +178,7 @@ def test_reservoirs_are_drawn_from_the_run_seed(finished):
     for run in range(config.runs):
         saved = load_npz(rundir.run_path(out, run) / rundir.RESERVOIRS)
         drawn = draw_reservoirs(generator(config.seed, run, 0), 2, 9)
-        assert np.array_equal(saved["w1"], drawn.w1) and np.array_equal(saved["w2"], drawn.w2)
+        assert np.array_equal(saved["w1"], drawn.fixed["w1"]) and np.array_equal(saved["w2"], drawn.fixed["w2"])
     assert not np.array_equal(load_npz(rundir.run_path(out, 0) / "reservoirs.npz")["w1"],
                               load_npz(rundir.run_path(out, 1) / "reservoirs.npz")["w1"])
 
@@ -205,7 +206,7 @@ def test_run_directory_holds_everything_of_the_layout(finished):
         best = SavedController.load(folder / "best.json")
         assert best.fitness == h["fitness"].max() and best.run == run
         assert np.array_equal(best.genome, h["genomes"][best.generation, best.candidate])
-        assert best.task == {"arena": "circle", "n_robots": 6, "counts": [3, 3], "r_dist": 1.0, "duration": 10.0}
+        assert best.task == Task(arena="circle", n_robots=6, counts=(3, 3), r_dist=1.0, duration=10.0) == config.to_task()
 
 
 def test_overall_best_is_the_highest_median_over_runs_and_generations(finished):
@@ -216,7 +217,7 @@ def test_overall_best_is_the_highest_median_over_runs_and_generations(finished):
     assert overall.fitness == top
     h = history(out, overall.run)
     assert h["fitness"][overall.generation, overall.candidate] == top
-    assert np.array_equal(overall.reservoirs.w1, rundir.run_reservoirs(config, overall.run).w1)
+    assert np.array_equal(overall.networks.fixed["w1"], rundir.run_networks(config, overall.run).fixed["w1"])
 
 
 def test_finished_best_refuses_a_directory_without_a_finished_run(tmp_path):
@@ -328,7 +329,7 @@ def test_homogeneous_and_three_group_swarms_evolve(tmp_path, groups, counts):
     assert history(out)["genomes"].shape == (2, 6, 18 * k)
     header = (rundir.run_path(out, 0) / "progress.csv").read_text().splitlines()[0]
     assert header.endswith(",".join(f"genotype_sd_g{i}" for i in range(k)) + ",genotype_sd")
-    assert finished_best(out).reservoirs.n_groups == k
+    assert finished_best(out).networks.n_groups == k
     assert cli("plot", "evolution", out) == 0 and (out / "evolution.pdf").exists()
 
 
@@ -476,13 +477,13 @@ def test_any_chunking_of_a_generation_gives_the_same_fitness(cuts, order):
     from hetswarm.evolve.evaluate import episode_fitness
 
     config = tiny(duration=2.0)
-    res = rundir.run_reservoirs(config, 0)
+    res = rundir.run_networks(config, 0)
     genomes = np.repeat(generator(3).uniform(-1, 1, (6, 36)), 2, axis=0)
     keys = episode_keys(0, 4, 6, 2)
-    whole = episode_fitness(config.task_dict(), res.w1, res.w2, genomes, config.seed, keys)
+    whole = episode_fitness(config.to_task().to_dict(), res.to_dict(), genomes, config.seed, keys)
     parts = np.split(np.arange(12), sorted(cuts))
     order.shuffle(parts)
     got = np.empty(12)
     for idx in parts:
-        got[idx] = episode_fitness(config.task_dict(), res.w1, res.w2, genomes[idx], config.seed, keys[idx])
+        got[idx] = episode_fitness(config.to_task().to_dict(), res.to_dict(), genomes[idx], config.seed, keys[idx])
     assert got.tobytes() == whole.tobytes()
