@@ -208,7 +208,7 @@ def test_read_rows_refuses_a_damaged_table_in_one_line(tmp_path, text, words):
 def _row(**over) -> dict:
     row = {"experiment": "ratios", "condition": "c", "arena": "circle", "n_robots": 20, "counts": "20:0",
            "r_dist": 0.0, "controller": "fixed", "regulator": "", "period": float("nan"), "duration": 2.0,
-           "repetition": 0, "episode_seed": "1-2-3", "fitness": 0.5, "fitness_g0": 0.5, "fitness_g1": float("nan"),
+           "repetition": 0, "episode_seed": "1-2-3", "fitness_name": "light", "fitness": 0.5, "fitness_g0": 0.5, "fitness_g1": float("nan"),
            "order": 0.3, "order_g0": 0.3, "order_g1": float("nan")}
     row.update(over)
     return row
@@ -233,7 +233,7 @@ def test_a_row_with_a_missing_cell_is_refused(tmp_path):
     path = tmp_path / "episodes.csv"
     text = rows_text([_row()]).splitlines()
     path.write_text(text[0] + "\n" + text[1].rsplit(",", 1)[0] + "\n")
-    with pytest.raises(UserError, match="line 2 has 17 cells, not 18"):
+    with pytest.raises(UserError, match="line 2 has 18 cells, not 19"):
         read_rows(path)
 
 
