@@ -55,9 +55,12 @@ def paper_run(generations: int, workdir: Path) -> dict:
         batch.run_kernel = original
     episodes = generations * config.episodes_per_generation
     return {
-        "generations": generations, "episodes": episodes, "wall_s": round(wall, 2),
+        "generations": generations,
+        "episodes": episodes,
+        "wall_s": round(wall, 2),
         "projected_100_generations_s": round(wall * 100 / generations, 1),
-        "kernel_s": round(kernel.seconds, 2), "run_batch_s": round(evaluator.evaluate.seconds, 2),
+        "kernel_s": round(kernel.seconds, 2),
+        "run_batch_s": round(evaluator.evaluate.seconds, 2),
         "outside_kernel_pct": round(100 * (1 - kernel.seconds / wall), 2),
         "outside_run_batch_pct": round(100 * (1 - evaluator.evaluate.seconds / wall), 2),
         "episodes_per_s": round(episodes / wall, 1),
@@ -100,13 +103,21 @@ def dask_overhead(generations: int, workers: int, workdir: Path, rounds: int = 1
             distributed += time.perf_counter() - t0
     finally:
         evaluator.close()
-    same = all((workdir / "local0" / f).read_bytes() == (workdir / f"dask{i}" / f).read_bytes()
-               for f in ("runs/run_000/history.npz", "runs/run_001/history.npz") for i in range(rounds))
+    same = all(
+        (workdir / "local0" / f).read_bytes() == (workdir / f"dask{i}" / f).read_bytes()
+        for f in ("runs/run_000/history.npz", "runs/run_001/history.npz")
+        for i in range(rounds)
+    )
     return {
-        "runs": config.runs, "generations": generations, "rounds": rounds, "episodes": episodes * rounds,
-        "workers": workers, "local_episodes_per_s": round(rounds * episodes / local, 1),
+        "runs": config.runs,
+        "generations": generations,
+        "rounds": rounds,
+        "episodes": episodes * rounds,
+        "workers": workers,
+        "local_episodes_per_s": round(rounds * episodes / local, 1),
         "dask_episodes_per_s": round(rounds * episodes / distributed, 1),
-        "dask_vs_local_pct": round(100 * (local / distributed), 1), "bit_identical": same,
+        "dask_vs_local_pct": round(100 * (local / distributed), 1),
+        "bit_identical": same,
     }
 
 

@@ -81,8 +81,10 @@ def cosmic_ray_config(settings: dict, module: str, subset: str) -> ConfigDict:
 def annotation_spans(source: str) -> list[tuple[tuple[int, int], tuple[int, int]]]:
     """(start, end) of every annotation, if the module never evaluates them (`from __future__ import annotations`)."""
     tree = ast.parse(source)
-    lazy = any(isinstance(n, ast.ImportFrom) and n.module == "__future__" and any(a.name == "annotations" for a in n.names)
-               for n in tree.body)
+    lazy = any(
+        isinstance(n, ast.ImportFrom) and n.module == "__future__" and any(a.name == "annotations" for a in n.names)
+        for n in tree.body
+    )
     if not lazy:
         return []
     spans = []
@@ -105,8 +107,11 @@ def skip_rules(settings: dict, db: WorkDB, module: str) -> int:
     source = (ROOT / module).read_text()
     lines = source.splitlines()
     notes = annotation_spans(source)
-    skip_lines = [(re.compile(r["pattern"]), r["reason"]) for r in settings["hetswarm"].get("skip-lines", ())
-                  if re.search(r["file"], module)]
+    skip_lines = [
+        (re.compile(r["pattern"]), r["reason"])
+        for r in settings["hetswarm"].get("skip-lines", ())
+        if re.search(r["file"], module)
+    ]
     skipped = 0
     for item in db.pending_work_items:
         m = item.mutations[0]
@@ -156,8 +161,9 @@ def run_tests(command: list[str], cwd: Path, timeout: float, jit: bool = False) 
     env = dict(os.environ, PYTHONPATH=str(cwd / "src"), PYTHONDONTWRITEBYTECODE="1", NUMBA_DISABLE_JIT="1")
     if jit:
         env.pop("NUMBA_DISABLE_JIT")
-    proc = subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True
+    )
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -176,8 +182,11 @@ def mutate_and_test(item, workdir: Path, command: list[str], timeout: float, jit
         if after is None:
             return WorkResult(worker_outcome=WorkerOutcome.NO_TEST)
         outcome, output = run_tests(command, workdir, timeout, jit)
-    diff = "".join(difflib.unified_diff(before.splitlines(True), after.splitlines(True),
-                                        f"a/{m.module_path}", f"b/{m.module_path}", n=1))
+    diff = "".join(
+        difflib.unified_diff(
+            before.splitlines(True), after.splitlines(True), f"a/{m.module_path}", f"b/{m.module_path}", n=1
+        )
+    )
     return WorkResult(worker_outcome=WorkerOutcome.NORMAL, test_outcome=outcome, output=output, diff=diff)
 
 
@@ -194,7 +203,7 @@ def baseline(settings: dict, jobs_by_target, workdir: Path) -> None:
 def execute(settings: dict, sessions: list[tuple[str, str, Path]], n_jobs: int) -> None:
     timeout = float(settings["timeout"])
     work: queue.Queue = queue.Queue()
-    for module, subset, db_path in sessions:
+    for _module, subset, db_path in sessions:
         with use_db(str(db_path), WorkDB.Mode.open) as db:
             for item in db.pending_work_items:
                 work.put((db_path, item, test_command(settings, subset)))
@@ -243,8 +252,10 @@ def _execute(settings, sessions, work, total, workdirs, timeout) -> None:
             dbs[db_path].set_result(job_id, result)
             if done % 25 == 0 or done == total:
                 spent = time.monotonic() - start
-                print(f"{done}/{total} mutants, {spent / 60:.1f} min, about {spent / done * (total - done) / 60:.1f} min left",
-                      flush=True)
+                print(
+                    f"{done}/{total} mutants, {spent / 60:.1f} min, about {spent / done * (total - done) / 60:.1f} min left",
+                    flush=True,
+                )
     finally:
         for db in dbs.values():
             db.close()
@@ -258,9 +269,13 @@ def reopen_survivors(sessions: list[tuple[str, str, Path]]) -> None:
         if not db_path.exists():
             continue
         with use_db(str(db_path), WorkDB.Mode.open) as db:
-            again = [item.job_id for item, result in db.completed_work_items
-                     if result.test_outcome == TestOutcome.SURVIVED and result.worker_outcome == WorkerOutcome.NORMAL
-                     and not find_equivalent(module, item.mutations[0].operator_name, result.diff or "", table)]
+            again = [
+                item.job_id
+                for item, result in db.completed_work_items
+                if result.test_outcome == TestOutcome.SURVIVED
+                and result.worker_outcome == WorkerOutcome.NORMAL
+                and not find_equivalent(module, item.mutations[0].operator_name, result.diff or "", table)
+            ]
         with sqlite3.connect(db_path) as con:
             con.executemany("DELETE FROM work_results WHERE job_id = ?", [(j,) for j in again])
         print(f"{module}: {len(again)} survivors to run again", flush=True)
@@ -295,9 +310,15 @@ def _recheck(settings, sessions, table, workdir) -> None:
                 verdict = "killed" if again.test_outcome == TestOutcome.KILLED else "survives"
                 print(f"JIT recheck {module}:{m.start_pos[0]} {m.operator_name}: {verdict}", flush=True)
                 if again.test_outcome == TestOutcome.KILLED:
-                    db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.NORMAL,
-                                                          test_outcome=TestOutcome.KILLED, diff=again.diff,
-                                                          output=JIT_MARK + (again.output or "")))
+                    db.set_result(
+                        item.job_id,
+                        WorkResult(
+                            worker_outcome=WorkerOutcome.NORMAL,
+                            test_outcome=TestOutcome.KILLED,
+                            diff=again.diff,
+                            output=JIT_MARK + (again.output or ""),
+                        ),
+                    )
 
 
 def equivalent_mutants() -> list[dict]:
@@ -308,15 +329,24 @@ def equivalent_mutants() -> list[dict]:
 
 
 def changed_lines(diff: str) -> tuple[str, str]:
-    old = " ".join(line[1:].strip() for line in diff.splitlines() if line.startswith("-") and not line.startswith("---"))
-    new = " ".join(line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++"))
+    old = " ".join(
+        line[1:].strip() for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")
+    )
+    new = " ".join(
+        line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")
+    )
     return old, new
 
 
 def find_equivalent(module: str, operator: str, diff: str, table: list[dict]) -> dict | None:
     old, new = changed_lines(diff)
     for entry in table:
-        if entry["file"] == module and entry["operator"] == operator and entry["before"] == old and entry["after"] == new:
+        if (
+            entry["file"] == module
+            and entry["operator"] == operator
+            and entry["before"] == old
+            and entry["after"] == new
+        ):
             return entry
     return None
 
@@ -334,7 +364,9 @@ def report(sessions: list[tuple[str, str, Path]]) -> None:
             for item, result in db.completed_work_items:
                 m = item.mutations[0]
                 if result.worker_outcome in (WorkerOutcome.SKIPPED, WorkerOutcome.NO_TEST):
-                    skipped += result.worker_outcome == WorkerOutcome.SKIPPED and "equivalent" not in (result.output or "")
+                    skipped += result.worker_outcome == WorkerOutcome.SKIPPED and "equivalent" not in (
+                        result.output or ""
+                    )
                     equivalent += "equivalent" in (result.output or "")
                 elif result.worker_outcome != WorkerOutcome.NORMAL or result.test_outcome == TestOutcome.INCOMPETENT:
                     incompetent += 1
@@ -355,16 +387,22 @@ def report(sessions: list[tuple[str, str, Path]]) -> None:
         for i, v in enumerate((killed, timeout, by_jit, survived, equivalent, incompetent, pending)):
             totals[i] += v
         totals[7] += skipped
-    print("| file | killed | of which by timeout | of which only with JIT | survived | equivalent | incompetent | not run | score |")
+    print(
+        "| file | killed | of which by timeout | of which only with JIT | survived | equivalent | incompetent | not run | score |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print("| " + " | ".join(str(x) for x in r) + " |")
     k, s = totals[0], totals[3]
     if k + s:
-        print(f"| **all** | {k} | {totals[1]} | {totals[2]} | {s} | {totals[4]} | {totals[5]} | {totals[6]} | "
-              f"{100 * k / (k + s):.1f} % |")
-    print(f"\n(score = killed / (killed + survived), equivalent mutants excluded; "
-          f"{totals[7]} mutants of excluded operators not counted)")
+        print(
+            f"| **all** | {k} | {totals[1]} | {totals[2]} | {s} | {totals[4]} | {totals[5]} | {totals[6]} | "
+            f"{100 * k / (k + s):.1f} % |"
+        )
+    print(
+        f"\n(score = killed / (killed + survived), equivalent mutants excluded; "
+        f"{totals[7]} mutants of excluded operators not counted)"
+    )
     if survivors:
         print(f"\n## {len(survivors)} survivors\n")
         for module, op, line, diff in sorted(survivors):
@@ -377,10 +415,12 @@ def main(argv=None) -> None:
     parser.add_argument("--jobs", type=int, default=2, help="parallel workers, each with its own copy (default 2)")
     parser.add_argument("--fresh", action="store_true", help="discard earlier results of the chosen targets")
     parser.add_argument("--report", action="store_true", help="only print the score of the sessions so far")
-    parser.add_argument("--survivors", action="store_true",
-                        help="run only the survivors of the earlier run again (after adding tests)")
-    parser.add_argument("--jit-recheck", action="store_true",
-                        help="after the run, run the survivors again with numba's JIT on")
+    parser.add_argument(
+        "--survivors", action="store_true", help="run only the survivors of the earlier run again (after adding tests)"
+    )
+    parser.add_argument(
+        "--jit-recheck", action="store_true", help="after the run, run the survivors again with numba's JIT on"
+    )
     args = parser.parse_args(argv)
     # stop cleanly on SIGTERM and on SIGINT, also when started in the background (where SIGINT is ignored):
     # the private copies are removed, finished results are kept, a rerun resumes

@@ -12,7 +12,25 @@ from hetswarm.sim.batch import BatchResult, load_trace, run_batch, save_trace
 
 __version__ = "0.1.0"
 __all__ = [
-    "ARENAS", "FITNESS", "KINDS", "Arena", "BatchResult", "Networks", "Regulator", "Reservoirs", "RobotParams", "Task",
-    "UserError", "arena", "arena_from_array", "arena_from_file", "draw_networks", "draw_reservoirs", "load_trace",
-    "observe", "regulator_preset", "run_batch", "save_trace",
+    "ARENAS",
+    "FITNESS",
+    "KINDS",
+    "Arena",
+    "BatchResult",
+    "Networks",
+    "Regulator",
+    "Reservoirs",
+    "RobotParams",
+    "Task",
+    "UserError",
+    "arena",
+    "arena_from_array",
+    "arena_from_file",
+    "draw_networks",
+    "draw_reservoirs",
+    "load_trace",
+    "observe",
+    "regulator_preset",
+    "run_batch",
+    "save_trace",
 ]

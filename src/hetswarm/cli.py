@@ -56,8 +56,10 @@ def fail(message: str) -> None:
 
 # commands whose output directory resumes where an interrupted call stopped
 RESUMABLE = ("evolve", "validate", "reproduce")
-BUG_HINT = ("this is a bug in hetswarm, not a mistake in what you typed: please report it with the command "
-            "line and the traceback above")
+BUG_HINT = (
+    "this is a bug in hetswarm, not a mistake in what you typed: please report it with the command "
+    "line and the traceback above"
+)
 
 
 def _command(argv: list[str] | None) -> str:

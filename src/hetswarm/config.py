@@ -57,7 +57,8 @@ class _RobotBase(BaseModel):
 
 
 RobotConfig = create_model(
-    "RobotConfig", __base__=_RobotBase,
+    "RobotConfig",
+    __base__=_RobotBase,
     **{f.name: (int if f.type in (int, "int") else float, f.default) for f in dataclasses.fields(RobotParams)},
 )
 
@@ -118,7 +119,7 @@ class ExperimentConfig(_Section):
     optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
 
     @model_validator(mode="after")
-    def _consistent(self) -> "ExperimentConfig":
+    def _consistent(self) -> ExperimentConfig:
         if len(self.task.counts) != self.controller.n_groups:
             raise ValueError(
                 f"task.counts {self.task.counts} lists {len(self.task.counts)} groups but "
@@ -128,16 +129,25 @@ class ExperimentConfig(_Section):
         opt, n, k, h = self.optimiser, self.task.n_robots, self.controller.n_groups, self.controller.hidden
         episodes = opt.popsize * opt.reps
         if episodes > limits.MAX_EPISODES:
-            raise ValueError(f"a generation of popsize {opt.popsize:,} × reps {opt.reps:,} = {episodes:,} episodes "
-                             f"is more than the {limits.MAX_EPISODES:,} one batch may hold")
-        limits.check_memory(f"a generation of {episodes:,} episodes × {n:,} robots", limits.batch_bytes(episodes, n, k, h))
+            raise ValueError(
+                f"a generation of popsize {opt.popsize:,} × reps {opt.reps:,} = {episodes:,} episodes "
+                f"is more than the {limits.MAX_EPISODES:,} one batch may hold"
+            )
+        limits.check_memory(
+            f"a generation of {episodes:,} episodes × {n:,} robots", limits.batch_bytes(episodes, n, k, h)
+        )
         history = 8.0 * opt.generations * opt.popsize * (self.genome_length + opt.reps + 1)
-        limits.check_memory(f"the history of one run ({opt.generations:,} generations × {opt.popsize:,} genomes of "
-                            f"{self.genome_length:,} numbers)", history)
+        limits.check_memory(
+            f"the history of one run ({opt.generations:,} generations × {opt.popsize:,} genomes of "
+            f"{self.genome_length:,} numbers)",
+            history,
+        )
         fixed = sum(math.prod(shape) for shape in controller_kind(self.controller.kind).fixed(k, h).values())
         limits.check_memory(f"the fixed arrays of {k} {self.controller.kind} networks of {h} units", 8.0 * fixed)
-        limits.check_memory(f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
-                            3 * 8.0 * self.genome_length**2)
+        limits.check_memory(
+            f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
+            3 * 8.0 * self.genome_length**2,
+        )
         return self
 
     @cached_property
@@ -147,8 +157,16 @@ class ExperimentConfig(_Section):
             robot = RobotParams(**self.robot.model_dump())
         except UserError as exc:
             raise ValueError(f"robot: {exc}") from None
-        return Task(arena=t.arena, n_robots=t.n_robots, counts=tuple(t.counts), r_dist=t.r_dist, duration=t.duration,
-                    robot=robot, fitness=t.fitness, controller=self.controller.kind)
+        return Task(
+            arena=t.arena,
+            n_robots=t.n_robots,
+            counts=tuple(t.counts),
+            r_dist=t.r_dist,
+            duration=t.duration,
+            robot=robot,
+            fitness=t.fitness,
+            controller=self.controller.kind,
+        )
 
     def to_task(self) -> Task:
         """The training task: [task], [robot] and the controller's kind as the one `Task`."""

@@ -35,16 +35,20 @@ def load_networks(path, kind: str = "reservoir", n_groups: int | None = None, hi
         if w1 is None or "w2" not in data:
             raise UserError(f"{where!r} needs the reservoir arrays w1 and w2")
         if w1.ndim != 3 or w1.shape[0] > limits.MAX_GROUPS or w1.shape[1] > limits.MAX_HIDDEN:
-            raise UserError(f"reservoir w1 in {where!r} must have shape (K, H, {N_INPUTS}) with K ≤ {limits.MAX_GROUPS} "
-                            f"and H ≤ {limits.MAX_HIDDEN}, got {w1.shape}")
+            raise UserError(
+                f"reservoir w1 in {where!r} must have shape (K, H, {N_INPUTS}) with K ≤ {limits.MAX_GROUPS} "
+                f"and H ≤ {limits.MAX_HIDDEN}, got {w1.shape}"
+            )
         n_groups, hidden = w1.shape[0], w1.shape[1]
     n_groups = 2 if n_groups is None else n_groups
     hidden = HIDDEN if hidden is None else hidden
     missing = [name for name in spec.fixed(n_groups, hidden) if name not in data]
     if missing:
         raise UserError(f"{where!r} lacks the {kind} array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
-    fixed = {name: limits.float_array(f"{kind} array {name} in {where!r}", data[name], MAX_WEIGHTS)
-             for name in spec.fixed(n_groups, hidden)}
+    fixed = {
+        name: limits.float_array(f"{kind} array {name} in {where!r}", data[name], MAX_WEIGHTS)
+        for name in spec.fixed(n_groups, hidden)
+    }
     try:
         return Networks(kind, n_groups, hidden, fixed)
     except UserError as exc:
@@ -67,7 +71,9 @@ class SavedController:
     def __post_init__(self):
         self.networks.weights(self.genome)  # wrong length or NaN → UserError
         if self.task.controller != self.networks.kind:
-            raise UserError(f"the task's controller is {self.task.controller!r} but the networks are {self.networks.kind!r}")
+            raise UserError(
+                f"the task's controller is {self.task.controller!r} but the networks are {self.networks.kind!r}"
+            )
 
     def to_json(self) -> dict:
         net = self.networks
@@ -78,15 +84,19 @@ class SavedController:
             "generation": int(self.generation),
             "candidate": int(self.candidate),
             "task": self.task.to_dict(),
-            "networks": {"kind": net.kind, "n_groups": net.n_groups, "hidden": net.hidden,
-                         "fixed": {name: value.tolist() for name, value in net.fixed.items()}},
+            "networks": {
+                "kind": net.kind,
+                "n_groups": net.n_groups,
+                "hidden": net.hidden,
+                "fixed": {name: value.tolist() for name, value in net.fixed.items()},
+            },
         }
 
     def save(self, path) -> None:
         write_json(path, self.to_json())
 
     @classmethod
-    def load(cls, path) -> "SavedController":
+    def load(cls, path) -> SavedController:
         where = str(Path(path))
         data = read_json(path)  # 5 000-digit numbers and deep nesting are one UserError there too
         if not isinstance(data, dict) or "genome" not in data or not ("networks" in data or "reservoirs" in data):
@@ -98,8 +108,10 @@ class SavedController:
                 task = {**task, "controller": networks.kind}  # files written before controller kinds
             task = Task.from_dict(task)
             genome = limits.float_array("genome", data["genome"], MAX_WEIGHTS)
-            record = {name: _record(data, name, kind) for name, kind in
-                      (("fitness", float), ("run", int), ("generation", int), ("candidate", int))}
+            record = {
+                name: _record(data, name, kind)
+                for name, kind in (("fitness", float), ("run", int), ("generation", int), ("candidate", int))
+            }
             return cls(genome=genome, networks=networks, task=task, **record)
         except UserError as exc:
             raise UserError(f"controller file {where!r}: {exc}") from None
@@ -118,13 +130,17 @@ def _networks(data: dict) -> Networks:
     else:
         res = data["networks"]
     if not isinstance(res, dict) or not isinstance(res.get("fixed"), dict):
-        raise UserError(f"'networks' must be an object with 'kind', 'n_groups', 'hidden' and 'fixed', got {limits.shown(res)}")
+        raise UserError(
+            f"'networks' must be an object with 'kind', 'n_groups', 'hidden' and 'fixed', got {limits.shown(res)}"
+        )
     for key in ("n_groups", "hidden"):
         if type(res.get(key)) is not int:
             raise UserError(f"networks {key!r} must be an integer, got {limits.shown(res.get(key))}")
     kind = res.get("kind")
     controller_kind(kind)  # unknown kinds: the valid ones listed
-    fixed = {name: limits.float_array(f"{kind} array {name}", value, MAX_WEIGHTS) for name, value in res["fixed"].items()}
+    fixed = {
+        name: limits.float_array(f"{kind} array {name}", value, MAX_WEIGHTS) for name, value in res["fixed"].items()
+    }
     return Networks(kind, res["n_groups"], res["hidden"], fixed)
 
 

@@ -73,8 +73,11 @@ def read_manifest(root) -> dict[str, dict] | None:
     for rel, entry in files.items():
         ok = isinstance(entry, dict) and (_valid_digest(entry) or "sha256" not in entry)
         pending = entry.get("pending") if isinstance(entry, dict) else None
-        if not ok or (pending is not None and pending != UNKNOWN and not _valid_digest(pending)) or \
-                ("sha256" not in entry and pending is None):
+        if (
+            not ok
+            or (pending is not None and pending != UNKNOWN and not _valid_digest(pending))
+            or ("sha256" not in entry and pending is None)
+        ):
             raise UserError(f"{str(path)!r} is damaged: its entry for {rel!r} is malformed")
     return files
 
@@ -176,8 +179,10 @@ def verify(root) -> list[str]:
                 continue
         want = (final or pending)["size"]
         if all(size < d["size"] for d in accepted):
-            found.append(f"{str(path)!r} is shorter than hetswarm wrote it (truncated or edited): "
-                            f"{size:,} of {want:,} bytes".replace(",", " "))
+            found.append(
+                f"{str(path)!r} is shorter than hetswarm wrote it (truncated or edited): "
+                f"{size:,} of {want:,} bytes".replace(",", " ")
+            )
         else:
             found.append(f"{str(path)!r} was changed after hetswarm wrote it (sha256 differs)")
     return found
@@ -193,8 +198,10 @@ def problems(root, tracked=()) -> list[str]:
     if not (root / FILE).exists():
         present = [name for name in tracked if (root / name).exists()]
         if present:
-            return [f"{str(root)!r} {NO_MANIFEST} (an older hetswarm made it, or it was removed), so "
-                    f"{str(root / present[0])!r} cannot be verified"]
+            return [
+                f"{str(root)!r} {NO_MANIFEST} (an older hetswarm made it, or it was removed), so "
+                f"{str(root / present[0])!r} cannot be verified"
+            ]
         return []
     return verify(root)
 
@@ -227,7 +234,9 @@ def sweep_temp(root, recursive: bool = False, patterns=(".*.tmp",)) -> int:
     root = Path(root)
     if not root.is_dir():
         return 0
-    found = [p for pattern in patterns for p in (root.rglob(pattern) if recursive else root.glob(pattern)) if p.is_file()]
+    found = [
+        p for pattern in patterns for p in (root.rglob(pattern) if recursive else root.glob(pattern)) if p.is_file()
+    ]
     for path in found:
         path.unlink(missing_ok=True)
     return len(found)
@@ -247,5 +256,21 @@ def accept(root, rels) -> int:
     return len(present)
 
 
-__all__ = ["FILE", "accept", "digest", "file_digest", "listed", "problems", "read_manifest", "record", "require", "require_intact",
-           "settle", "sweep_temp", "verify", "write_file", "write_files", "writing"]
+__all__ = [
+    "FILE",
+    "accept",
+    "digest",
+    "file_digest",
+    "listed",
+    "problems",
+    "read_manifest",
+    "record",
+    "require",
+    "require_intact",
+    "settle",
+    "sweep_temp",
+    "verify",
+    "write_file",
+    "write_files",
+    "writing",
+]

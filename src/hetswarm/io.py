@@ -80,7 +80,9 @@ def _atomic(path: Path, write) -> None:
         os.replace(tmp, path)
     except OSError as exc:  # disk full, quota, a file system that refuses: the old file is untouched
         Path(tmp).unlink(missing_ok=True)
-        raise UserError(f"cannot write {str(path)!r}: {_os_reason(exc)}; the previous version, if any, is kept") from None
+        raise UserError(
+            f"cannot write {str(path)!r}: {_os_reason(exc)}; the previous version, if any, is kept"
+        ) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -81,15 +81,19 @@ def megabytes(n_bytes: float) -> str:
 def check_memory(what: str, n_bytes: float, limit_mb: float = MAX_MEMORY_MB) -> None:
     """Refuse a request whose arrays would need more than `limit_mb` megabytes, saying how much."""
     if n_bytes > limit_mb * 1e6:
-        raise UserError(f"{what} needs ≈ {megabytes(n_bytes)} of memory, more than the "
-                        f"{megabytes(limit_mb * 1e6)} one request may use; ask for less")
+        raise UserError(
+            f"{what} needs ≈ {megabytes(n_bytes)} of memory, more than the "
+            f"{megabytes(limit_mb * 1e6)} one request may use; ask for less"
+        )
 
 
 def check_output(what: str, n_bytes: float, limit_mb: float, option: str = "--max-mb") -> None:
     """Refuse an output file estimated larger than `limit_mb` megabytes, naming the option that raises it."""
     if n_bytes > limit_mb * 1e6:
-        raise UserError(f"{what} would be ≈ {megabytes(n_bytes)}, more than the {limit_mb:g} MB limit; "
-                        f"ask for less, or raise the limit with {option}")
+        raise UserError(
+            f"{what} would be ≈ {megabytes(n_bytes)}, more than the {limit_mb:g} MB limit; "
+            f"ask for less, or raise the limit with {option}"
+        )
 
 
 def check_max_mb(value, option: str = "--max-mb") -> float:
@@ -120,12 +124,14 @@ def float_array(what: str, value, max_size: int = 10_000_000) -> np.ndarray:
         if value.size > max_size:
             raise UserError(f"{what} has {value.size:,} numbers; at most {max_size:,} are accepted")
     else:
+
         def numbers(v, depth: int = 0) -> bool:
             if isinstance(v, list) and depth < 8:
                 return all(numbers(x, depth + 1) for x in v)  # rectangular or not: np.array tells
             if isinstance(v, float):
                 return True  # NaN and inf too: finiteness is the caller's rule
             return isinstance(v, int) and not isinstance(v, bool) and abs(v) <= 1e308
+
         if not isinstance(value, list) or len(value) > max_size or not numbers(value):
             raise UserError(f"{what} must be a list of numbers (at most {max_size:,})")
     try:

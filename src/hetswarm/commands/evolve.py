@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -28,19 +27,19 @@ def _groups(text: str) -> dict:
 
 
 def evolve(
-    config: Optional[str] = typer.Argument(None, help="Experiment TOML file, or a preset name (paper, quick, smoke)."),
-    preset: Optional[str] = typer.Option(None, help="Built-in preset: paper, quick or smoke."),
-    generations: Optional[int] = typer.Option(None, help="CMA-ES generations per run."),
-    runs: Optional[int] = typer.Option(None, help="Independent runs (seeds, reservoirs)."),
-    popsize: Optional[int] = typer.Option(None, help="CMA-ES population size λ."),
-    reps: Optional[int] = typer.Option(None, help="Episodes per candidate; its fitness is their median."),
-    groups: Optional[str] = typer.Option(None, help="Sub-groups: K (N split evenly) or robots per group, e.g. 10,10."),
-    duration: Optional[float] = typer.Option(None, help="Episode length in seconds."),
-    seed: Optional[int] = typer.Option(None, help="Experiment seed."),
-    controller: Optional[str] = typer.Option(None, help="Controller kind ([controller] kind): reservoir, mlp, …"),
-    fitness: Optional[str] = typer.Option(None, help="Fitness function ([task] fitness): light, flocking, …"),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
-    dask: Optional[str] = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
+    config: str | None = typer.Argument(None, help="Experiment TOML file, or a preset name (paper, quick, smoke)."),
+    preset: str | None = typer.Option(None, help="Built-in preset: paper, quick or smoke."),
+    generations: int | None = typer.Option(None, help="CMA-ES generations per run."),
+    runs: int | None = typer.Option(None, help="Independent runs (seeds, reservoirs)."),
+    popsize: int | None = typer.Option(None, help="CMA-ES population size λ."),
+    reps: int | None = typer.Option(None, help="Episodes per candidate; its fitness is their median."),
+    groups: str | None = typer.Option(None, help="Sub-groups: K (N split evenly) or robots per group, e.g. 10,10."),
+    duration: float | None = typer.Option(None, help="Episode length in seconds."),
+    seed: int | None = typer.Option(None, help="Experiment seed."),
+    controller: str | None = typer.Option(None, help="Controller kind ([controller] kind): reservoir, mlp, …"),
+    fitness: str | None = typer.Option(None, help="Fitness function ([task] fitness): light, flocking, …"),
+    out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
+    dask: str | None = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
     dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or log lines; one summary line per run."),
 ) -> None:
@@ -53,8 +52,16 @@ def evolve(
     source = preset if preset is not None else config
     if source is None:
         raise UserError("give a config TOML file or --preset (paper, quick, smoke)")
-    overrides = {"generations": generations, "runs": runs, "popsize": popsize, "reps": reps,
-                 "duration": duration, "seed": seed, "controller.kind": controller, "task.fitness": fitness}
+    overrides = {
+        "generations": generations,
+        "runs": runs,
+        "popsize": popsize,
+        "reps": reps,
+        "duration": duration,
+        "seed": seed,
+        "controller.kind": controller,
+        "task.fitness": fitness,
+    }
     if groups is not None:
         overrides.update(_groups(groups))
     limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")
@@ -74,7 +81,9 @@ def evolve(
 @plot_app.command("evolution")
 def plot_evolution_command(
     run_dir: Path = typer.Argument(..., help="A run directory written by `hetswarm evolve`."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output STEM: writes STEM.png and STEM.pdf (default DIR/evolution)."),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="Output STEM: writes STEM.png and STEM.pdf (default DIR/evolution)."
+    ),
 ) -> None:
     """Figure 5 of the paper: population fitness over generations, and genotype sd per group."""
     from hetswarm.report.evolution_figure import plot_evolution

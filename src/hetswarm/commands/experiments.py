@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -31,7 +30,11 @@ def draw_validation(out_dir, echo=print) -> Path:
     from hetswarm.sim.batch import load_trace
 
     out = Path(out_dir)
-    trace_path, replay, video = out / "retest" / "trace.npz", out / "retest" / "replay.html", out / "retest" / "retest.mp4"
+    trace_path, replay, video = (
+        out / "retest" / "trace.npz",
+        out / "retest" / "replay.html",
+        out / "retest" / "retest.mp4",
+    )
     if trace_path.is_file() and not (replay.is_file() and video.is_file()):
         trace = load_trace(trace_path)
         if not replay.is_file():
@@ -58,16 +61,28 @@ def validate_and_draw(ctrl, out_dir, *, echo=print, **settings) -> Path:
 
 
 def validate(
-    runs_dir: Path = typer.Argument(..., help="A run directory written by `hetswarm evolve` (its best controller is validated)."),
-    controller: Optional[Path] = typer.Option(None, help="Validate this controller file (.json, a SavedController) instead."),
+    runs_dir: Path = typer.Argument(
+        ..., help="A run directory written by `hetswarm evolve` (its best controller is validated)."
+    ),
+    controller: Path | None = typer.Option(
+        None, help="Validate this controller file (.json, a SavedController) instead."
+    ),
     reps: int = typer.Option(60, help="Episodes per condition (SPEC §8: 60)."),
-    seed: int = typer.Option(0, help="Experiment seed: episode seeds are (seed, experiment, configuration, repetition)."),
-    only: Optional[str] = typer.Option(None, help="Comma-separated experiments: retest, ratios, regulator, adaptive, "
-                                                  "periods, scalability, robustness, aggregate (default: all)."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output directory (default RUNS_DIR/validation)."),
-    duration: Optional[float] = typer.Option(None, help="Episode length in seconds (default: the training task's)."),
-    regulator: str = typer.Option("derived", help="Regulator of the adaptive controller: derived (from the ratio "
-                                                  "results), paper, or a regulator .toml file."),
+    seed: int = typer.Option(
+        0, help="Experiment seed: episode seeds are (seed, experiment, configuration, repetition)."
+    ),
+    only: str | None = typer.Option(
+        None,
+        help="Comma-separated experiments: retest, ratios, regulator, adaptive, "
+        "periods, scalability, robustness, aggregate (default: all).",
+    ),
+    out: Path | None = typer.Option(None, "--out", "-o", help="Output directory (default RUNS_DIR/validation)."),
+    duration: float | None = typer.Option(None, help="Episode length in seconds (default: the training task's)."),
+    regulator: str = typer.Option(
+        "derived",
+        help="Regulator of the adaptive controller: derived (from the ratio "
+        "results), paper, or a regulator .toml file.",
+    ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Only the last line."),
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
@@ -78,14 +93,24 @@ def validate(
     ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
-    validate_and_draw(ctrl, target, reps=reps, seed=seed, only=only, duration=duration, regulator=regulator,
-                      echo=(lambda _: None) if quiet else typer.echo)
+    validate_and_draw(
+        ctrl,
+        target,
+        reps=reps,
+        seed=seed,
+        only=only,
+        duration=duration,
+        regulator=regulator,
+        echo=(lambda _: None) if quiet else typer.echo,
+    )
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
 
 
 def report(
     runs_dir: Path = typer.Argument(..., help="A run directory with a validation (see `hetswarm validate`)."),
-    validation: Optional[Path] = typer.Option(None, help="Validation directory inside RUNS_DIR (default RUNS_DIR/validation)."),
+    validation: Path | None = typer.Option(
+        None, help="Validation directory inside RUNS_DIR (default RUNS_DIR/validation)."
+    ),
 ) -> None:
     """Write RUNS_DIR/report.md and a self-contained RUNS_DIR/report.html."""
     from hetswarm.report.report import write_report
@@ -96,7 +121,7 @@ def report(
 
 def reproduce(
     scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 5 min) or paper (SPEC's values everywhere)."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
+    out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
     seed: int = typer.Option(0, help="Validation seed."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
 ) -> None:
@@ -105,31 +130,36 @@ def reproduce(
         raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
     from hetswarm.config import load_config
     from hetswarm.evolve import finished_best, run_experiment
-    from hetswarm.experiments.scales import validation_scale
-    from hetswarm.report.report import write_report
-
     from hetswarm.evolve.rundir import check_out_dir
+    from hetswarm.experiments.scales import validation_scale
     from hetswarm.experiments.validate import check_resumable, check_settings
+    from hetswarm.report.report import write_report
 
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
     config = load_config(scale)
     vscale = validation_scale(scale)
     # issue 8: every setting of every stage is checked before the evolution stage writes anything
-    training, label, reg = check_settings(config.to_task(), target / "validation", reps=vscale.reps, seed=seed,
-                                          duration=vscale.duration)
+    training, label, reg = check_settings(
+        config.to_task(), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration
+    )
     check_out_dir(target, config)
     check_resumable(target / "validation", training, vscale.reps, seed, label, reg)
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
-    typer.echo(f"[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations) → {target}")
+    typer.echo(
+        f"[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations) → {target}"
+    )
     run_experiment(config, target, quiet=quiet)
     t_evolve = time.perf_counter() - start
     typer.echo(f"[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
-    validate_and_draw(finished_best(target), target / "validation", reps=vscale.reps, seed=seed,
-                      duration=vscale.duration, echo=echo)
+    validate_and_draw(
+        finished_best(target), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration, echo=echo
+    )
     t_validate = time.perf_counter() - start - t_evolve
-    typer.echo(f"[3/3] report after {time.perf_counter() - start:.0f} s (evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)")
+    typer.echo(
+        f"[3/3] report after {time.perf_counter() - start:.0f} s (evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)"
+    )
     md, page = write_report(target)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {page}")
 
@@ -149,13 +179,20 @@ def _scopes(directory: Path) -> list:
         return lambda: [n for n in names if (root / n).is_file()]
 
     def everything(root: Path):
-        return lambda: sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file()
-                              and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp")))
+        return lambda: sorted(
+            p.relative_to(root).as_posix()
+            for p in root.rglob("*")
+            if p.is_file() and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp"))
+        )
 
     found = []
     if (directory / MANIFEST).is_file():
         found.append((directory, everything(directory)))
-    elif (directory / rundir.CONFIG).exists() or (directory / rundir.RUNS).is_dir() or (directory / integrity.FILE).exists():
+    elif (
+        (directory / rundir.CONFIG).exists()
+        or (directory / rundir.RUNS).is_dir()
+        or (directory / integrity.FILE).exists()
+    ):
         found.append((directory, named(directory, rundir.ROOT_FILES)))
         for run in sorted((directory / rundir.RUNS).glob("run_*")):
             if run.is_dir():
@@ -164,8 +201,10 @@ def _scopes(directory: Path) -> list:
             if child.is_dir() and (child / MANIFEST).is_file():
                 found.append((child, everything(child)))
     if not found:
-        raise UserError(f"{str(directory)!r} is not a hetswarm run or validation directory "
-                        f"(it has no {rundir.CONFIG}, {rundir.RUNS}/ or {MANIFEST})")
+        raise UserError(
+            f"{str(directory)!r} is not a hetswarm run or validation directory "
+            f"(it has no {rundir.CONFIG}, {rundir.RUNS}/ or {MANIFEST})"
+        )
     known = {root.resolve() for root, _ in found}
     for extra in sorted(directory.rglob(integrity.FILE)):  # any other checksum list (e.g. a --out inside)
         if extra.parent.resolve() not in known:
@@ -174,9 +213,15 @@ def _scopes(directory: Path) -> list:
 
 
 def check(
-    directory: Path = typer.Argument(..., help="A run directory (its runs and validations are checked too) or a validation directory."),
-    accept: bool = typer.Option(False, "--accept", help="Record the files as they are now (e.g. a directory made by an "
-                                                        "older hetswarm): you vouch that they are as hetswarm wrote them."),
+    directory: Path = typer.Argument(
+        ..., help="A run directory (its runs and validations are checked too) or a validation directory."
+    ),
+    accept: bool = typer.Option(
+        False,
+        "--accept",
+        help="Record the files as they are now (e.g. a directory made by an "
+        "older hetswarm): you vouch that they are as hetswarm wrote them.",
+    ),
 ) -> None:
     """Verify every file hetswarm wrote in DIR against its checksums; one line per problem, exit 2 if any."""
     from hetswarm import integrity
@@ -202,11 +247,15 @@ def check(
     for line in problems:
         typer.echo(line)
     if problems:
-        raise UserError(f"{len(problems)} problem{'s' if len(problems) != 1 else ''} in {str(directory)!r}; restore the "
-                        f"files named above, or if they are as they should be, `hetswarm check {directory} --accept` "
-                        "records them as they are now")
-    typer.echo(f"{directory}: intact ({listed} file{'s' if listed != 1 else ''} in {len(found)} checksum list"
-               f"{'s' if len(found) != 1 else ''})")
+        raise UserError(
+            f"{len(problems)} problem{'s' if len(problems) != 1 else ''} in {str(directory)!r}; restore the "
+            f"files named above, or if they are as they should be, `hetswarm check {directory} --accept` "
+            "records them as they are now"
+        )
+    typer.echo(
+        f"{directory}: intact ({listed} file{'s' if listed != 1 else ''} in {len(found)} checksum list"
+        f"{'s' if len(found) != 1 else ''})"
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -5,15 +5,14 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import typer
 
 from hetswarm import limits
+from hetswarm.controller import MAX_WEIGHTS, load_networks
 from hetswarm.errors import UserError
 from hetswarm.io import ensure_dir, read_json, writable_dir
-from hetswarm.controller import MAX_WEIGHTS, load_networks
 from hetswarm.model.controllers import HIDDEN, KINDS, draw_networks
 from hetswarm.model.fitness import FITNESS
 from hetswarm.model.task import Task, even_counts, parse_counts
@@ -75,22 +74,28 @@ def _nan_to_none(values):
 
 
 def simulate(
-    arena: str = typer.Option("circle", help="Arena name (circle, linear, bimodal, banana) or FIELD.npy:SIDE / FIELD.png:SIDE."),
+    arena: str = typer.Option(
+        "circle", help="Arena name (circle, linear, bimodal, banana) or FIELD.npy:SIDE / FIELD.png:SIDE."
+    ),
     robots: int = typer.Option(20, "--robots", "-n", help="Swarm size N."),
-    groups: Optional[str] = typer.Option(None, help="Robots per sub-group, e.g. 10,10 (default: N split in two)."),
+    groups: str | None = typer.Option(None, help="Robots per sub-group, e.g. 10,10 (default: N split in two)."),
     r_dist: float = typer.Option(1.0, "--r-dist", help="Spawn distance ratio; 1.0 = 12 m from the centre of `circle`."),
     duration: float = typer.Option(600.0, help="Episode length in seconds (a multiple of 0.1)."),
     seed: int = typer.Option(0, help="Seed of the episodes (and of the reservoirs and genome when not given)."),
     reps: int = typer.Option(1, "--reps", help="Episodes to run, as one batch."),
-    genome: Optional[Path] = typer.Option(None, help="Genome file (.npy or .json); a seeded random genome if omitted."),
-    reservoirs: Optional[Path] = typer.Option(None, help="The networks' fixed arrays (.npz; the reservoirs w1, w2); drawn from --seed if omitted."),
+    genome: Path | None = typer.Option(None, help="Genome file (.npy or .json); a seeded random genome if omitted."),
+    reservoirs: Path | None = typer.Option(
+        None, help="The networks' fixed arrays (.npz; the reservoirs w1, w2); drawn from --seed if omitted."
+    ),
     controller: str = typer.Option("reservoir", help=f"Controller kind: {', '.join(KINDS)}."),
     hidden: int = typer.Option(HIDDEN, help="Hidden units per layer of each network."),
     fitness: str = typer.Option("light", help=f"Fitness function: {', '.join(FITNESS)}."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
-    trace: Optional[Path] = typer.Option(None, help="Save the trace of every episode to this .npz file."),
+    trace: Path | None = typer.Option(None, help="Save the trace of every episode to this .npz file."),
     trace_every: int = typer.Option(1, help="Record one trace frame every this many control periods."),
-    max_mb: float = typer.Option(limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a trace or replay estimated larger than this many MB."),
+    max_mb: float = typer.Option(
+        limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a trace or replay estimated larger than this many MB."
+    ),
 ) -> None:
     """Run episodes of a swarm and print their fitness, per-group fitness and order."""
     from hetswarm.sim.batch import run_batch, save_trace
@@ -102,11 +107,20 @@ def simulate(
     max_mb = limits.check_max_mb(max_mb)
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
-    task = Task(arena=arena, n_robots=robots, counts=counts, r_dist=r_dist, duration=duration, fitness=fitness,
-                controller=controller)
+    task = Task(
+        arena=arena,
+        n_robots=robots,
+        counts=counts,
+        r_dist=r_dist,
+        duration=duration,
+        fitness=fitness,
+        controller=controller,
+    )
     limits.check_count("--hidden", hidden, 1, limits.MAX_HIDDEN)
     # before the reservoirs, the genome and 10⁶ episode seeds are built (run_batch checks it again)
-    limits.check_memory(f"a batch of {reps:,} episodes × {robots:,} robots", limits.batch_bytes(reps, robots, task.n_groups))
+    limits.check_memory(
+        f"a batch of {reps:,} episodes × {robots:,} robots", limits.batch_bytes(reps, robots, task.n_groups)
+    )
     if trace is not None:
         if trace.suffix != ".npz":
             raise UserError(f"--trace must name an .npz file, got {str(trace)!r}")
@@ -115,15 +129,25 @@ def simulate(
                 raise UserError(f"cannot write {str(target)!r}: it is a directory")
         writable_dir(trace.parent)  # a bad folder fails now, not after the episodes ran
         size = limits.trace_bytes(reps, robots, task.n_steps, trace_every, task.n_groups)
-        limits.check_memory(f"the trace of {reps:,} episodes × {robots:,} robots × {task.n_steps:,} control periods", size)
-        limits.check_output(f"the trace of {reps:,} episode{'s' if reps > 1 else ''} × {robots:,} robots × "
-                            f"{task.n_steps // trace_every + 1:,} frames (--trace-every {trace_every})", size, max_mb)
+        limits.check_memory(
+            f"the trace of {reps:,} episodes × {robots:,} robots × {task.n_steps:,} control periods", size
+        )
+        limits.check_output(
+            f"the trace of {reps:,} episode{'s' if reps > 1 else ''} × {robots:,} robots × "
+            f"{task.n_steps // trace_every + 1:,} frames (--trace-every {trace_every})",
+            size,
+            max_mb,
+        )
         from hetswarm.report.viewer import check_replay_size
 
         check_replay_size(task.n_steps // trace_every + 1, robots, task.n_steps, task.n_groups, max_mb)
     if reservoirs:
-        res = load_networks(reservoirs, controller, None if controller == "reservoir" else task.n_groups,
-                            None if controller == "reservoir" else hidden)
+        res = load_networks(
+            reservoirs,
+            controller,
+            None if controller == "reservoir" else task.n_groups,
+            None if controller == "reservoir" else hidden,
+        )
     else:
         res = draw_networks(controller, generator(seed, RESERVOIR_KEY), task.n_groups, hidden)
     if genome is not None:
@@ -143,15 +167,24 @@ def simulate(
         save_trace(trace, result.trace)
         replay = write_replay(result.trace, trace.with_suffix(".html"), max_mb=max_mb)  # episode 0, beside the trace
     if as_json:
-        typer.echo(json.dumps({
-            "fitness": result.fitness.tolist(),
-            "group_fitness": [_nan_to_none(row) for row in result.group_fitness.tolist()],
-            "order": result.order.tolist(),
-            "group_order": [_nan_to_none(row) for row in result.group_order.tolist()],
-            "arena": task.arena_name, "robots": task.n_robots, "groups": list(task.counts),
-            "r_dist": task.r_dist, "duration": task.duration, "seed": seed, "fitness_name": task.fitness,
-            "controller": task.controller,
-        }))
+        typer.echo(
+            json.dumps(
+                {
+                    "fitness": result.fitness.tolist(),
+                    "group_fitness": [_nan_to_none(row) for row in result.group_fitness.tolist()],
+                    "order": result.order.tolist(),
+                    "group_order": [_nan_to_none(row) for row in result.group_order.tolist()],
+                    "arena": task.arena_name,
+                    "robots": task.n_robots,
+                    "groups": list(task.counts),
+                    "r_dist": task.r_dist,
+                    "duration": task.duration,
+                    "seed": seed,
+                    "fitness_name": task.fitness,
+                    "controller": task.controller,
+                }
+            )
+        )
     else:
         typer.echo(_summary(result, task.counts))
         if trace is not None:
@@ -162,7 +195,7 @@ def simulate(
 def bench(
     repeats: int = typer.Option(3, help="Timed runs per workload; the median is reported."),
     reference_steps: int = typer.Option(300, help="Control periods of the one reference episode timed per workload."),
-    threads: Optional[int] = typer.Option(None, help="numba threads (default: all cores)."),
+    threads: int | None = typer.Option(None, help="numba threads (default: all cores)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
 ) -> None:
     """Throughput of the kernel and of the NumPy reference, in robot-control-periods per second."""
@@ -173,8 +206,13 @@ def bench(
     if threads is not None:
         import numba
 
-        limits.check_count("--threads", threads, 1, min(limits.MAX_THREADS, numba.config.NUMBA_NUM_THREADS),
-                           "numba threads: at most the cores numba sees")
+        limits.check_count(
+            "--threads",
+            threads,
+            1,
+            min(limits.MAX_THREADS, numba.config.NUMBA_NUM_THREADS),
+            "numba threads: at most the cores numba sees",
+        )
     report = run_benchmarks(repeats=repeats, reference_steps=reference_steps, threads=threads)
     if as_json:
         typer.echo(json.dumps(report, indent=2))
@@ -186,12 +224,19 @@ def bench(
     for col in ("workload", "kernel s", "kernel Mrcp/s", "reference Mrcp/s", "speed-up"):
         table.add_column(col, justify="right" if col != "workload" else "left")
     for row in report["workloads"]:
-        table.add_row(row["name"], f"{row['kernel_seconds']:.2f}", f"{row['kernel_rate'] / 1e6:.2f}",
-                      f"{row['reference_rate'] / 1e6:.4f}", f"{row['speedup']:.0f}×")
+        table.add_row(
+            row["name"],
+            f"{row['kernel_seconds']:.2f}",
+            f"{row['kernel_rate'] / 1e6:.2f}",
+            f"{row['reference_rate'] / 1e6:.4f}",
+            f"{row['speedup']:.0f}×",
+        )
     console = Console()
     console.print(table)
-    console.print(f"first kernel call (compile or cache load): {report['warmup_seconds']:.2f} s; "
-                  f"traced 600 s episode of 20 robots: {report['trace_megabytes']:.2f} MB in memory")
+    console.print(
+        f"first kernel call (compile or cache load): {report['warmup_seconds']:.2f} s; "
+        f"traced 600 s episode of 20 robots: {report['trace_megabytes']:.2f} MB in memory"
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -22,11 +21,15 @@ def read_trace(path: Path) -> dict:
 
 def view(
     trace: Path = typer.Argument(..., help="Trace file (.npz) from `hetswarm simulate --trace`."),
-    output: Optional[Path] = typer.Option(None, "--output", "-o", help="Replay file (default: TRACE.html beside the trace)."),
+    output: Path | None = typer.Option(
+        None, "--output", "-o", help="Replay file (default: TRACE.html beside the trace)."
+    ),
     episode: int = typer.Option(0, help="Episode of the trace to show (the trace's first axis)."),
-    title: Optional[str] = typer.Option(None, help="Page title (default: arena, robots, groups, episode)."),
+    title: str | None = typer.Option(None, help="Page title (default: arena, robots, groups, episode)."),
     open_page: bool = typer.Option(False, "--open", help="Open the replay in the default web browser."),
-    max_mb: float = typer.Option(limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a replay estimated larger than this many MB."),
+    max_mb: float = typer.Option(
+        limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a replay estimated larger than this many MB."
+    ),
 ) -> None:
     """Write a self-contained HTML replay of a trace: the swarm in its arena, l_t and Φ_t below."""
     from hetswarm.report.viewer import check_replay_target, write_replay
@@ -48,21 +51,24 @@ def view(
 
 def video(
     trace: Path = typer.Argument(..., help="Trace file (.npz) from `hetswarm simulate --trace`."),
-    output: Optional[Path] = typer.Option(None, "--output", "-o", help="Video file, .mp4 or .gif (default: TRACE.mp4)."),
+    output: Path | None = typer.Option(None, "--output", "-o", help="Video file, .mp4 or .gif (default: TRACE.mp4)."),
     fps: float = typer.Option(30.0, help="Video frames per second."),
     speed: float = typer.Option(10.0, help="Speed-up: simulated seconds per second of video."),
     size: int = typer.Option(720, help="Width and height of the video in pixels (even)."),
     episode: int = typer.Option(0, help="Episode of the trace to show (the trace's first axis)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
-    max_mb: float = typer.Option(limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a video estimated larger than this many MB."),
+    max_mb: float = typer.Option(
+        limits.MAX_OUTPUT_MB, "--max-mb", help="Refuse a video estimated larger than this many MB."
+    ),
 ) -> None:
     """Render a trace as a video (MP4 with the bundled ffmpeg, or GIF) of the swarm in its arena."""
     from hetswarm.report.video import check_video_options, write_video
 
     output = output if output is not None else trace.with_suffix(".mp4")
     check_video_options(output, fps, speed, size, max_mb)  # before reading a possibly large trace
-    path = write_video(read_trace(trace), output, fps=fps, speed=speed, size=size, episode=episode,
-                       progress=progress, max_mb=max_mb)
+    path = write_video(
+        read_trace(trace), output, fps=fps, speed=speed, size=size, episode=episode, progress=progress, max_mb=max_mb
+    )
     typer.echo(f"video written to {path}")
 
 

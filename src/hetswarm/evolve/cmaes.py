@@ -59,7 +59,10 @@ def replay(es: cma.CMAEvolutionStrategy, genomes: np.ndarray, fitness: np.ndarra
     for g in range(genomes.shape[0]):
         candidates = ask(es)
         asked = np.asarray(candidates, dtype=np.float64)
-        if asked.shape != genomes[g].shape or asked.tobytes() != np.ascontiguousarray(genomes[g], dtype=np.float64).tobytes():
+        if (
+            asked.shape != genomes[g].shape
+            or asked.tobytes() != np.ascontiguousarray(genomes[g], dtype=np.float64).tobytes()
+        ):
             raise UserError(
                 f"{where}: replaying generation {g} gives other genomes than recorded "
                 f"(another pycma version or machine?); cannot resume this run"

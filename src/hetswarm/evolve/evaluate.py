@@ -25,9 +25,15 @@ from hetswarm.sim.batch import run_batch
 def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarray:
     """(λ·reps, 6) key paths (run, 3, generation, candidate, repetition), candidate-major (§7)."""
     cand, rep = np.divmod(np.arange(popsize * reps), reps)
-    return np.column_stack([
-        np.full_like(cand, run), np.full_like(cand, EPISODE_KEY), np.full_like(cand, generation), cand, rep,
-    ]).astype(np.int64)
+    return np.column_stack(
+        [
+            np.full_like(cand, run),
+            np.full_like(cand, EPISODE_KEY),
+            np.full_like(cand, generation),
+            cand,
+            rep,
+        ]
+    ).astype(np.int64)
 
 
 def episode_fitness(task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
@@ -41,7 +47,9 @@ class LocalEvaluator:
 
     name = "local numba threads"
 
-    def evaluate(self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+    def evaluate(
+        self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str
+    ) -> np.ndarray:
         seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
         return run_batch(task, networks, genomes, seeds).fitness
 
@@ -68,15 +76,24 @@ class DaskEvaluator:
         threads = sum(self.client.nthreads().values()) or 1
         return max(1, min(episodes, 2 * threads))
 
-    def evaluate(self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str) -> np.ndarray:
+    def evaluate(
+        self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str
+    ) -> np.ndarray:
         from distributed import wait
 
         task, networks = task.to_dict(), networks.to_dict()  # plain values travel; files are read where they run
         parts = np.array_split(np.arange(len(genomes)), self.n_chunks(len(genomes)))
         futures = [
             self.client.submit(
-                episode_fitness, task, networks, genomes[idx], int(seed), keys[idx],
-                key=f"hetswarm-{self.token}-{label}-chunk{i}", pure=False, retries=self.retries,
+                episode_fitness,
+                task,
+                networks,
+                genomes[idx],
+                int(seed),
+                keys[idx],
+                key=f"hetswarm-{self.token}-{label}-chunk{i}",
+                pure=False,
+                retries=self.retries,
             )
             for i, idx in enumerate(parts)
         ]
@@ -124,8 +141,14 @@ def make_evaluator(dask: str | None, timeout: float = 10.0):
         # one numba thread per worker process unless the cores allow more (no oversubscription)
         threads = str(max(1, (os.cpu_count() or 1) // value))
         cluster = LocalCluster(  # loopback only: nothing outside this machine can reach it
-            n_workers=value, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1",
-            silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": threads}, preload=["hetswarm.evolve.dask_worker"],
+            n_workers=value,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            host="127.0.0.1",
+            silence_logs=logging.ERROR,
+            env={"NUMBA_NUM_THREADS": threads},
+            preload=["hetswarm.evolve.dask_worker"],
         )
         return DaskEvaluator(Client(cluster), cluster)
     started = time.monotonic()
@@ -133,5 +156,7 @@ def make_evaluator(dask: str | None, timeout: float = 10.0):
         client = Client(value, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as exc:
         waited = time.monotonic() - started
-        raise UserError(f"cannot reach Dask scheduler at {value!r} (gave up after {waited:.0f} s: {type(exc).__name__})") from None
+        raise UserError(
+            f"cannot reach Dask scheduler at {value!r} (gave up after {waited:.0f} s: {type(exc).__name__})"
+        ) from None
     return DaskEvaluator(client)

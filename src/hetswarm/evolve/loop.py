@@ -13,7 +13,6 @@ import numpy as np
 from hetswarm import interrupt
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
-
 from hetswarm.evolve import cmaes, rundir
 from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, make_evaluator
 from hetswarm.evolve.progress import EvolutionProgress
@@ -36,12 +35,16 @@ class RunSummary:
         if self.new_generations == 0:
             return f"run {self.run}: already finished, best fitness {f:.4f} (generation {g}, candidate {c}) → {where}"
         rate = self.new_generations / max(self.wall_s, 1e-9)
-        return (f"run {self.run}: best fitness {f:.4f} (generation {g}, candidate {c}) after {self.generations} "
-                f"generations; {self.new_generations} in {self.wall_s:.1f} s ({rate:.2f} generations/s, "
-                f"{100 * (1 - self.eval_s / max(self.wall_s, 1e-9)):.1f} % outside evaluation) → {where}")
+        return (
+            f"run {self.run}: best fitness {f:.4f} (generation {g}, candidate {c}) after {self.generations} "
+            f"generations; {self.new_generations} in {self.wall_s:.1f} s ({rate:.2f} generations/s, "
+            f"{100 * (1 - self.eval_s / max(self.wall_s, 1e-9)):.1f} % outside evaluation) → {where}"
+        )
 
 
-def evaluate_generation(evaluator, config: ExperimentConfig, networks, genomes: np.ndarray, run: int, generation: int) -> np.ndarray:
+def evaluate_generation(
+    evaluator, config: ExperimentConfig, networks, genomes: np.ndarray, run: int, generation: int
+) -> np.ndarray:
     """(λ, reps) fitness: every candidate in `reps` independent episodes, all in one batch (§7)."""
     lam, reps = config.optimiser.popsize, config.optimiser.reps
     keys = episode_keys(run, generation, lam, reps)
@@ -76,12 +79,21 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
         cmaes.tell(es, candidates, fitness)
         history = history.append(genomes, fitness_reps, fitness)
         rundir.checkpoint(run_dir, config, networks, history, run)
-        progress.generation(run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9))
+        progress.generation(
+            run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9)
+        )
     return RunSummary(run, total, total - done_before, history.best(), time.perf_counter() - started, eval_s)
 
 
-def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None = None, quiet: bool = False,
-                   dask_timeout: float = 10.0, evaluator=None) -> Path:
+def run_experiment(
+    config: ExperimentConfig,
+    out_dir: Path,
+    *,
+    dask: str | None = None,
+    quiet: bool = False,
+    dask_timeout: float = 10.0,
+    evaluator=None,
+) -> Path:
     """Run or resume every run of `config` in `out_dir`; return `out_dir` (§7).
 
     `dask`: None (numba threads here), 'local:N' (a LocalCluster of N processes) or a scheduler
@@ -103,8 +115,10 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None 
         with EvolutionProgress(quiet) as progress:
             opt = config.optimiser
             where = getattr(evaluator, "name", type(evaluator).__name__)
-            progress.note(f"evolving {config.name!r} → {out_dir}: {config.runs} run(s) × {opt.generations} generations × "
-                          f"{opt.popsize} candidates × {opt.reps} episodes of {config.task.duration:g} s, on {where}")
+            progress.note(
+                f"evolving {config.name!r} → {out_dir}: {config.runs} run(s) × {opt.generations} generations × "
+                f"{opt.popsize} candidates × {opt.reps} episodes of {config.task.duration:g} s, on {where}"
+            )
 
             def one(run: int) -> RunSummary:
                 summary = run_one(config, out_dir, run, evaluator, progress)
@@ -129,6 +143,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, dask: str | None 
     best = rundir.write_overall_best(out_dir, config)
     if best is None:
         raise UserError(f"no run of {str(out_dir)!r} finished")
-    progress.summary(f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
-                     f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}")
+    progress.summary(
+        f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
+        f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}"
+    )
     return out_dir

@@ -22,15 +22,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hetswarm import integrity
 from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
-from hetswarm import integrity
+from hetswarm.evolve.cmaes import RESERVOIR_KEY
 from hetswarm.io import ensure_dir, json_bytes, load_npz, npz_bytes, read_json
 from hetswarm.model.controllers import Networks, draw_networks
 from hetswarm.seeds import generator
-
-from hetswarm.evolve.cmaes import RESERVOIR_KEY
 
 CONFIG, BEST, RUNS, LOCK = "config.toml", "best.json", "runs", ".lock"
 HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progress.csv", "status.json"
@@ -54,7 +53,7 @@ class History:
     fitness: np.ndarray
 
     @classmethod
-    def empty(cls, config: ExperimentConfig) -> "History":
+    def empty(cls, config: ExperimentConfig) -> History:
         lam, reps, length = config.optimiser.popsize, config.optimiser.reps, config.genome_length
         return cls(np.empty((0, lam, length)), np.empty((0, lam, reps)), np.empty((0, lam)))
 
@@ -62,7 +61,7 @@ class History:
     def generations(self) -> int:
         return self.genomes.shape[0]
 
-    def append(self, genomes: np.ndarray, fitness_reps: np.ndarray, fitness: np.ndarray) -> "History":
+    def append(self, genomes: np.ndarray, fitness_reps: np.ndarray, fitness: np.ndarray) -> History:
         return History(
             np.concatenate([self.genomes, genomes[None]]),
             np.concatenate([self.fitness_reps, fitness_reps[None]]),
@@ -109,7 +108,9 @@ def load_history(path: Path, config: ExperimentConfig) -> History:
 
 def history_bytes(history: History) -> bytes:
     # uncompressed: rewritten every generation, and at paper scale under 1 MB (speed, §7 note)
-    return npz_bytes(compressed=False, genomes=history.genomes, fitness_reps=history.fitness_reps, fitness=history.fitness)
+    return npz_bytes(
+        compressed=False, genomes=history.genomes, fitness_reps=history.fitness_reps, fitness=history.fitness
+    )
 
 
 def genotype_sd(genomes: np.ndarray, n_groups: int) -> np.ndarray:
@@ -121,7 +122,15 @@ def genotype_sd(genomes: np.ndarray, n_groups: int) -> np.ndarray:
 
 def progress_table(history: History, n_groups: int) -> str:
     """progress.csv: one row per generation."""
-    head = ["generation", "best", "mean", "sd", "best_so_far", *[f"genotype_sd_g{k}" for k in range(n_groups)], "genotype_sd"]
+    head = [
+        "generation",
+        "best",
+        "mean",
+        "sd",
+        "best_so_far",
+        *[f"genotype_sd_g{k}" for k in range(n_groups)],
+        "genotype_sd",
+    ]
     fit = history.fitness
     gsd = genotype_sd(history.genomes, n_groups)
     best_so_far = np.maximum.accumulate(fit.max(axis=1)) if len(fit) else fit.max(axis=1)
@@ -219,8 +228,10 @@ def _leftovers_only(out_dir: Path) -> bool:
             for run in entry.iterdir():
                 if not (run.is_dir() and run.name.startswith("run_")):
                     return False
-                if any(not (f.name == integrity.FILE or f.name.startswith(".") and f.name.endswith(".tmp"))
-                       for f in run.iterdir()):
+                if any(
+                    not (f.name == integrity.FILE or f.name.startswith(".") and f.name.endswith(".tmp"))
+                    for f in run.iterdir()
+                ):
                     return False
             continue
         return False
@@ -260,7 +271,9 @@ def check_out_dir(out_dir: Path, config: ExperimentConfig) -> bool:
         verify_run_dir(out_dir)  # issue 8: a resume reads only what hetswarm wrote (every run, before any runs)
     if not cfg.is_file():
         if not _leftovers_only(out_dir):
-            raise UserError(f"output directory {str(out_dir)!r} is not empty and holds no {CONFIG}: not a hetswarm run directory")
+            raise UserError(
+                f"output directory {str(out_dir)!r} is not empty and holds no {CONFIG}: not a hetswarm run directory"
+            )
         return False
     old = saved_config(out_dir)
     diff = differences(old, config)
@@ -304,7 +317,9 @@ def lock(out_dir: Path):
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
         handle.close()
-        raise UserError(f"another `hetswarm evolve` is writing {str(out_dir)!r}; wait for it or use another --out") from None
+        raise UserError(
+            f"another `hetswarm evolve` is writing {str(out_dir)!r}; wait for it or use another --out"
+        ) from None
     return handle
 
 
@@ -339,5 +354,7 @@ def finished_best(out_dir) -> SavedController:
     if not finished_runs(out_dir, config):
         raise UserError(f"no run in {str(out_dir)!r} has finished yet; run `hetswarm evolve` on it to finish one")
     if not (out_dir / BEST).is_file():
-        raise UserError(f"{str(out_dir / BEST)!r} is missing; run `hetswarm evolve` on {str(out_dir)!r} again to rewrite it")
+        raise UserError(
+            f"{str(out_dir / BEST)!r} is missing; run `hetswarm evolve` on {str(out_dir)!r} again to rewrite it"
+        )
     return SavedController.load(out_dir / BEST)

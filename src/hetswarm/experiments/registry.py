@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from hetswarm.errors import UserError
 from hetswarm.model.task import Task
@@ -35,7 +35,11 @@ class Condition:
     @property
     def name(self) -> str:
         """Stable, unique id of the condition inside its experiment (the resume key)."""
-        what = f"{self.counts[0]}:{self.counts[1]}" if self.controller == "fixed" else f"adaptive[{self.regulator},{self.period:g}s]"
+        what = (
+            f"{self.counts[0]}:{self.counts[1]}"
+            if self.controller == "fixed"
+            else f"adaptive[{self.regulator},{self.period:g}s]"
+        )
         return f"{self.arena}|N={self.n_robots}|r_dist={self.r_dist:g}|{what}"
 
     @property
@@ -53,13 +57,18 @@ def _retest(t: Task, regs: dict) -> list[Condition]:
 
 
 def _ratios(t: Task, regs: dict) -> list[Condition]:
-    return [Condition("ratios", i, t.arena_name, RATIO_ROBOTS, split(RATIO_ROBOTS, s), r)
-            for i, r in enumerate(R_DISTS) for s in RATIO_SHARES]
+    return [
+        Condition("ratios", i, t.arena_name, RATIO_ROBOTS, split(RATIO_ROBOTS, s), r)
+        for i, r in enumerate(R_DISTS)
+        for s in RATIO_SHARES
+    ]
 
 
 def _adaptive_variants(exp, config, arena, n, r, regs, period=None):
-    return [Condition(exp, config, arena, n, split(n, 0.5), r, "adaptive", label, period or reg.period)
-            for label, reg in regs.items()]
+    return [
+        Condition(exp, config, arena, n, split(n, 0.5), r, "adaptive", label, period or reg.period)
+        for label, reg in regs.items()
+    ]
 
 
 def _adaptive(t: Task, regs: dict) -> list[Condition]:
@@ -70,17 +79,23 @@ def _adaptive(t: Task, regs: dict) -> list[Condition]:
 
 def _periods(t: Task, regs: dict) -> list[Condition]:
     label, reg = next(iter(regs.items()))  # the main regulator
-    return [c for p in PERIODS for c in _adaptive_variants("periods", 0, t.arena_name, t.n_robots, t.r_dist, {label: reg}, p)]
+    return [
+        c
+        for p in PERIODS
+        for c in _adaptive_variants("periods", 0, t.arena_name, t.n_robots, t.r_dist, {label: reg}, p)
+    ]
 
 
 def _fixed_vs_adaptive(exp: str, configs) -> Callable:
     """Per configuration the fixed 1:1 split and every regulator at hand, on the same spawns (§8.5, §8.6)."""
+
     def build(t: Task, regs: dict) -> list[Condition]:
         out = []
         for i, (arena, n) in enumerate(configs(t)):
             out.append(Condition(exp, i, arena, n, split(n, 0.5), t.r_dist))
             out += _adaptive_variants(exp, i, arena, n, t.r_dist, regs)
         return out
+
     return build
 
 
@@ -97,21 +112,37 @@ class Experiment:
     uses_regulator: bool = False
 
 
-EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
-    Experiment("retest", 1, "Re-test of the best controller", "§8.1", _retest),
-    Experiment("ratios", 2, "Ratio × distance", "§8.2", _ratios),
-    Experiment("regulator", 3, "Regulator derivation", "§8.3", None, needs=("ratios",)),
-    Experiment("adaptive", 4, "Adaptive controller", "§8.4", _adaptive, needs=("regulator",), uses_regulator=True),
-    Experiment("periods", 5, "Regulator period sweep", "§8.4", _periods, needs=("regulator",), uses_regulator=True),
-    Experiment("scalability", 6, "Scalability", "§8.5",
-               _fixed_vs_adaptive("scalability", lambda t: [(t.arena_name, n) for n in SWARM_SIZES]),
-               needs=("regulator",), uses_regulator=True),
-    Experiment("robustness", 7, "Robustness", "§8.6",
-               _fixed_vs_adaptive("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
-               needs=("regulator",), uses_regulator=True),
-    Experiment("aggregate", 8, "Aggregate of scalability and robustness", "§8.7", None,
-               needs=("scalability", "robustness")),
-)}
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment("retest", 1, "Re-test of the best controller", "§8.1", _retest),
+        Experiment("ratios", 2, "Ratio × distance", "§8.2", _ratios),
+        Experiment("regulator", 3, "Regulator derivation", "§8.3", None, needs=("ratios",)),
+        Experiment("adaptive", 4, "Adaptive controller", "§8.4", _adaptive, needs=("regulator",), uses_regulator=True),
+        Experiment("periods", 5, "Regulator period sweep", "§8.4", _periods, needs=("regulator",), uses_regulator=True),
+        Experiment(
+            "scalability",
+            6,
+            "Scalability",
+            "§8.5",
+            _fixed_vs_adaptive("scalability", lambda t: [(t.arena_name, n) for n in SWARM_SIZES]),
+            needs=("regulator",),
+            uses_regulator=True,
+        ),
+        Experiment(
+            "robustness",
+            7,
+            "Robustness",
+            "§8.6",
+            _fixed_vs_adaptive("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
+            needs=("regulator",),
+            uses_regulator=True,
+        ),
+        Experiment(
+            "aggregate", 8, "Aggregate of scalability and robustness", "§8.7", None, needs=("scalability", "robustness")
+        ),
+    )
+}
 
 
 def parse_only(text: str | None) -> list[str]:
@@ -121,7 +152,9 @@ def parse_only(text: str | None) -> list[str]:
     names = [n.strip() for n in text.split(",") if n.strip()]
     bad = [n for n in names if n not in EXPERIMENTS]
     if bad or not names:
-        raise UserError(f"unknown experiment {', '.join(map(repr, bad)) or repr(text)} in --only; valid: {', '.join(EXPERIMENTS)}")
+        raise UserError(
+            f"unknown experiment {', '.join(map(repr, bad)) or repr(text)} in --only; valid: {', '.join(EXPERIMENTS)}"
+        )
     return names
 
 

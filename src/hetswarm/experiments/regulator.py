@@ -10,7 +10,8 @@ import numpy as np
 
 from hetswarm.errors import UserError
 from hetswarm.io import write_text
-from hetswarm.model.arenas import SPAWN_DISTANCE, arena as get_arena, circle_light
+from hetswarm.model.arenas import SPAWN_DISTANCE, circle_light
+from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.robot import RobotParams
 from hetswarm.seeds import generator
@@ -37,8 +38,10 @@ def training_thresholds(arena_name: str = "circle") -> tuple[float, ...]:
         centres = np.array([field.spawn_centre(rng, r) for _ in range(64)])
         out.append(float(field.light(centres).mean()))
     if any(a <= b for a, b in zip(out, out[1:])):
-        raise UserError(f"the light of training arena {arena_name!r} does not fall with the spawn distance "
-                        f"({[round(x, 1) for x in out]}); the regulator of §8.3 needs a field like `circle`")
+        raise UserError(
+            f"the light of training arena {arena_name!r} does not fall with the spawn distance "
+            f"({[round(x, 1) for x in out]}); the regulator of §8.3 needs a field like `circle`"
+        )
     return tuple(out)
 
 
@@ -65,7 +68,9 @@ def derive_regulator(table: dict, counts, thresholds, period: float = 5.0) -> tu
     for r in BAND_R_DIST:
         row = table.get(r)
         if row is None:
-            raise UserError(f"the ratio table has no row for r_dist = {r}; the regulator needs r_dist {list(BAND_R_DIST)}")
+            raise UserError(
+                f"the ratio table has no row for r_dist = {r}; the regulator needs r_dist {list(BAND_R_DIST)}"
+            )
         picks.append(best_ratio(row, counts))
     p_green = [counts[i][0] / (counts[i][0] + counts[i][1]) for i in picks]
     return Regulator(tuple(thresholds), tuple(p_green), period), picks
@@ -73,12 +78,17 @@ def derive_regulator(table: dict, counts, thresholds, period: float = 5.0) -> tu
 
 def regulator_toml(reg: Regulator, comment: str = "") -> str:
     """The regulator file: thresholds (decreasing light values), p_green (one per band), period (s)."""
-    lines = ["# hetswarm regulator (SPEC §8.3, §8.4): band 0 is light > thresholds[0], the last band",
-             "# light <= thresholds[-1]; each robot expresses group 0's network with p_green[band]."]
+    lines = [
+        "# hetswarm regulator (SPEC §8.3, §8.4): band 0 is light > thresholds[0], the last band",
+        "# light <= thresholds[-1]; each robot expresses group 0's network with p_green[band].",
+    ]
     lines += [f"# {line}" for line in comment.splitlines() if line]
-    lines += [f"thresholds = [{', '.join(repr(float(t)) for t in reg.thresholds)}]",
-              f"p_green = [{', '.join(repr(float(p)) for p in reg.p_green)}]",
-              f"period = {float(reg.period)!r}", ""]
+    lines += [
+        f"thresholds = [{', '.join(repr(float(t)) for t in reg.thresholds)}]",
+        f"p_green = [{', '.join(repr(float(p)) for p in reg.p_green)}]",
+        f"period = {float(reg.period)!r}",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -98,17 +108,23 @@ def load_regulator(path) -> Regulator:
     unknown = set(data) - {"thresholds", "p_green", "period"}
     missing = {"thresholds", "p_green"} - set(data)
     if missing or unknown:
-        raise UserError(f"regulator file {str(path)!r} needs keys thresholds, p_green (and optional period); "
-                        f"missing {sorted(missing)}, unknown {sorted(unknown)}")
+        raise UserError(
+            f"regulator file {str(path)!r} needs keys thresholds, p_green (and optional period); "
+            f"missing {sorted(missing)}, unknown {sorted(unknown)}"
+        )
 
     def numbers(value) -> bool:
         return isinstance(value, (int, float)) and not isinstance(value, bool)
 
-    lists_ok = all(isinstance(data[k], list) and len(data[k]) <= 100 and all(numbers(v) for v in data[k])
-                   for k in ("thresholds", "p_green"))
+    lists_ok = all(
+        isinstance(data[k], list) and len(data[k]) <= 100 and all(numbers(v) for v in data[k])
+        for k in ("thresholds", "p_green")
+    )
     if not lists_ok or not numbers(data.get("period", 5.0)):
-        raise UserError(f"regulator file {str(path)!r}: thresholds and p_green must be lists of numbers "
-                        "(at most 100) and period a number of seconds")
+        raise UserError(
+            f"regulator file {str(path)!r}: thresholds and p_green must be lists of numbers "
+            "(at most 100) and period a number of seconds"
+        )
     try:
         thresholds = [float(t) for t in data["thresholds"]]
         p_green = [float(p) for p in data["p_green"]]

@@ -44,8 +44,13 @@ def ttest(a, b) -> TTest:
     if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
         # scipy answers NaN here; identical constant samples are "no difference"
         same = a.size and b.size and np.all(a == a[0]) and np.all(b == a[0])
-        return TTest(0.0 if same else float("nan"), df, 1.0 if same else float("nan"),
-                     float(a.mean()) if a.size else float("nan"), float(b.mean()) if b.size else float("nan"))
+        return TTest(
+            0.0 if same else float("nan"),
+            df,
+            1.0 if same else float("nan"),
+            float(a.mean()) if a.size else float("nan"),
+            float(b.mean()) if b.size else float("nan"),
+        )
     res = stats.ttest_ind(a, b, equal_var=True)
     return TTest(float(res.statistic), int(df), float(res.pvalue), float(a.mean()), float(b.mean()))
 

@@ -45,8 +45,20 @@ def ratios(rows: list[dict]) -> Summary:
     labels = _ratio_labels(rows)
     counts = [tuple(int(x) for x in c.split(":")) for c in labels]
     r_dists = sorted({r["r_dist"] for r in rows})
-    header = ["r_dist", "counts", "mean", "sd", "n", "t_vs_best", "df", "p_vs_best", "best", "not_sig_from_best",
-              "regulator_pick", "paper_mean"]
+    header = [
+        "r_dist",
+        "counts",
+        "mean",
+        "sd",
+        "n",
+        "t_vs_best",
+        "df",
+        "p_vs_best",
+        "best",
+        "not_sig_from_best",
+        "regulator_pick",
+        "paper_mean",
+    ]
     body, grid, flags = [], {}, {}
     for rd in r_dists:
         samples = [column(rows, "fitness", r_dist=rd, counts=c) for c in labels]
@@ -60,26 +72,51 @@ def ratios(rows: list[dict]) -> Summary:
             test = ttest(samples[best], samples[i]) if i != best else None
             ns = test is not None and not (test.p < ALPHA)
             row_flags.append("best" if i == best else "ns" if ns else "")
-            pm = paper.RATIOS.get(rd, (math.nan,) * 5)[paper.RATIO_COUNTS.index(c)] if c in paper.RATIO_COUNTS else math.nan
-            body.append([rd, c, stats[i][0], stats[i][1], stats[i][2], test.t if test else math.nan,
-                         test.df if test else "", test.p if test else math.nan, i == best, ns, i == pick, pm])
+            pm = (
+                paper.RATIOS.get(rd, (math.nan,) * 5)[paper.RATIO_COUNTS.index(c)]
+                if c in paper.RATIO_COUNTS
+                else math.nan
+            )
+            body.append(
+                [
+                    rd,
+                    c,
+                    stats[i][0],
+                    stats[i][1],
+                    stats[i][2],
+                    test.t if test else math.nan,
+                    test.df if test else "",
+                    test.p if test else math.nan,
+                    i == best,
+                    ns,
+                    i == pick,
+                    pm,
+                ]
+            )
         flags[rd] = row_flags
     md_body = []
     for rd in r_dists:
         cells = []
         for i, c in enumerate(labels):
             m = grid[rd][i]
-            pm = paper.RATIOS.get(rd, (math.nan,) * 5)[paper.RATIO_COUNTS.index(c)] if c in paper.RATIO_COUNTS else math.nan
+            pm = (
+                paper.RATIOS.get(rd, (math.nan,) * 5)[paper.RATIO_COUNTS.index(c)]
+                if c in paper.RATIO_COUNTS
+                else math.nan
+            )
             text = f"{m:.3f}"
             text = f"**{text}**" if flags[rd][i] == "best" else f"{text}†" if flags[rd][i] == "ns" else text
             cells.append(text + (f" ({pm:.2f})" if math.isfinite(pm) else ""))
         md_body.append([f"{rd:g}"] + cells)
     md = markdown_table(["r_dist"] + labels, md_body)
-    md += ("\nMean fitness over the episodes of each cell (paper's value in brackets, SPEC §10). "
-           "**Bold**: best of the row; †: not significantly different from the best "
-           "(two-sided Student's t-test, equal variances, α = 0.05).\n")
-    return Summary(header, body, md, {"labels": labels, "counts": counts, "r_dists": r_dists, "means": grid,
-                                      "flags": flags})
+    md += (
+        "\nMean fitness over the episodes of each cell (paper's value in brackets, SPEC §10). "
+        "**Bold**: best of the row; †: not significantly different from the best "
+        "(two-sided Student's t-test, equal variances, α = 0.05).\n"
+    )
+    return Summary(
+        header, body, md, {"labels": labels, "counts": counts, "r_dists": r_dists, "means": grid, "flags": flags}
+    )
 
 
 def _variant(r: dict) -> str:
@@ -98,8 +135,16 @@ def adaptive(rows: list[dict]) -> Summary:
         m, sd, n = describe(x)
         test = ttest(x, base) if v.startswith("adaptive") and base.size else None
         body.append([v, m, sd, n, test.t if test else math.nan, test.df if test else "", test.p if test else math.nan])
-        md_body.append([v, ms(m, sd), n, f"{test.t:.2f}" if test else "", test.df if test else "",
-                        f"{fmt_p(test.p)} {stars(test.p)}" if test else ""])
+        md_body.append(
+            [
+                v,
+                ms(m, sd),
+                n,
+                f"{test.t:.2f}" if test else "",
+                test.df if test else "",
+                f"{fmt_p(test.p)} {stars(test.p)}" if test else "",
+            ]
+        )
         facts[v] = {"mean": m, "sd": sd, "n": n, "p": test.p if test else math.nan}
     md = markdown_table(["controller", "fitness (mean ± sd)", "n", "t vs fixed", "df", "p"], md_body)
     return Summary(header, body, md, facts)
@@ -132,8 +177,22 @@ def _fixed_vs_adaptive(rows: list[dict], key: str, paper_values: dict) -> Summar
     facts[regulator][condition] = {fixed: (mean, sd, n), adaptive: (mean, sd, n), t, df, p}.
     """
     keys = list(dict.fromkeys(r[key] for r in rows))
-    header = [key, "regulator", "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n", "t",
-              "df", "p", "paper_fixed", "paper_adaptive", "paper_significance"]
+    header = [
+        key,
+        "regulator",
+        "fixed_mean",
+        "fixed_sd",
+        "fixed_n",
+        "adaptive_mean",
+        "adaptive_sd",
+        "adaptive_n",
+        "t",
+        "df",
+        "p",
+        "paper_fixed",
+        "paper_adaptive",
+        "paper_significance",
+    ]
     body, md_body, facts = [], [], {}
     for label in regulator_labels(rows):
         facts[label] = {}
@@ -144,14 +203,49 @@ def _fixed_vs_adaptive(rows: list[dict], key: str, paper_values: dict) -> Summar
             test = ttest(a, f)
             pf, pa, psig = paper_values.get(k, ((math.nan, math.nan), (math.nan, math.nan), ""))
             body.append([k, label, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, pf[0], pa[0], psig])
-            paper_cells = [f"{pf[0]:.2f} ± {pf[1]:.2g}", f"{pa[0]:.2f} ± {pa[1]:.2g}", psig] if math.isfinite(pf[0]) else ["–"] * 3
-            md_body.append([f"N = {k}" if key == "n_robots" else k, label, ms(fm, fsd), ms(am, asd), f"{test.t:.2f}",
-                            test.df, f"{fmt_p(test.p)} {stars(test.p)}", *paper_cells])
-            facts[label][k] = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": test.t, "df": test.df, "p": test.p}
-    md = markdown_table([("N" if key == "n_robots" else "arena"), "regulator", "fixed 1:1", "adaptive", "t", "df", "p",
-                         "paper: fixed", "paper: adaptive", "paper: p"], md_body)
-    md += ("\nFitness mean ± sd; t-test of adaptive against fixed on the same spawns (two-sided, equal variances). "
-           "The paper's adaptive controller used its own regulator (`paper`).\n")
+            paper_cells = (
+                [f"{pf[0]:.2f} ± {pf[1]:.2g}", f"{pa[0]:.2f} ± {pa[1]:.2g}", psig]
+                if math.isfinite(pf[0])
+                else ["–"] * 3
+            )
+            md_body.append(
+                [
+                    f"N = {k}" if key == "n_robots" else k,
+                    label,
+                    ms(fm, fsd),
+                    ms(am, asd),
+                    f"{test.t:.2f}",
+                    test.df,
+                    f"{fmt_p(test.p)} {stars(test.p)}",
+                    *paper_cells,
+                ]
+            )
+            facts[label][k] = {
+                "fixed": (fm, fsd, fn),
+                "adaptive": (am, asd, an),
+                "t": test.t,
+                "df": test.df,
+                "p": test.p,
+            }
+    md = markdown_table(
+        [
+            ("N" if key == "n_robots" else "arena"),
+            "regulator",
+            "fixed 1:1",
+            "adaptive",
+            "t",
+            "df",
+            "p",
+            "paper: fixed",
+            "paper: adaptive",
+            "paper: p",
+        ],
+        md_body,
+    )
+    md += (
+        "\nFitness mean ± sd; t-test of adaptive against fixed on the same spawns (two-sided, equal variances). "
+        "The paper's adaptive controller used its own regulator (`paper`).\n"
+    )
     return Summary(header, body, md, facts)
 
 
@@ -168,17 +262,39 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
 
     facts[regulator] = {fixed, adaptive: (mean, sd, n), t, df, p, p_bonferroni, per_condition}.
     """
-    header = ["regulator", "condition", "fixed_mean", "fixed_sd", "fixed_n", "adaptive_mean", "adaptive_sd", "adaptive_n",
-              "t", "df", "p", "p_bonferroni"]
+    header = [
+        "regulator",
+        "condition",
+        "fixed_mean",
+        "fixed_sd",
+        "fixed_n",
+        "adaptive_mean",
+        "adaptive_sd",
+        "adaptive_n",
+        "t",
+        "df",
+        "p",
+        "p_bonferroni",
+    ]
     body, md_body, facts = [], [], {}
     labels = [x for x in regulator_labels(scal_rows) if x in regulator_labels(rob_rows)]
     for label in labels:
-        conditions = [(f"N = {k}", column(scal_rows, "fitness", n_robots=k, controller="fixed"),
-                       column(scal_rows, "fitness", n_robots=k, controller="adaptive", regulator=label))
-                      for k in dict.fromkeys(r["n_robots"] for r in scal_rows)]
-        conditions += [(k, column(rob_rows, "fitness", arena=k, controller="fixed"),
-                        column(rob_rows, "fitness", arena=k, controller="adaptive", regulator=label))
-                       for k in dict.fromkeys(r["arena"] for r in rob_rows)]
+        conditions = [
+            (
+                f"N = {k}",
+                column(scal_rows, "fitness", n_robots=k, controller="fixed"),
+                column(scal_rows, "fitness", n_robots=k, controller="adaptive", regulator=label),
+            )
+            for k in dict.fromkeys(r["n_robots"] for r in scal_rows)
+        ]
+        conditions += [
+            (
+                k,
+                column(rob_rows, "fitness", arena=k, controller="fixed"),
+                column(rob_rows, "fitness", arena=k, controller="adaptive", regulator=label),
+            )
+            for k in dict.fromkeys(r["arena"] for r in rob_rows)
+        ]
         tests = [ttest(a, f) for _, f, a in conditions]
         adjusted = bonferroni([t.p for t in tests], N_AGGREGATE)
         fixed = np.concatenate([f for _, f, _ in conditions])
@@ -188,20 +304,57 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
         for (name, f, a), test, adj in zip(conditions, tests, adjusted):
             (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
             body.append([label, name, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, adj])
-            md_body.append([label, name, ms(fm, fsd), ms(am, asd), f"{test.t:.2f}", test.df, fmt_p(test.p),
-                            f"{fmt_p(adj)} {stars(adj)}"])
+            md_body.append(
+                [
+                    label,
+                    name,
+                    ms(fm, fsd),
+                    ms(am, asd),
+                    f"{test.t:.2f}",
+                    test.df,
+                    fmt_p(test.p),
+                    f"{fmt_p(adj)} {stars(adj)}",
+                ]
+            )
         (fm, fsd, fn), (am, asd, an) = describe(fixed), describe(adapt)
         body.append([label, "pooled", fm, fsd, fn, am, asd, an, pooled.t, pooled.df, pooled.p, pooled_adj])
-        md_body.append([label, f"**pooled** (n = {fn} vs {an})", ms(fm, fsd), ms(am, asd), f"{pooled.t:.2f}", pooled.df,
-                        fmt_p(pooled.p), f"{fmt_p(pooled_adj)} {stars(pooled_adj)}"])
-        facts[label] = {"fixed": (fm, fsd, fn), "adaptive": (am, asd, an), "t": pooled.t, "df": pooled.df, "p": pooled.p,
-                        "p_bonferroni": pooled_adj,
-                        "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)}}
+        md_body.append(
+            [
+                label,
+                f"**pooled** (n = {fn} vs {an})",
+                ms(fm, fsd),
+                ms(am, asd),
+                f"{pooled.t:.2f}",
+                pooled.df,
+                fmt_p(pooled.p),
+                f"{fmt_p(pooled_adj)} {stars(pooled_adj)}",
+            ]
+        )
+        facts[label] = {
+            "fixed": (fm, fsd, fn),
+            "adaptive": (am, asd, an),
+            "t": pooled.t,
+            "df": pooled.df,
+            "p": pooled.p,
+            "p_bonferroni": pooled_adj,
+            "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)},
+        }
     (pf, pa, psig) = paper.AGGREGATE
-    md_body.append(["*the paper's result*", "pooled (n = 360 vs 360)", f"{pf[0]:.2f} ± {pf[1]:.2f}", f"{pa[0]:.2f} ± {pa[1]:.2f}", "",
-                    "718", psig, ""])
-    md = markdown_table(["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p",
-                         f"p × {N_AGGREGATE} (Bonferroni)"], md_body)
+    md_body.append(
+        [
+            "*the paper's result*",
+            "pooled (n = 360 vs 360)",
+            f"{pf[0]:.2f} ± {pf[1]:.2f}",
+            f"{pa[0]:.2f} ± {pa[1]:.2f}",
+            "",
+            "718",
+            psig,
+            "",
+        ]
+    )
+    md = markdown_table(
+        ["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p", f"p × {N_AGGREGATE} (Bonferroni)"], md_body
+    )
     return Summary(header, body, md, facts)
 
 
@@ -209,9 +362,20 @@ def retest(rows: list[dict]) -> Summary:
     """§8.1: the re-test episode's fitness, per-group fitness and mean order."""
     r = rows[0]
     header = ["fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1", "paper_fitness"]
-    body = [[r["fitness"], r["fitness_g0"], r["fitness_g1"], r["order"], r["order_g0"], r["order_g1"], paper.RETEST_FITNESS]]
-    md = markdown_table(["", "swarm", "group 0 (green)", "group 1 (red)", "paper (swarm)"], [
-        ["fitness", f"{r['fitness']:.3f}", f"{r['fitness_g0']:.3f}", f"{r['fitness_g1']:.3f}", f"{paper.RETEST_FITNESS:.2f}"],
-        ["mean order Φ", f"{r['order']:.3f}", f"{r['order_g0']:.3f}", f"{r['order_g1']:.3f}", "–"],
-    ])
+    body = [
+        [r["fitness"], r["fitness_g0"], r["fitness_g1"], r["order"], r["order_g0"], r["order_g1"], paper.RETEST_FITNESS]
+    ]
+    md = markdown_table(
+        ["", "swarm", "group 0 (green)", "group 1 (red)", "paper (swarm)"],
+        [
+            [
+                "fitness",
+                f"{r['fitness']:.3f}",
+                f"{r['fitness_g0']:.3f}",
+                f"{r['fitness_g1']:.3f}",
+                f"{paper.RETEST_FITNESS:.2f}",
+            ],
+            ["mean order Φ", f"{r['order']:.3f}", f"{r['order_g0']:.3f}", f"{r['order_g1']:.3f}", "–"],
+        ],
+    )
     return Summary(header, body, md, dict(r))

@@ -15,12 +15,28 @@ from hetswarm.seeds import seed_label
 
 # condition columns, then the episode and its metrics (§6)
 COLUMNS = (
-    "experiment", "condition", "arena", "n_robots", "counts", "r_dist", "controller", "regulator", "period",
-    "duration", "repetition", "episode_seed", "fitness_name", "fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1",
+    "experiment",
+    "condition",
+    "arena",
+    "n_robots",
+    "counts",
+    "r_dist",
+    "controller",
+    "regulator",
+    "period",
+    "duration",
+    "repetition",
+    "episode_seed",
+    "fitness_name",
+    "fitness",
+    "fitness_g0",
+    "fitness_g1",
+    "order",
+    "order_g0",
+    "order_g1",
 )
 INTEGER = ("n_robots", "repetition")
-NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1",
-           "order", "order_g0", "order_g1")
+NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1", "order", "order_g0", "order_g1")
 UNIT = ("fitness", "order")  # §6: always defined, in [0, 1]
 GROUP_UNIT = ("fitness_g0", "fitness_g1", "order_g0", "order_g1")  # in [0, 1], NaN for an empty group
 MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
@@ -33,15 +49,29 @@ def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "ligh
     (`fitness` by the task's fitness function, named in `fitness_name`)."""
     rows = []
     for rep, seed in enumerate(seeds):
-        rows.append({
-            "experiment": cond.experiment, "condition": cond.name, "arena": cond.arena,
-            "n_robots": cond.n_robots, "counts": cond.counts_label, "r_dist": cond.r_dist,
-            "controller": cond.controller, "regulator": cond.regulator, "period": cond.period,
-            "duration": duration, "repetition": rep, "episode_seed": seed_label(seed), "fitness_name": fitness_name,
-            "fitness": result.fitness[rep], "fitness_g0": result.group_fitness[rep, 0],
-            "fitness_g1": result.group_fitness[rep, 1], "order": result.order[rep],
-            "order_g0": result.group_order[rep, 0], "order_g1": result.group_order[rep, 1],
-        })
+        rows.append(
+            {
+                "experiment": cond.experiment,
+                "condition": cond.name,
+                "arena": cond.arena,
+                "n_robots": cond.n_robots,
+                "counts": cond.counts_label,
+                "r_dist": cond.r_dist,
+                "controller": cond.controller,
+                "regulator": cond.regulator,
+                "period": cond.period,
+                "duration": duration,
+                "repetition": rep,
+                "episode_seed": seed_label(seed),
+                "fitness_name": fitness_name,
+                "fitness": result.fitness[rep],
+                "fitness_g0": result.group_fitness[rep, 0],
+                "fitness_g1": result.group_fitness[rep, 1],
+                "order": result.order[rep],
+                "order_g0": result.group_order[rep, 0],
+                "order_g1": result.group_order[rep, 1],
+            }
+        )
     return rows
 
 
@@ -91,7 +121,9 @@ def read_rows(path) -> list[dict]:
     rows = []
     for number, cells in enumerate(lines[1:], start=2):
         if len(cells) != len(COLUMNS):
-            raise UserError(f"{str(path)!r} line {number} has {len(cells)} cells, not {len(COLUMNS)}: the table is damaged")
+            raise UserError(
+                f"{str(path)!r} line {number} has {len(cells)} cells, not {len(COLUMNS)}: the table is damaged"
+            )
         rows.append(_parse_row(dict(zip(COLUMNS, cells)), path, number))
     return rows
 

@@ -15,17 +15,23 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
-from hetswarm import integrity
+from hetswarm import integrity, limits
 from hetswarm.controller import SavedController
-from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, parse_only, with_needs
-from hetswarm.experiments.regulator import BAND_R_DIST, derive_regulator, load_regulator, regulator_toml, resolve_regulator, training_thresholds
+from hetswarm.experiments.regulator import (
+    BAND_R_DIST,
+    derive_regulator,
+    load_regulator,
+    regulator_toml,
+    resolve_regulator,
+    training_thresholds,
+)
 from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, markdown_table, read_rows, rows_text
 from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
 from hetswarm.model.regulator import Regulator, regulator_preset
@@ -45,7 +51,9 @@ def check_settings(task: Task, out_dir, *, reps=60, seed=0, duration=None, regul
     limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
     if task.n_groups != 2:
-        raise UserError(f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}")
+        raise UserError(
+            f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}"
+        )
     # the training task with the validation's episode length: a bad duration fails here, before anything is written
     training = task if duration is None else task.replace(duration=duration)
     label, reg = resolve_regulator(regulator)
@@ -64,12 +72,18 @@ def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, r
         return
     integrity.require_intact(out, (MANIFEST,))
     old = read_json(out / MANIFEST)
-    mine = {"seed": int(seed), "reps": int(reps), "duration": training.duration,
-            "regulator": {"label": label, **(_reg_dict(reg) if reg else {})}}
+    mine = {
+        "seed": int(seed),
+        "reps": int(reps),
+        "duration": training.duration,
+        "regulator": {"label": label, **(_reg_dict(reg) if reg else {})},
+    }
     diff = [k for k in mine if not isinstance(old, dict) or old.get(k) != mine[k]]
     if diff and result_files(out):
-        raise UserError(f"{str(out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
-                        "give the same settings to resume it, or another --out")
+        raise UserError(
+            f"{str(out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
+            "give the same settings to resume it, or another --out"
+        )
 
 
 def result_files(out_dir) -> list[str]:
@@ -77,9 +91,13 @@ def result_files(out_dir) -> list[str]:
     out = Path(out_dir)
     if not out.is_dir():
         return []
-    return sorted(p.relative_to(out).as_posix() for p in out.rglob("*")
-                  if p.is_file() and p.relative_to(out).as_posix() not in UNTRACKED_WORK
-                  and not (p.name.startswith(".") and p.name.endswith(".tmp")))
+    return sorted(
+        p.relative_to(out).as_posix()
+        for p in out.rglob("*")
+        if p.is_file()
+        and p.relative_to(out).as_posix() not in UNTRACKED_WORK
+        and not (p.name.startswith(".") and p.name.endswith(".tmp"))
+    )
 
 
 def load_controller(runs_dir, controller: str | Path | None = None) -> SavedController:
@@ -104,15 +122,29 @@ def experiment_seeds(seed: int, exp_id: int, config: int, reps: int) -> list:
 class Validation:
     """One validation directory: its settings, the controller, the regulators, and the runner."""
 
-    def __init__(self, ctrl: SavedController, out_dir, *, reps: int = 60, seed: int = 0, duration: float | None = None,
-                 regulator: str = "derived", echo: Callable[[str], None] = print):
+    def __init__(
+        self,
+        ctrl: SavedController,
+        out_dir,
+        *,
+        reps: int = 60,
+        seed: int = 0,
+        duration: float | None = None,
+        regulator: str = "derived",
+        echo: Callable[[str], None] = print,
+    ):
         if ctrl.networks.n_groups != 2:
-            raise UserError(f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups")
+            raise UserError(
+                f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups"
+            )
         self.training, self.main_label, self.main_reg = check_settings(
-            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator)
+            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator
+        )
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
         self.settings = {
-            "controller_sha256": controller_digest(ctrl), "seed": self.seed, "reps": self.reps,
+            "controller_sha256": controller_digest(ctrl),
+            "seed": self.seed,
+            "reps": self.reps,
             "duration": self.training.duration,
             "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
         }
@@ -128,16 +160,28 @@ class Validation:
         old = read_json(path)
         diff = [k for k in SETTINGS if not isinstance(old, dict) or old.get(k) != self.settings[k]]
         if diff and result_files(self.out):
-            raise UserError(f"{str(self.out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
-                            "give the same settings to resume it, or another --out")
+            raise UserError(
+                f"{str(self.out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
+                "give the same settings to resume it, or another --out"
+            )
 
     def write(self, rel: str, data: bytes) -> None:
         """Write OUT/rel atomically and record it in OUT/checksums.json (two-phase, issue 8)."""
         integrity.write_file(self.out, rel, data)
 
     def _write_manifest(self) -> None:
-        self.write(MANIFEST, json_bytes({**self.settings, "training": self.training.to_dict(),
-                                         "controller": {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}}))
+        self.write(
+            MANIFEST,
+            json_bytes(
+                {
+                    **self.settings,
+                    "training": self.training.to_dict(),
+                    "controller": {
+                        k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")
+                    },
+                }
+            ),
+        )
 
     def path(self, exp: str, name: str = "episodes.csv") -> Path:
         return self.out / exp / name
@@ -167,8 +211,10 @@ class Validation:
         """The regulators an experiment runs, the main one (`--regulator`) first (§8.4)."""
         main = self.main_reg if self.main_label != "derived" else self.derived()
         if main is None:
-            raise UserError(f"{exp} needs the derived regulator: run the ratios and regulator experiments first, "
-                            "or pass --regulator paper (or a regulator .toml file)")
+            raise UserError(
+                f"{exp} needs the derived regulator: run the ratios and regulator experiments first, "
+                "or pass --regulator paper (or a regulator .toml file)"
+            )
         regs = {self.main_label: main}
         if exp != "periods":  # the sweep uses the main regulator only
             derived = self.derived()
@@ -223,8 +269,10 @@ class Validation:
             result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
             done += episode_rows(cond, self.training.duration, seeds, result, self.training.fitness)
             self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
-            self.echo(f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
-                      f"({len(seeds)} episodes, {time.perf_counter() - start:.1f} s)")
+            self.echo(
+                f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
+                f"({len(seeds)} episodes, {time.perf_counter() - start:.1f} s)"
+            )
         self._write_rows(exp, done)
         self._summarise(exp, getattr(summaries, exp)(done))
 
@@ -233,8 +281,13 @@ class Validation:
 
     def _summarise(self, exp: str, summary) -> None:
         md = f"# {EXPERIMENTS[exp].title} ({EXPERIMENTS[exp].section})\n\n{summary.markdown}"
-        integrity.write_files(self.out, {f"{exp}/summary.csv": csv_table_text(summary.header, summary.body).encode("utf-8"),
-                                         f"{exp}/summary.md": md.encode("utf-8")})
+        integrity.write_files(
+            self.out,
+            {
+                f"{exp}/summary.csv": csv_table_text(summary.header, summary.body).encode("utf-8"),
+                f"{exp}/summary.md": md.encode("utf-8"),
+            },
+        )
         for line in summary.markdown.splitlines():
             if line.startswith("|"):
                 self.echo("  " + line)
@@ -260,7 +313,9 @@ class Validation:
     def _run_regulator(self, exp: str) -> None:
         rows = read_rows(self.path("ratios"))
         if not rows:
-            raise UserError(f"the regulator is derived from the ratio results, and {str(self.path('ratios'))!r} has none")
+            raise UserError(
+                f"the regulator is derived from the ratio results, and {str(self.path('ratios'))!r} has none"
+            )
         table = summaries.ratios(rows).facts
         thresholds = training_thresholds(self.training.arena)
         reg, picks = derive_regulator(table["means"], table["counts"], thresholds)
@@ -272,7 +327,9 @@ class Validation:
 
     def _run_aggregate(self, exp: str) -> None:
         (self.out / exp).mkdir(exist_ok=True)
-        self._summarise(exp, summaries.aggregate(read_rows(self.path("scalability")), read_rows(self.path("robustness"))))
+        self._summarise(
+            exp, summaries.aggregate(read_rows(self.path("scalability")), read_rows(self.path("robustness")))
+        )
 
 
 def _reg_dict(reg: Regulator) -> dict:
@@ -283,11 +340,24 @@ def regulator_summary(reg: Regulator, picks: list[int], labels: list[str]) -> su
     """§8.3: one row per light band: its range, the r_dist it stands for, the best ratio and P_green."""
     edges = (math.inf,) + reg.thresholds + (-math.inf,)
     header = ["band", "light_above", "light_at_most", "r_dist", "best_ratio", "p_green", "paper_p_green"]
-    body = [[b, edges[b + 1], edges[b], BAND_R_DIST[b], labels[picks[b]], reg.p_green[b], paper.REGULATOR_P_GREEN[b]]
-            for b in range(len(picks))]
-    md_body = [[b, _band_text(edges[b + 1], edges[b]), f"{BAND_R_DIST[b]:g}{'+' if b == len(picks) - 1 else ''}",
-                labels[picks[b]], f"{reg.p_green[b]:.2f}", f"{paper.REGULATOR_P_GREEN[b]:.2f}"] for b in range(len(picks))]
-    md = markdown_table(["band", "light ℓ", "r_dist", "best ratio (ours)", "P_green (ours)", "P_green (paper)"], md_body)
+    body = [
+        [b, edges[b + 1], edges[b], BAND_R_DIST[b], labels[picks[b]], reg.p_green[b], paper.REGULATOR_P_GREEN[b]]
+        for b in range(len(picks))
+    ]
+    md_body = [
+        [
+            b,
+            _band_text(edges[b + 1], edges[b]),
+            f"{BAND_R_DIST[b]:g}{'+' if b == len(picks) - 1 else ''}",
+            labels[picks[b]],
+            f"{reg.p_green[b]:.2f}",
+            f"{paper.REGULATOR_P_GREEN[b]:.2f}",
+        ]
+        for b in range(len(picks))
+    ]
+    md = markdown_table(
+        ["band", "light ℓ", "r_dist", "best ratio (ours)", "P_green (ours)", "P_green (paper)"], md_body
+    )
     return summaries.Summary(header, body, md, {"regulator": reg, "picks": picks})
 
 
@@ -299,8 +369,17 @@ def _band_text(low: float, high: float) -> str:
     return f"{low:g} < ℓ ≤ {high:g}"
 
 
-def run_validation(ctrl: SavedController, out_dir, *, reps: int = 60, seed: int = 0, only: str | None = None,
-                   duration: float | None = None, regulator: str = "derived", echo=print) -> Path:
+def run_validation(
+    ctrl: SavedController,
+    out_dir,
+    *,
+    reps: int = 60,
+    seed: int = 0,
+    only: str | None = None,
+    duration: float | None = None,
+    regulator: str = "derived",
+    echo=print,
+) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
 
     Results only: `hetswarm validate` then draws the figures, replay and video

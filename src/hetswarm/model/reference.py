@@ -68,8 +68,14 @@ def run_episode(
         warnings.simplefilter("ignore", RuntimeWarning)  # an empty group's mean is NaN (§6)
         means = EpisodeMeans(l_t.mean(), phi_t.mean(), np.nanmean(l_t_group, axis=0), np.nanmean(phi_t_group, axis=0))
     fit, group_fit = fitness_function(task.fitness).of(means)
-    result = {"fitness": fit, "group_fitness": group_fit, "order": means.order, "group_order": means.group_order,
-              "light": means.light / G_MAX, "group_light": means.group_light / G_MAX}
+    result = {
+        "fitness": fit,
+        "group_fitness": group_fit,
+        "order": means.order,
+        "group_order": means.group_order,
+        "light": means.light / G_MAX,
+        "group_light": means.group_light / G_MAX,
+    }
     if trace_every:
         result["frames"] = frames
         result["light_t"], result["group_light_t"] = l_t, l_t_group

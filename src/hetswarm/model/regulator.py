@@ -30,15 +30,23 @@ class Regulator:
         object.__setattr__(self, "p_green", tuple(float(p) for p in self.p_green))
         t, p = self.thresholds, self.p_green
         if len(p) != len(t) + 1:
-            raise UserError(f"regulator needs one P_green more than thresholds; got {len(t)} thresholds, {len(p)} P_green")
+            raise UserError(
+                f"regulator needs one P_green more than thresholds; got {len(t)} thresholds, {len(p)} P_green"
+            )
         if not all(math.isfinite(x) for x in t) or any(a <= b for a, b in zip(t, t[1:])):
             raise UserError(f"regulator thresholds must be finite and strictly decreasing, got {list(t)}")
         if not all(0.0 <= x <= LIGHT_MAX for x in t):
             raise UserError(f"regulator thresholds are light values and must lie in [0, 255] (§1), got {list(t)}")
         if not all(0.0 <= x <= 1.0 for x in p):
             raise UserError(f"regulator P_green values must lie in [0, 1], got {list(p)}")
-        limits.check_number("regulator period", self.period, 0.0, limits.MAX_DURATION, low_open=True,
-                            why="seconds between re-draws; at most one simulated day")
+        limits.check_number(
+            "regulator period",
+            self.period,
+            0.0,
+            limits.MAX_DURATION,
+            low_open=True,
+            why="seconds between re-draws; at most one simulated day",
+        )
 
     def band(self, light) -> np.ndarray:
         """Band index of each light value."""
@@ -55,7 +63,7 @@ class Regulator:
             raise UserError(f"regulator period {self.period} s is not a multiple of the control period {control_dt} s")
         return int(round(steps))
 
-    def with_period(self, period: float) -> "Regulator":
+    def with_period(self, period: float) -> Regulator:
         return Regulator(self.thresholds, self.p_green, period)
 
 

@@ -51,9 +51,18 @@ class RobotParams:
 
 
 # |value| bounds of the settable constants: far past any robot, short of overflow or a hung kernel
-ROBOT_LIMITS = {"radius": 10.0, "axle": 10.0, "wheel_max": 100.0, "speed_offset": 100.0, "speed_scale": 100.0,
-                "turn_scale": 1000.0, "control_dt": 60.0, "substeps": 1000, "sense_range": 1000.0,
-                "empty_distance": 1000.0}
+ROBOT_LIMITS = {
+    "radius": 10.0,
+    "axle": 10.0,
+    "wheel_max": 100.0,
+    "speed_offset": 100.0,
+    "speed_scale": 100.0,
+    "turn_scale": 1000.0,
+    "control_dt": 60.0,
+    "substeps": 1000,
+    "sense_range": 1000.0,
+    "empty_distance": 1000.0,
+}
 
 
 def wheel_commands(outputs: np.ndarray, params: RobotParams) -> tuple[np.ndarray, np.ndarray]:

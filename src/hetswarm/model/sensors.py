@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from hetswarm.model.arenas import Arena, arena as get_arena, wrap
+from hetswarm.model.arenas import Arena, wrap
+from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.robot import RobotParams
 
 N_INPUTS = 9  # §4: d_F, d_L, d_B, d_R, θ_F, θ_L, θ_B, θ_R, ℓ

@@ -26,8 +26,10 @@ def place_robots(rng: np.random.Generator, centre: np.ndarray, n_robots: int) ->
     low = np.asarray(centre, dtype=np.float64) - side / 2.0
     if not np.all(np.isfinite(low)) or np.any(np.spacing(np.abs(low) + side) > MIN_GAP / 16):
         # far from the origin the floats in the box are too coarse to hold robots MIN_GAP apart
-        raise UserError(f"spawn centre {np.asarray(centre).tolist()} is too far from the origin to place robots "
-                        f"{MIN_GAP} m apart; use a smaller r_dist")
+        raise UserError(
+            f"spawn centre {np.asarray(centre).tolist()} is too far from the origin to place robots "
+            f"{MIN_GAP} m apart; use a smaller r_dist"
+        )
     for _ in range(MAX_RESTARTS):
         placed = np.empty((n_robots, 2))
         for i in range(n_robots):
@@ -48,8 +50,10 @@ def place_robots(rng: np.random.Generator, centre: np.ndarray, n_robots: int) ->
                 break  # this robot found no room: start the whole set over
         else:
             return placed
-    raise UserError(f"could not place {n_robots} robots ≥ {MIN_GAP} m apart in a {side:g} m square after "
-                    f"{MAX_RESTARTS} restarts of {MAX_TRIES:,} draws per robot (§2)")
+    raise UserError(
+        f"could not place {n_robots} robots ≥ {MIN_GAP} m apart in a {side:g} m square after "
+        f"{MAX_RESTARTS} restarts of {MAX_TRIES:,} draws per robot (§2)"
+    )
 
 
 def spawn(arena: Arena, n_robots: int, r_dist: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,8 @@ import numpy as np
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.model.arenas import Arena, arena as get_arena
+from hetswarm.model.arenas import Arena
+from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.controllers import controller_kind
 from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
@@ -23,8 +24,9 @@ def parse_counts(text: str) -> tuple[int, ...]:
     parts = str(text).split(",")
     if len(parts) > limits.MAX_GROUPS or not all(p.strip().isdigit() and len(p.strip()) <= 9 for p in parts):
         shown = text if len(str(text)) <= 40 else str(text)[:37] + "…"
-        raise UserError(f"groups must be comma-separated counts ≥ 0 like 10,10 (at most {limits.MAX_GROUPS} "
-                        f"groups), got {shown!r}")
+        raise UserError(
+            f"groups must be comma-separated counts ≥ 0 like 10,10 (at most {limits.MAX_GROUPS} groups), got {shown!r}"
+        )
     return tuple(int(p) for p in parts)
 
 
@@ -35,9 +37,11 @@ def even_counts(n_robots: int, n_groups: int = 2) -> tuple[int, ...]:
     into K > N groups would leave groups empty without a word, so it is refused.
     """
     if n_groups > n_robots:
-        raise UserError(f"cannot split {n_robots} robot{'s' if n_robots != 1 else ''} evenly into {n_groups} groups "
-                        f"({n_groups - n_robots} would be empty): use at most {n_robots} groups, or give the robots "
-                        f"per group as counts, e.g. 20,0 for a group left empty on purpose")
+        raise UserError(
+            f"cannot split {n_robots} robot{'s' if n_robots != 1 else ''} evenly into {n_groups} groups "
+            f"({n_groups - n_robots} would be empty): use at most {n_robots} groups, or give the robots "
+            f"per group as counts, e.g. 20,0 for a group left empty on purpose"
+        )
     base, extra = divmod(n_robots, n_groups)
     return tuple(base + (1 if k < extra else 0) for k in range(n_groups))
 
@@ -71,8 +75,13 @@ class Task:
         object.__setattr__(self, "counts", counts)
         object.__setattr__(self, "arena", self.arena if isinstance(self.arena, Arena) else str(self.arena))
         get_arena(self.arena)  # unknown names fail here, with the valid ones listed
-        limits.check_count("number of robots", self.n_robots, 1, limits.MAX_ROBOTS,
-                           "the kernel's cost grows with N² per control period")
+        limits.check_count(
+            "number of robots",
+            self.n_robots,
+            1,
+            limits.MAX_ROBOTS,
+            "the kernel's cost grows with N² per control period",
+        )
         if not self.counts:
             raise UserError("groups must list at least one count")
         if len(self.counts) > limits.MAX_GROUPS:
@@ -80,31 +89,51 @@ class Task:
         if any(c < 0 for c in self.counts):
             raise UserError(f"group counts must be ≥ 0, got {list(self.counts)}")
         if sum(self.counts) != self.n_robots:
-            raise UserError(f"group counts {list(self.counts)} sum to {sum(self.counts)}, not to the {self.n_robots} robots")
-        limits.check_number("r_dist", self.r_dist, 0.0, limits.MAX_R_DIST,
-                            why=f"1.0 is the training distance; {limits.MAX_R_DIST:g} is far outside any arena")
-        limits.check_number("duration", self.duration, 0.0, limits.MAX_DURATION, low_open=True,
-                            why="seconds; the limit is one simulated day")
+            raise UserError(
+                f"group counts {list(self.counts)} sum to {sum(self.counts)}, not to the {self.n_robots} robots"
+            )
+        limits.check_number(
+            "r_dist",
+            self.r_dist,
+            0.0,
+            limits.MAX_R_DIST,
+            why=f"1.0 is the training distance; {limits.MAX_R_DIST:g} is far outside any arena",
+        )
+        limits.check_number(
+            "duration",
+            self.duration,
+            0.0,
+            limits.MAX_DURATION,
+            low_open=True,
+            why="seconds; the limit is one simulated day",
+        )
         steps = self.duration / self.robot.control_dt
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps) or round(steps) < 1:
-            raise UserError(f"duration {self.duration} s is not a multiple of the control period {self.robot.control_dt} s")
+            raise UserError(
+                f"duration {self.duration} s is not a multiple of the control period {self.robot.control_dt} s"
+            )
         object.__setattr__(self, "r_dist", float(self.r_dist))
         object.__setattr__(self, "duration", float(self.duration))
 
-    def replace(self, **changes) -> "Task":
+    def replace(self, **changes) -> Task:
         """This task with some settings changed (and checked again)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict:
         """Plain JSON/TOML values; `Task.from_dict(task.to_dict()) == task` for named arenas."""
         return {
-            "arena": self.arena_name, "n_robots": self.n_robots, "counts": list(self.counts), "r_dist": self.r_dist,
-            "duration": self.duration, "fitness": self.fitness, "controller": self.controller,
+            "arena": self.arena_name,
+            "n_robots": self.n_robots,
+            "counts": list(self.counts),
+            "r_dist": self.r_dist,
+            "duration": self.duration,
+            "fitness": self.fitness,
+            "controller": self.controller,
             "robot": dataclasses.asdict(self.robot),
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Task":
+    def from_dict(cls, data: dict) -> Task:
         """A Task from `to_dict`'s form; missing keys take the defaults (files older than `fitness`,
         `controller` and `robot` lack them), an unknown key or a wrong type is one UserError."""
         if not isinstance(data, dict):
@@ -154,5 +183,13 @@ class Task:
 
 
 _NUMBER = (int, float)
-TASK_TYPES = {"arena": (str,), "n_robots": (int,), "counts": (list, tuple), "r_dist": _NUMBER, "duration": _NUMBER,
-              "fitness": (str,), "controller": (str,), "robot": (dict,)}
+TASK_TYPES = {
+    "arena": (str,),
+    "n_robots": (int,),
+    "counts": (list, tuple),
+    "r_dist": _NUMBER,
+    "duration": _NUMBER,
+    "fitness": (str,),
+    "controller": (str,),
+    "robot": (dict,),
+}

@@ -37,7 +37,9 @@ def evolution_curves(run_dir) -> dict[str, np.ndarray]:
     best_run = max(histories, key=lambda r: (histories[r].best()[2], -r))
     return {
         "generation": np.arange(1, longest + 1),
-        "mean": np.nanmean(stats[0], axis=0), "sd": np.nanmean(stats[1], axis=0), "best": np.nanmean(stats[2], axis=0),
+        "mean": np.nanmean(stats[0], axis=0),
+        "sd": np.nanmean(stats[1], axis=0),
+        "best": np.nanmean(stats[2], axis=0),
         "runs": np.array([np.sum(~np.isnan(stats[0, :, g])) for g in range(longest)]),
         "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, config.controller.n_groups),
         "best_run": np.asarray(best_run),

@@ -85,22 +85,30 @@ def _finite(name: str, value: np.ndarray) -> None:
     """§6: a trace holds finite positions, headings and light; NaN or inf would be drawn as nonsense."""
     bad = ~np.isfinite(value)
     if bad.any():
-        raise UserError(f"trace array {name!r} holds {int(bad.sum()):,} NaN or infinite values; "
-                        "the trace is corrupt (write it again with `hetswarm simulate --trace`)")
+        raise UserError(
+            f"trace array {name!r} holds {int(bad.sum()):,} NaN or infinite values; "
+            "the trace is corrupt (write it again with `hetswarm simulate --trace`)"
+        )
 
 
 def _metrics(trace, episode: int, n_episodes: int) -> dict:
     """l_t, Φ_t (swarm (T,) and per group (T, K)) and their times of one episode, checked (§6)."""
     out = {}
-    for name, key, ndim in (("swarm_light", "swarm_light", 2), ("group_light", "group_light", 3),
-                            ("order", "order", 2), ("group_order", "group_order", 3)):
+    for name, key, ndim in (
+        ("swarm_light", "swarm_light", 2),
+        ("group_light", "group_light", 3),
+        ("order", "order", 2),
+        ("group_order", "group_order", 3),
+    ):
         if name not in trace:
             out[key] = None
             continue
         value = _numbers(trace, name)
         if value.ndim != ndim or value.shape[0] != n_episodes:
-            raise UserError(f"trace array {name!r} has shape {value.shape}; expected {ndim} axes, "
-                            f"the first of {n_episodes} episodes")
+            raise UserError(
+                f"trace array {name!r} has shape {value.shape}; expected {ndim} axes, "
+                f"the first of {n_episodes} episodes"
+            )
         value = value[episode]
         top = 255.0 if "light" in name else 1.0  # §6: l_t ∈ [0, 255], Φ_t ∈ [0, 1]
         inside = (value >= 0) & (value <= top * (1 + 1e-5))
@@ -110,14 +118,16 @@ def _metrics(trace, episode: int, n_episodes: int) -> dict:
     lengths = {len(v) for v in out.values() if v is not None}
     dt = _scalar(trace, "dt", 0.1)
     length = max(lengths, default=0)
-    out["metric_time"] = (_numbers(trace, "metric_time").reshape(-1) if "metric_time" in trace
-                          else np.arange(1, length + 1) * dt)
+    out["metric_time"] = (
+        _numbers(trace, "metric_time").reshape(-1) if "metric_time" in trace else np.arange(1, length + 1) * dt
+    )
     mt = out["metric_time"]
     if not np.all((mt >= 0) & (mt <= MAX_TIME)):  # NaN fails too
         raise UserError(f"trace 'metric_time' must hold seconds in [0, {MAX_TIME:g}]")
     if len(lengths | {len(out["metric_time"])}) > 1:
-        raise UserError("trace metrics disagree in length: " + ", ".join(
-            f"{k} {len(v)}" for k, v in out.items() if v is not None))
+        raise UserError(
+            "trace metrics disagree in length: " + ", ".join(f"{k} {len(v)}" for k, v in out.items() if v is not None)
+        )
     return out
 
 
@@ -148,12 +158,13 @@ def _episode_view(trace: dict, episode: int) -> EpisodeView:
     groups = _numbers(trace, "groups", np.int64)
     field = _numbers(trace, "field")
     if head.shape != pos.shape[:3] or time.shape != (n_frames,) or groups.shape != (n_robots,):
-        raise UserError(f"trace arrays disagree: positions {pos.shape}, headings {head.shape}, "
-                        f"time {time.shape}, groups {groups.shape}")
+        raise UserError(
+            f"trace arrays disagree: positions {pos.shape}, headings {head.shape}, "
+            f"time {time.shape}, groups {groups.shape}"
+        )
     if field.ndim != 2 or min(field.shape) < 1:
         raise UserError(f"trace 'field' must be a 2-D grid, got shape {field.shape}")
-    network = (_numbers(trace, "network", np.int64) if "network" in trace
-               else np.broadcast_to(groups, pos.shape[:3]))
+    network = _numbers(trace, "network", np.int64) if "network" in trace else np.broadcast_to(groups, pos.shape[:3])
     if network.shape != pos.shape[:3]:
         raise UserError(f"trace 'network' has shape {network.shape}; expected {pos.shape[:3]}")
     light = _numbers(trace, "light") if "light" in trace else None
@@ -167,11 +178,14 @@ def _episode_view(trace: dict, episode: int) -> EpisodeView:
         raise UserError(f"trace 'time' runs from {time[0]:g} to {time[-1]:g} s; it must lie in [0, {MAX_TIME:g}] s")
     if np.any(np.diff(time) <= 0):
         at = int(np.flatnonzero(np.diff(time) <= 0)[0])
-        raise UserError(f"trace 'time' must increase from frame to frame; frame {at + 1} is at {time[at + 1]:g} s "
-                        f"after {time[at]:g} s")
+        raise UserError(
+            f"trace 'time' must increase from frame to frame; frame {at + 1} is at {time[at + 1]:g} s "
+            f"after {time[at]:g} s"
+        )
     if field.min() < 0 or field.max() > 255:
-        raise UserError(f"trace 'field' has light values in [{field.min():g}, {field.max():g}]; they must lie in "
-                        "[0, 255] (§1)")
+        raise UserError(
+            f"trace 'field' has light values in [{field.min():g}, {field.max():g}]; they must lie in [0, 255] (§1)"
+        )
     if groups.min() < 0 or network.min() < 0:
         raise UserError("trace 'groups' and 'network' must hold group indices ≥ 0")
     if max(groups.max(), network.max()) >= limits.MAX_GROUPS:
@@ -182,8 +196,10 @@ def _episode_view(trace: dict, episode: int) -> EpisodeView:
     n_groups = int(max(len(counts), groups.max() + 1, network.max() + 1, 1))
     cell = _scalar(trace, "cell", 0.04)
     if not 0 < cell * max(field.shape) <= limits.MAX_FIELD_SIDE:
-        raise UserError(f"trace 'cell' must be a positive size in metres (the field at most "
-                        f"{limits.MAX_FIELD_SIDE:g} m wide), got {cell}")
+        raise UserError(
+            f"trace 'cell' must be a positive size in metres (the field at most "
+            f"{limits.MAX_FIELD_SIDE:g} m wide), got {cell}"
+        )
     if "source" in trace:
         source = _numbers(trace, "source")
         if source.size != 2 or not np.all(np.isfinite(source)):
@@ -200,12 +216,24 @@ def _episode_view(trace: dict, episode: int) -> EpisodeView:
     if not (0 < radius <= 10 and 0 <= sense_range <= 1e3):
         raise UserError(f"trace 'radius' and 'sense_range' must be sizes in metres, got {radius}, {sense_range}")
     return EpisodeView(
-        positions=pos[episode], headings=head[episode], network=network[episode],
-        light=None if light is None else light[episode], time=time,
-        groups=groups, n_groups=n_groups, adaptive=_scalar(trace, "adaptive", False, bool),
-        field=field, cell=cell, source=source, sense_range=sense_range,
-        radius=radius, **_metrics(trace, episode, n_ep),
-        arena=_scalar(trace, "arena", "", str), fitness=fitness, episode=int(episode), n_episodes=n_ep,
+        positions=pos[episode],
+        headings=head[episode],
+        network=network[episode],
+        light=None if light is None else light[episode],
+        time=time,
+        groups=groups,
+        n_groups=n_groups,
+        adaptive=_scalar(trace, "adaptive", False, bool),
+        field=field,
+        cell=cell,
+        source=source,
+        sense_range=sense_range,
+        radius=radius,
+        **_metrics(trace, episode, n_ep),
+        arena=_scalar(trace, "arena", "", str),
+        fitness=fitness,
+        episode=int(episode),
+        n_episodes=n_ep,
     )
 
 
@@ -247,8 +275,14 @@ def group_labels(view: EpisodeView) -> list[str]:
 class FramePainter:
     """Draws frames of one episode on a matplotlib axes; `draw(frame)` only moves the artists."""
 
-    def __init__(self, ax, view: EpisodeView, trails: float = TRAIL_SECONDS, clock: bool = True,
-                 min_radius_px: float = MIN_RADIUS_PX):
+    def __init__(
+        self,
+        ax,
+        view: EpisodeView,
+        trails: float = TRAIL_SECONDS,
+        clock: bool = True,
+        min_radius_px: float = MIN_RADIUS_PX,
+    ):
         from matplotlib.collections import EllipseCollection, LineCollection
 
         self.ax, self.view, self.colours = ax, view, network_colours(view.n_groups)
@@ -256,11 +290,18 @@ class FramePainter:
         width, height = view.extent
         cmap = _cmap()
         ax.set_facecolor(cmap(0.0))  # §1: G = 0 outside the arena
-        ax.imshow(view.field, origin="lower", extent=(0, width, 0, height), cmap=cmap, vmin=0, vmax=255,
-                  interpolation="bilinear", zorder=0)
+        ax.imshow(
+            view.field,
+            origin="lower",
+            extent=(0, width, 0, height),
+            cmap=cmap,
+            vmin=0,
+            vmax=255,
+            interpolation="bilinear",
+            zorder=0,
+        )
         ax.plot([0, width, width, 0, 0], [0, 0, height, height, 0], color="white", lw=0.6, alpha=0.6, zorder=1)
-        (self.source,) = ax.plot(*view.source, marker="*", ms=11, color="white", mec=SWARM_COLOUR, mew=0.8,
-                                 zorder=5)
+        (self.source,) = ax.plot(*view.source, marker="*", ms=11, color="white", mec=SWARM_COLOUR, mew=0.8, zorder=5)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
@@ -275,8 +316,17 @@ class FramePainter:
         self.r_draw = max(view.radius, min_radius_px / px_per_m)
         n = view.positions.shape[1]
         diam = np.full(n, 2 * self.r_draw)
-        self.discs = EllipseCollection(diam, diam, np.zeros(n), units="xy", offsets=view.positions[0],
-                                       offset_transform=ax.transData, edgecolors="black", linewidths=0.4, zorder=4)
+        self.discs = EllipseCollection(
+            diam,
+            diam,
+            np.zeros(n),
+            units="xy",
+            offsets=view.positions[0],
+            offset_transform=ax.transData,
+            edgecolors="black",
+            linewidths=0.4,
+            zorder=4,
+        )
         ax.add_collection(self.discs)
         self.ticks = LineCollection([], colors="black", linewidths=0.9, zorder=4.5)
         ax.add_collection(self.ticks)
@@ -285,8 +335,11 @@ class FramePainter:
         self.trails = LineCollection([], linewidths=0.8, alpha=0.55, zorder=3) if self.trail_frames else None
         if self.trails is not None:
             ax.add_collection(self.trails)
-        self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left", color="white",
-                             fontsize=9, zorder=6) if clock else None
+        self.clock = (
+            ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left", color="white", fontsize=9, zorder=6)
+            if clock
+            else None
+        )
 
     @property
     def moving(self) -> list:
@@ -306,7 +359,7 @@ class FramePainter:
         self.ticks.set_segments(np.stack([pos + 0.35 * self.r_draw * u, pos + 1.7 * self.r_draw * u], axis=1))
         if self.trails is not None:
             start = max(0, frame - self.trail_frames)
-            path = v.positions[start:frame + 1].transpose(1, 0, 2)  # (N, frames, 2)
+            path = v.positions[start : frame + 1].transpose(1, 0, 2)  # (N, frames, 2)
             self.trails.set_segments(list(path) if path.shape[1] > 1 else [])
             self.trails.set_color(colours)
         if self.clock is not None:
@@ -316,8 +369,10 @@ class FramePainter:
         """A legend of the group (or network) colours and the source."""
         from matplotlib.lines import Line2D
 
-        handles = [Line2D([], [], ls="", marker="o", mfc=c, mec="black", mew=0.4, ms=6, label=label)
-                   for c, label in zip(self.colours, group_labels(self.view))]
+        handles = [
+            Line2D([], [], ls="", marker="o", mfc=c, mec="black", mew=0.4, ms=6, label=label)
+            for c, label in zip(self.colours, group_labels(self.view))
+        ]
         handles.append(Line2D([], [], ls="", marker="*", mfc="white", mec=SWARM_COLOUR, ms=9, label="source"))
         return self.ax.figure.legend(handles=handles, **kwargs)
 

@@ -34,20 +34,27 @@ def read_progress(path: Path) -> list[dict[str, float]]:
         lines = list(csv.reader(text.splitlines(), strict=True))
     except csv.Error as exc:
         raise UserError(f"{str(path)!r} is damaged: {exc}") from None
-    if not lines or tuple(lines[0][:len(PROGRESS_COLUMNS)]) != PROGRESS_COLUMNS:
+    if not lines or tuple(lines[0][: len(PROGRESS_COLUMNS)]) != PROGRESS_COLUMNS:
         raise UserError(f"{str(path)!r} is not a hetswarm progress table (columns {lines[0] if lines else None})")
     rows = []
     for number, cells in enumerate(lines[1:], start=2):
         if len(cells) != len(lines[0]):
-            raise UserError(f"{str(path)!r} line {number} has {len(cells)} cells, not {len(lines[0])}: the table is damaged")
+            raise UserError(
+                f"{str(path)!r} line {number} has {len(cells)} cells, not {len(lines[0])}: the table is damaged"
+            )
         try:
             row = {k: float(v) for k, v in zip(lines[0], cells)}
         except ValueError:
             raise UserError(f"{str(path)!r} line {number} holds a value that is not a number") from None
-        if not all(np.isfinite(list(row.values()))) or not 0.0 <= row["best"] <= 1.0 or not 0.0 <= row["best_so_far"] <= 1.0:
+        if (
+            not all(np.isfinite(list(row.values())))
+            or not 0.0 <= row["best"] <= 1.0
+            or not 0.0 <= row["best_so_far"] <= 1.0
+        ):
             raise UserError(f"{str(path)!r} line {number} holds a NaN, infinite or out-of-range fitness")
         rows.append(row)
     return rows
+
 
 TITLE = "Emergence of specialized Collective Behaviors in Evolving Heterogeneous Swarms — reproduction report"
 
@@ -93,17 +100,25 @@ def _table_md(path: Path) -> str:
 
 def build_markdown(runs_dir: Path, val: Path) -> str:
     """The report as Markdown; images are paths relative to `runs_dir`."""
-    parts = [f"# {TITLE}\n\n",
-             f"Run directory `{runs_dir}`, validation `{val}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
-             "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
-             "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n"]
+    parts = [
+        f"# {TITLE}\n\n",
+        f"Run directory `{runs_dir}`, validation `{val}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
+        "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
+        "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
+    ]
     parts.append(_section("Configuration", _configuration(runs_dir, val)))
     found = findings(val, runs_dir)
     if found:
-        body = markdown_table(["finding (paper)", "paper", "this run", "holds?"],
-                              [[f["claim"], f["paper"], f["ours"], f"**{f['verdict']}**"] for f in found])
-        parts.append(_section("Findings of the paper, checked against this run", body +
-                              "\nEach verdict is computed from this run's data by the rule stated in docs/validation.md.\n"))
+        body = markdown_table(
+            ["finding (paper)", "paper", "this run", "holds?"],
+            [[f["claim"], f["paper"], f["ours"], f"**{f['verdict']}**"] for f in found],
+        )
+        parts.append(
+            _section(
+                "Findings of the paper, checked against this run",
+                body + "\nEach verdict is computed from this run's data by the rule stated in docs/validation.md.\n",
+            )
+        )
     figs = val / "figures"
     evo = evolution_numbers(runs_dir)
     ev_body = ""
@@ -112,9 +127,16 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
         if p.suffix == ".png":
             ev_body += _img(p, runs_dir, "Figure 5: best fitness and genotype variation over generations")
     if evo:
-        ev_body += markdown_table(["run", "generations", "best of gen. 0 (paper ≈ 0.3)", "final best-so-far",
-                                   "generation reaching 90 % of the gain"],
-                                  [[k, v["generations"], f"{v['first']:.3f}", f"{v['final']:.3f}", v["reach90"]] for k, v in evo.items()])
+        ev_body += markdown_table(
+            [
+                "run",
+                "generations",
+                "best of gen. 0 (paper ≈ 0.3)",
+                "final best-so-far",
+                "generation reaching 90 % of the gain",
+            ],
+            [[k, v["generations"], f"{v['first']:.3f}", f"{v['final']:.3f}", v["reach90"]] for k, v in evo.items()],
+        )
     if ev_body:
         parts.append(_section("Evolution (§7, Figure 5)", ev_body))
     parts += _validation_sections(runs_dir, val, figs)
@@ -124,28 +146,44 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
 def _configuration(runs_dir: Path, val: Path) -> str:
     body = ""
     manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
-    if not isinstance(manifest, dict) or not all(isinstance(manifest.get(k, {}), dict) for k in ("controller", "training", "regulator")):
+    if not isinstance(manifest, dict) or not all(
+        isinstance(manifest.get(k, {}), dict) for k in ("controller", "training", "regulator")
+    ):
         raise UserError(f"{str(val / 'manifest.json')!r} is damaged: not the settings hetswarm writes")
     if manifest:
         c = manifest.get("controller", {})
         t = manifest.get("training", {})
         fit = c.get("fitness")
-        fit = f", training fitness {fit:.4f} (median of its episodes)" if isinstance(fit, (int, float)) and fit == fit else ""
-        where = (f"run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}"
-                 if isinstance(c.get("run"), int) and c.get("run") >= 0 else "a controller file, not from a recorded run")
-        body += (f"- Controller validated: {where}{fit}\n"
-                 f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
-                 f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
-                 f"- Controller kind `{t.get('controller', 'reservoir')}`, fitness `{t.get('fitness', 'light')}` "
-                 f"(hetswarm.model.controllers, hetswarm.model.fitness)\n"
-                 f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
-                 f"main regulator `{manifest.get('regulator', {}).get('label')}`\n")
+        fit = (
+            f", training fitness {fit:.4f} (median of its episodes)"
+            if isinstance(fit, (int, float)) and fit == fit
+            else ""
+        )
+        where = (
+            f"run {c.get('run')}, generation {c.get('generation')}, candidate {c.get('candidate')}"
+            if isinstance(c.get("run"), int) and c.get("run") >= 0
+            else "a controller file, not from a recorded run"
+        )
+        body += (
+            f"- Controller validated: {where}{fit}\n"
+            f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
+            f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
+            f"- Controller kind `{t.get('controller', 'reservoir')}`, fitness `{t.get('fitness', 'light')}` "
+            f"(hetswarm.model.controllers, hetswarm.model.fitness)\n"
+            f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
+            f"main regulator `{manifest.get('regulator', {}).get('label')}`\n"
+        )
     timings = read_json(val / "timings.json") if (val / "timings.json").is_file() else {}
-    if not isinstance(timings, dict) or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in timings.values()):
+    if not isinstance(timings, dict) or not all(
+        isinstance(v, (int, float)) and np.isfinite(v) for v in timings.values()
+    ):
         raise UserError(f"{str(val / 'timings.json')!r} is damaged: not a table of seconds per experiment")
     if timings:
-        body += f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — " + \
-                ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()) + "\n"
+        body += (
+            f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — "
+            + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
+            + "\n"
+        )
     cfg = runs_dir / "config.toml"
     if cfg.is_file():
         from hetswarm.evolve.rundir import saved_config
@@ -160,8 +198,14 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
     fig = lambda name, cap: _img(figs / f"{name}.png", runs_dir, cap) if (figs / f"{name}.png").is_file() else ""  # noqa: E731
     if (val / "retest" / "summary.md").is_file():
         body = _table_md(val / "retest" / "summary.md") + "\n"
-        body += fig("retest", "Figure 7: light l_t (top) and order Φ_t (bottom), swarm (black) and per group; dotted lines at the snapshot times")
-        body += fig("snapshots", "Figure 6: snapshots at the dotted times (field as background, group 0 green, group 1 red, source marked)")
+        body += fig(
+            "retest",
+            "Figure 7: light l_t (top) and order Φ_t (bottom), swarm (black) and per group; dotted lines at the snapshot times",
+        )
+        body += fig(
+            "snapshots",
+            "Figure 6: snapshots at the dotted times (field as background, group 0 green, group 1 red, source marked)",
+        )
         still = figs / "retest_still.png"
         if not still.is_file() and (val / "retest" / "trace.npz").is_file():
             from hetswarm.report.snapshots import render_still
@@ -175,11 +219,21 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
             body += f"\n[Replay of the re-test episode (HTML, opens offline)]({(val / 'retest' / 'replay.html').relative_to(runs_dir).as_posix()})\n"
         out.append(_section("Re-test (§8.1, Figures 6 and 7)", body))
     for exp, title, figure, cap in (
-        ("ratios", "Ratio × distance (§8.2, Table 3)", "ratios", "Table 3 as a heat-map: solid box best of the row, dashed not significantly different"),
+        (
+            "ratios",
+            "Ratio × distance (§8.2, Table 3)",
+            "ratios",
+            "Table 3 as a heat-map: solid box best of the row, dashed not significantly different",
+        ),
         ("regulator", "Regulator derived from the ratio table (§8.3)", None, ""),
         ("adaptive", "Adaptive controller at the training configuration (§8.4)", None, ""),
         ("periods", "Regulator period sweep (§8.4)", "periods", "Mean fitness ± sd against the regulator period"),
-        ("scalability", "Scalability (§8.5)", "scalability", "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test"),
+        (
+            "scalability",
+            "Scalability (§8.5)",
+            "scalability",
+            "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test",
+        ),
         ("robustness", "Robustness (§8.6)", "robustness", "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test"),
         ("aggregate", "Aggregate of scalability and robustness (§8.7)", None, ""),
     ):
@@ -200,6 +254,7 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
 
 def _embed_images(page: str, base: Path) -> str:
     """Replace every local <img src> by a base64 data URL, so the page needs nothing else."""
+
     def repl(match):
         src = html.unescape(match.group(1))
         path = base / src
@@ -208,6 +263,7 @@ def _embed_images(page: str, base: Path) -> str:
         kind = "png" if path.suffix == ".png" else path.suffix.lstrip(".")
         data = base64.b64encode(path.read_bytes()).decode()
         return f'src="data:image/{kind};base64,{data}"'
+
     return re.sub(r'src="([^"]+)"', repl, page)
 
 
@@ -222,8 +278,10 @@ def markdown_to_html(text: str, base: Path) -> str:
     from markdown_it import MarkdownIt
 
     body = MarkdownIt("commonmark", {"html": False}).enable("table").render(text)
-    page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(TITLE)}</title>"
-            f"<style>{CSS}</style></head><body>\n{body}</body></html>\n")
+    page = (
+        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(TITLE)}</title>'
+        f"<style>{CSS}</style></head><body>\n{body}</body></html>\n"
+    )
     return _embed_images(page, base)
 
 
@@ -244,7 +302,9 @@ def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
     try:
         val.resolve().relative_to(runs_dir.resolve())
     except ValueError:
-        raise UserError(f"the validation directory {str(val)!r} must lie inside {str(runs_dir)!r} for the report's links") from None
+        raise UserError(
+            f"the validation directory {str(val)!r} must lie inside {str(runs_dir)!r} for the report's links"
+        ) from None
     integrity.sweep_temp(val, recursive=True)
     integrity.sweep_temp(runs_dir)  # report.md / report.html of a killed report
     with integrity.writing(val, folder="figures"):  # the figures (and Figure 5, the still) are rewritten here

@@ -30,8 +30,7 @@ def plot_snapshots(trace: dict, times: list[float], stem, episode: int = 0) -> l
     stem = Path(stem)
     _check_target(stem)
     style.apply()
-    fig, axes = plt.subplots(1, len(frames), figsize=(PANEL_INCHES * len(frames), PANEL_INCHES + 0.45),
-                             squeeze=False)
+    fig, axes = plt.subplots(1, len(frames), figsize=(PANEL_INCHES * len(frames), PANEL_INCHES + 0.45), squeeze=False)
     painter = None
     for ax, frame in zip(axes[0], frames):
         painter = FramePainter(ax, view, trails=0.0, clock=False, min_radius_px=1.6)

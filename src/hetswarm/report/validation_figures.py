@@ -33,12 +33,29 @@ def ratio_heatmap(summary, stem) -> list[Path]:
         for j in range(len(labels)):
             value = grid[i, j]
             dark = value < 0.6 * np.nanmax(grid)
-            ax.text(j, i, f"{value:.3f}", ha="center", va="center", color="white" if dark else "black", fontsize=8,
-                    fontweight="bold" if f["flags"][r][j] == "best" else "normal")
+            ax.text(
+                j,
+                i,
+                f"{value:.3f}",
+                ha="center",
+                va="center",
+                color="white" if dark else "black",
+                fontsize=8,
+                fontweight="bold" if f["flags"][r][j] == "best" else "normal",
+            )
             flag = f["flags"][r][j]
             if flag:
-                ax.add_patch(Rectangle((j - 0.46, i - 0.42), 0.92, 0.84, fill=False, lw=1.6 if flag == "best" else 1.1,
-                                       ls="-" if flag == "best" else "--", ec="#E69F00" if flag == "best" else "#56B4E9"))
+                ax.add_patch(
+                    Rectangle(
+                        (j - 0.46, i - 0.42),
+                        0.92,
+                        0.84,
+                        fill=False,
+                        lw=1.6 if flag == "best" else 1.1,
+                        ls="-" if flag == "best" else "--",
+                        ec="#E69F00" if flag == "best" else "#56B4E9",
+                    )
+                )
     ax.set_xticks(range(len(labels)), [f"{c}" for c in labels])
     ax.set_yticks(range(len(r_dists)), [f"{r:g}" for r in r_dists])
     ax.set_xlabel("ratio group 0 (green) : group 1 (red)")
@@ -58,8 +75,10 @@ def retest_figure(trace: dict, stem, times: list[float] | None = None) -> list[P
     t = np.asarray(trace["metric_time"])
     times = snapshot_times(float(t[-1])) if times is None else times
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.4), sharex=True)
-    series = [(axes[0], np.asarray(trace["swarm_light"])[0], np.asarray(trace["group_light"])[0], "light l_t (0–255)"),
-              (axes[1], np.asarray(trace["order"])[0], np.asarray(trace["group_order"])[0], "order Φ_t")]
+    series = [
+        (axes[0], np.asarray(trace["swarm_light"])[0], np.asarray(trace["group_light"])[0], "light l_t (0–255)"),
+        (axes[1], np.asarray(trace["order"])[0], np.asarray(trace["group_order"])[0], "order Φ_t"),
+    ]
     counts = np.asarray(trace.get("counts", [0, 0]))
     for ax, swarm, groups, label in series:
         for k in range(groups.shape[1]):
@@ -103,13 +122,22 @@ def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str) -> 
     fig, ax = plt.subplots(figsize=(1.2 * len(keys) * len(variants) / 2 + 2.0, 3.3))
     for i, k in enumerate(keys):
         for j, (ctrl, label) in enumerate(variants):
-            x = np.array([r["fitness"] for r in rows if r[key] == k and r["controller"] == ctrl and r["regulator"] == label])
+            x = np.array(
+                [r["fitness"] for r in rows if r[key] == k and r["controller"] == ctrl and r["regulator"] == label]
+            )
             if x.size == 0:
                 continue
             pos = i - 0.4 + width * (j + 0.5)
-            ax.boxplot(x, positions=[pos], widths=width * 0.85, patch_artist=True, showfliers=True,
-                       boxprops={"facecolor": colours[j % len(colours)], "alpha": 0.6}, medianprops={"color": "black"},
-                       flierprops={"markersize": 2})
+            ax.boxplot(
+                x,
+                positions=[pos],
+                widths=width * 0.85,
+                patch_artist=True,
+                showfliers=True,
+                boxprops={"facecolor": colours[j % len(colours)], "alpha": 0.6},
+                medianprops={"color": "black"},
+                flierprops={"markersize": 2},
+            )
             ax.plot(pos, x.mean(), marker="D", color="black", markersize=4, zorder=3)
             if ctrl == "adaptive":
                 p = summary.facts.get(label, {}).get(k, {}).get("p", math.nan)
@@ -134,8 +162,14 @@ def period_sweep(summary, stem) -> list[Path]:
     style.apply()
     f = summary.facts
     fig, ax = plt.subplots(figsize=(4.6, 3.0))
-    ax.errorbar(f["periods"], f["means"], yerr=np.nan_to_num(np.asarray(f["sds"], dtype=float)), marker="o",
-                color=style.GROUP_COLOURS[2], capsize=3)
+    ax.errorbar(
+        f["periods"],
+        f["means"],
+        yerr=np.nan_to_num(np.asarray(f["sds"], dtype=float)),
+        marker="o",
+        color=style.GROUP_COLOURS[2],
+        capsize=3,
+    )
     ax.set_xscale("log")
     ax.set_xticks(f["periods"], [f"{p:g}" for p in f["periods"]])
     ax.set_xlabel("regulator period (s)")
@@ -168,8 +202,10 @@ def make_figures(out_dir) -> list[Path]:
     rows = read_rows(out / "periods" / "episodes.csv")
     if rows:
         paths += period_sweep(summaries.periods(rows), figs / "periods")
-    for exp, key, title in (("scalability", "n_robots", "Scalability: fixed 1:1 vs adaptive"),
-                            ("robustness", "arena", "Robustness: fixed 1:1 vs adaptive")):
+    for exp, key, title in (
+        ("scalability", "n_robots", "Scalability: fixed 1:1 vs adaptive"),
+        ("robustness", "arena", "Robustness: fixed 1:1 vs adaptive"),
+    ):
         rows = read_rows(out / exp / "episodes.csv")
         if rows:
             paths += fixed_vs_adaptive(rows, key, getattr(summaries, exp)(rows), figs / exp, title)

@@ -70,9 +70,11 @@ def check_video_size(path: Path, n_frames: int, size: int, n_robots: int, max_mb
     if path.suffix.lower() == ".gif":
         gif = gif_bytes(n_frames, size, n_robots)
         if gif > GIF_TO_MP4 * mp4:
-            raise UserError(f"{what} as GIF would be ≈ {limits.megabytes(gif)}, more than {GIF_TO_MP4:g}× the "
-                            f"≈ {limits.megabytes(mp4)} of an MP4: write an .mp4, or shorten the GIF "
-                            "(raise --speed, lower --fps or --size)")
+            raise UserError(
+                f"{what} as GIF would be ≈ {limits.megabytes(gif)}, more than {GIF_TO_MP4:g}× the "
+                f"≈ {limits.megabytes(mp4)} of an MP4: write an .mp4, or shorten the GIF "
+                "(raise --speed, lower --fps or --size)"
+            )
         limits.check_output(what, gif, max_mb)
     else:
         limits.check_output(what, mp4, max_mb)
@@ -97,8 +99,9 @@ class _Renderer:
         ax = self.fig.add_axes((0.0, 0.07, 1.0, 0.93))
         self.painter = FramePainter(ax, view, min_radius_px=max(2.5, size / 220))
         if size >= 240:  # below that the legend would cover the picture
-            self.painter.legend(loc="lower center", ncol=view.n_groups + 1, fontsize=max(6, size / 90),
-                                bbox_to_anchor=(0.5, 0.0))
+            self.painter.legend(
+                loc="lower center", ncol=view.n_groups + 1, fontsize=max(6, size / 90), bbox_to_anchor=(0.5, 0.0)
+            )
 
         # blitting: draw the still parts (field, border, legend) once, then only the moving artists
         canvas = self.fig.canvas
@@ -173,8 +176,16 @@ def _atomic_target(path: Path):
         Path(tmp).unlink(missing_ok=True)
 
 
-def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: int = 720,
-                episode: int = 0, progress: bool = True, max_mb: float = limits.MAX_OUTPUT_MB) -> Path:
+def write_video(
+    trace: dict,
+    path,
+    fps: float = 30,
+    speed: float = 10.0,
+    size: int = 720,
+    episode: int = 0,
+    progress: bool = True,
+    max_mb: float = limits.MAX_OUTPUT_MB,
+) -> Path:
     """Render one episode as MP4 or GIF: `fps` frames per second of video, `speed` simulated
     seconds per video second, `size` × `size` pixels. Returns the path written."""
     path = Path(path)
@@ -188,8 +199,16 @@ def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: i
 
         with _atomic_target(path) as tmp:
             # macro_block_size=1 keeps the exact size (even sides suit yuv420p)
-            writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
-                                        pixelformat="yuv420p", macro_block_size=1, ffmpeg_log_level="error")
+            writer = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                fps=fps,
+                codec="libx264",
+                quality=7,
+                pixelformat="yuv420p",
+                macro_block_size=1,
+                ffmpeg_log_level="error",
+            )
             try:
                 for image in frames:
                     writer.append_data(image)
@@ -202,7 +221,15 @@ def write_video(trace: dict, path, fps: float = 30, speed: float = 10.0, size: i
     images = [Image.fromarray(image).quantize(palette=palette, dither=Image.Dither.NONE) for image in frames]
     buf = io.BytesIO()
     # GIF delays are in 1/100 s; Pillow merges identical consecutive frames into one longer frame
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=1000.0 / fps,
-                   loop=0, optimize=False, disposal=1)
+    images[0].save(
+        buf,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=1000.0 / fps,
+        loop=0,
+        optimize=False,
+        disposal=1,
+    )
     write_bytes(path, buf.getvalue())
     return path

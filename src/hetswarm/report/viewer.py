@@ -21,8 +21,7 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.io import writable_dir, write_text
-from hetswarm.report.frames import (MIN_RADIUS_PX, TRAIL_SECONDS, EpisodeView, episode_view, group_labels,
-                                    view_bounds)
+from hetswarm.report.frames import MIN_RADIUS_PX, TRAIL_SECONDS, EpisodeView, episode_view, group_labels, view_bounds
 from hetswarm.report.style import FIELD_CMAP, GROUP_COLOURS, SWARM_COLOUR
 
 FIELD_PIXELS = 200  # longest side of the embedded light-field image
@@ -42,8 +41,11 @@ def replay_bytes(n_frames: int, n_robots: int, n_steps: int, n_groups: int) -> f
 
 def check_replay_size(n_frames: int, n_robots: int, n_steps: int, n_groups: int, max_mb: float) -> None:
     """Refuse a replay estimated larger than `max_mb` megabytes, before anything is drawn."""
-    limits.check_output(f"the replay of {n_frames:,} frames × {n_robots:,} robots",
-                        replay_bytes(n_frames, n_robots, n_steps, n_groups), max_mb)
+    limits.check_output(
+        f"the replay of {n_frames:,} frames × {n_robots:,} robots",
+        replay_bytes(n_frames, n_robots, n_steps, n_groups),
+        max_mb,
+    )
 
 
 def _b64(values: np.ndarray, dtype: str) -> str:
@@ -77,13 +79,16 @@ def _curves(view: EpisodeView) -> dict | None:
         if values is None:
             return None
         out = np.full((len(view.swarm_light), k), np.nan)
-        out[:, :values.shape[1]] = values[:, :k]
+        out[:, : values.shape[1]] = values[:, :k]
         return _b64(out[pick], "<f4")
 
     return {
-        "n": len(view.swarm_light[pick]), "time": _b64(view.metric_time[pick], "<f4"),
-        "swarmLight": _b64(view.swarm_light[pick], "<f4"), "groupLight": per_group(view.group_light),
-        "order": _b64(view.order[pick], "<f4"), "groupOrder": per_group(view.group_order),
+        "n": len(view.swarm_light[pick]),
+        "time": _b64(view.metric_time[pick], "<f4"),
+        "swarmLight": _b64(view.swarm_light[pick], "<f4"),
+        "groupLight": per_group(view.group_light),
+        "order": _b64(view.order[pick], "<f4"),
+        "groupOrder": per_group(view.group_order),
     }
 
 
@@ -101,15 +106,27 @@ def replay_data(view: EpisodeView, title: str) -> dict:
     outside = matplotlib.colors.to_hex(matplotlib.colormaps[FIELD_CMAP](0.0))
     n_frames, n_robots = view.positions.shape[:2]
     return {
-        "title": title, "arena": view.arena, "adaptive": view.adaptive, "episode": view.episode,
-        "nEpisodes": view.n_episodes, "nFrames": n_frames, "nRobots": n_robots, "nGroups": view.n_groups,
-        "counts": counts.tolist(), "labels": group_labels(view),
+        "title": title,
+        "arena": view.arena,
+        "adaptive": view.adaptive,
+        "episode": view.episode,
+        "nEpisodes": view.n_episodes,
+        "nFrames": n_frames,
+        "nRobots": n_robots,
+        "nGroups": view.n_groups,
+        "counts": counts.tolist(),
+        "labels": group_labels(view),
         "colours": [GROUP_COLOURS[k % len(GROUP_COLOURS)] for k in range(view.n_groups)],
-        "swarmColour": SWARM_COLOUR, "outsideColour": outside,
+        "swarmColour": SWARM_COLOUR,
+        "outsideColour": outside,
         "fitness": view.fitness if view.fitness is not None and np.isfinite(view.fitness) else None,
-        "bounds": [x0, x1, y0, y1], "extent": list(view.extent),
-        "source": view.source.tolist(), "senseRange": view.sense_range, "radius": view.radius,
-        "minRadiusPx": MIN_RADIUS_PX, "trailSeconds": TRAIL_SECONDS,
+        "bounds": [x0, x1, y0, y1],
+        "extent": list(view.extent),
+        "source": view.source.tolist(),
+        "senseRange": view.sense_range,
+        "radius": view.radius,
+        "minRadiusPx": MIN_RADIUS_PX,
+        "trailSeconds": TRAIL_SECONDS,
         "time": _b64(view.time, "<f4"),
         "positions": _b64(np.clip(q, 0, 65535), "<u2"),  # (S, N, 2) over the bounding box
         "headings": _b64(heading, "u1"),  # (S, N), 256 steps per turn
@@ -151,8 +168,9 @@ def check_replay_target(path) -> Path:
     return path
 
 
-def write_replay(trace: dict, path, episode: int = 0, title: str | None = None,
-                 max_mb: float = limits.MAX_OUTPUT_MB) -> Path:
+def write_replay(
+    trace: dict, path, episode: int = 0, title: str | None = None, max_mb: float = limits.MAX_OUTPUT_MB
+) -> Path:
     """Write the replay of one episode of `trace` as a self-contained HTML file; return its path."""
     path = check_replay_target(path)
     view = episode_view(trace, episode)

@@ -45,7 +45,7 @@ class BatchResult:
     trace: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     @classmethod
-    def of(cls, task: Task, means: EpisodeMeans) -> "BatchResult":
+    def of(cls, task: Task, means: EpisodeMeans) -> BatchResult:
         fit, group_fit = fitness_function(task.fitness).of(means)
         return cls(fit, group_fit, means.order, means.group_order, means.light / G_MAX, means.group_light / G_MAX)
 
@@ -53,8 +53,10 @@ class BatchResult:
 def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
     """Spawn positions (E, N, 2) and headings (E, N), each from its episode's own seed (§2, §9)."""
     limits.check_count("episodes in a batch", len(seeds), 1, limits.MAX_EPISODES)
-    limits.check_memory(f"a batch of {len(seeds):,} episodes × {task.n_robots:,} robots",
-                        limits.batch_bytes(len(seeds), task.n_robots, task.n_groups))
+    limits.check_memory(
+        f"a batch of {len(seeds):,} episodes × {task.n_robots:,} robots",
+        limits.batch_bytes(len(seeds), task.n_robots, task.n_groups),
+    )
     pos = np.empty((len(seeds), task.n_robots, 2))
     head = np.empty((len(seeds), task.n_robots))
     for e, seed in enumerate(seeds):
@@ -66,8 +68,10 @@ def regulator_draws(task: Task, regulator: Regulator, seeds) -> np.ndarray:
     """The adaptive controller's U[0, 1) numbers (E, updates, N), from each episode's seed (§8.4)."""
     period = regulator.period_steps(task.robot.control_dt)
     updates = -(-task.n_steps // period)
-    limits.check_memory(f"the adaptive controller's draws ({len(seeds)} episodes × {updates} updates × "
-                        f"{task.n_robots} robots)", 8.0 * len(seeds) * updates * task.n_robots)
+    limits.check_memory(
+        f"the adaptive controller's draws ({len(seeds)} episodes × {updates} updates × {task.n_robots} robots)",
+        8.0 * len(seeds) * updates * task.n_robots,
+    )
     return np.stack([generator(s, REGULATOR).random((updates, task.n_robots)) for s in seeds])
 
 
@@ -82,19 +86,24 @@ def _check(task, networks, genomes, n_episodes, regulator, engine, trace, trace_
     if trace:
         if isinstance(trace_every, bool) or int(trace_every) != trace_every or trace_every < 1:
             raise UserError(f"trace_every must be a positive integer, got {trace_every!r}")
-        limits.check_memory(f"the trace of {n_episodes:,} episodes × {task.n_robots:,} robots × {task.n_steps:,} "
-                            "control periods", limits.trace_bytes(n_episodes, task.n_robots, task.n_steps,
-                                                                 int(trace_every), networks.n_groups))
+        limits.check_memory(
+            f"the trace of {n_episodes:,} episodes × {task.n_robots:,} robots × {task.n_steps:,} control periods",
+            limits.trace_bytes(n_episodes, task.n_robots, task.n_steps, int(trace_every), networks.n_groups),
+        )
     if regulator is not None:
         if networks.n_groups != 2:
-            raise UserError(f"the adaptive controller switches between 2 networks; these networks have {networks.n_groups}")
+            raise UserError(
+                f"the adaptive controller switches between 2 networks; these networks have {networks.n_groups}"
+            )
     elif networks.n_groups != task.n_groups:
         raise UserError(f"the task has {task.n_groups} groups but the networks {networks.n_groups}")
     genomes = np.asarray(genomes, dtype=np.float64)
     if genomes.ndim == 1:
         genomes = np.broadcast_to(genomes, (n_episodes, genomes.size))
     if genomes.ndim != 2 or genomes.shape[0] != n_episodes:
-        raise UserError(f"genomes must be (episodes, length) with one row per episode; got {genomes.shape} for {n_episodes}")
+        raise UserError(
+            f"genomes must be (episodes, length) with one row per episode; got {genomes.shape} for {n_episodes}"
+        )
     return np.stack([networks.weights(g) for g in genomes])  # wrong length or NaN → UserError
 
 
@@ -120,8 +129,18 @@ def run_batch(
         raise UserError("a batch needs at least one episode seed")
     pos0, head0 = initial_states(task, seeds)
     draws = regulator_draws(task, regulator, seeds) if regulator is not None else None
-    return simulate_states(task, networks, genomes, pos0, head0, regulator=regulator, draws=draws,
-                           trace=trace, trace_every=trace_every, engine=engine)
+    return simulate_states(
+        task,
+        networks,
+        genomes,
+        pos0,
+        head0,
+        regulator=regulator,
+        draws=draws,
+        trace=trace,
+        trace_every=trace_every,
+        engine=engine,
+    )
 
 
 def simulate_states(
@@ -153,20 +172,39 @@ def simulate_states(
     frames = steps // every + 1 if trace else 0
     e_tr = e if trace else 0
     tr_lt = np.zeros((e_tr, steps if trace else 0, k + 1), dtype=np.float32)
-    tr = Trace(every, np.zeros((e_tr, frames, n, 2), dtype=np.float32), np.zeros((e_tr, frames, n), dtype=np.float32),
-               np.zeros((e_tr, frames, n), dtype=np.int8), np.zeros((e_tr, frames, n), dtype=np.float32),
-               tr_lt, np.zeros_like(tr_lt))
+    tr = Trace(
+        every,
+        np.zeros((e_tr, frames, n, 2), dtype=np.float32),
+        np.zeros((e_tr, frames, n), dtype=np.float32),
+        np.zeros((e_tr, frames, n), dtype=np.int8),
+        np.zeros((e_tr, frames, n), dtype=np.float32),
+        tr_lt,
+        np.zeros_like(tr_lt),
+    )
     out = Means(np.empty(e), np.empty(e), np.empty((e, k)), np.empty((e, k)))
-    sw = Switching(np.asarray(regulator.thresholds if regulator else (), dtype=np.float64),
-                   np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64),
-                   regulator.period_steps(task.robot.control_dt) if regulator else 0,
-                   np.ascontiguousarray(draws, dtype=np.float64))
-    world = World(np.ascontiguousarray(task.field.grid, dtype=np.float64), float(task.field.cell),
-                  robot_vector(task.robot), steps, networks.spec.work(networks.hidden))
+    sw = Switching(
+        np.asarray(regulator.thresholds if regulator else (), dtype=np.float64),
+        np.asarray(regulator.p_green if regulator else (1.0,), dtype=np.float64),
+        regulator.period_steps(task.robot.control_dt) if regulator else 0,
+        np.ascontiguousarray(draws, dtype=np.float64),
+    )
+    world = World(
+        np.ascontiguousarray(task.field.grid, dtype=np.float64),
+        float(task.field.cell),
+        robot_vector(task.robot),
+        steps,
+        networks.spec.work(networks.hidden),
+    )
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
-    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(),
-               np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
-               np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64))
+    st = State(
+        pos0[:, :, 0].copy(),
+        pos0[:, :, 1].copy(),
+        head0.copy(),
+        np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
+        np.zeros((e, 2)),
+        np.zeros((e, k, 2)),
+        np.zeros((e, k), dtype=np.int64),
+    )
     act, ctrl = networks.spec.act, networks.kernel_arrays(weights)
     chunk = chunk_steps(e, n, steps)
     for t0 in range(0, steps, chunk):
@@ -174,7 +212,9 @@ def simulate_states(
         interrupt.check()  # a signal stops the batch here, within one chunk (docs/reliability.md)
     result = BatchResult.of(task, EpisodeMeans(out.light, out.order, out.group_light, out.group_order))
     if trace:
-        result.trace = _trace_arrays(task, regulator, every, result, tr.pos, tr.head, tr.network, tr.light, tr.lt, tr.phi)
+        result.trace = _trace_arrays(
+            task, regulator, every, result, tr.pos, tr.head, tr.network, tr.light, tr.lt, tr.phi
+        )
     return result
 
 
@@ -184,14 +224,25 @@ def _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace
         for e in range(len(genomes))
     ]
     column = lambda key: np.array([r[key] for r in runs])  # noqa: E731
-    out = BatchResult(*(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light",
-                                                 "group_light")))
+    out = BatchResult(
+        *(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light", "group_light"))
+    )
     if trace_every:
         stack = lambda i, dtype: np.array([[f[i] for f in r["frames"]] for r in runs], dtype=dtype)  # noqa: E731
         tr_lt = np.array([np.column_stack([r["light_t"], r["group_light_t"]]) for r in runs], dtype=np.float32)
         tr_phi = np.array([np.column_stack([r["order_t"], r["group_order_t"]]) for r in runs], dtype=np.float32)
-        out.trace = _trace_arrays(task, regulator, trace_every, out, stack(0, np.float32), stack(1, np.float32),
-                                  stack(2, np.int8), stack(3, np.float32), tr_lt, tr_phi)
+        out.trace = _trace_arrays(
+            task,
+            regulator,
+            trace_every,
+            out,
+            stack(0, np.float32),
+            stack(1, np.float32),
+            stack(2, np.int8),
+            stack(3, np.float32),
+            tr_lt,
+            tr_phi,
+        )
     return out
 
 
@@ -200,19 +251,30 @@ def _trace_arrays(task, regulator, every, out, pos, head, net, light, lt, phi) -
     dt = task.robot.control_dt
     arena = task.field
     return {
-        "positions": pos, "headings": head, "network": net, "light": light,
+        "positions": pos,
+        "headings": head,
+        "network": net,
+        "light": light,
         "time": (np.arange(pos.shape[1]) * every * dt).astype(np.float32),
         "groups": task.groups.astype(np.int8),
         "counts": np.asarray(task.counts, dtype=np.int64),
         "adaptive": np.asarray(regulator is not None),
-        "swarm_light": lt[..., 0], "group_light": lt[..., 1:],
-        "order": phi[..., 0], "group_order": phi[..., 1:],
+        "swarm_light": lt[..., 0],
+        "group_light": lt[..., 1:],
+        "order": phi[..., 0],
+        "group_order": phi[..., 1:],
         "metric_time": (np.arange(1, lt.shape[1] + 1) * dt).astype(np.float32),
-        "fitness": out.fitness, "group_fitness": out.group_fitness, "fitness_name": np.asarray(task.fitness),
-        "field": arena.grid.astype(np.float32), "cell": np.asarray(arena.cell),
-        "source": arena.source, "arena": np.asarray(arena.name),
-        "dt": np.asarray(dt), "sense_range": np.asarray(task.robot.sense_range),
-        "radius": np.asarray(task.robot.radius), "r_dist": np.asarray(task.r_dist),
+        "fitness": out.fitness,
+        "group_fitness": out.group_fitness,
+        "fitness_name": np.asarray(task.fitness),
+        "field": arena.grid.astype(np.float32),
+        "cell": np.asarray(arena.cell),
+        "source": arena.source,
+        "arena": np.asarray(arena.name),
+        "dt": np.asarray(dt),
+        "sense_range": np.asarray(task.robot.sense_range),
+        "radius": np.asarray(task.robot.radius),
+        "r_dist": np.asarray(task.r_dist),
     }
 
 

@@ -52,13 +52,25 @@ def run_benchmarks(repeats: int = 3, reference_steps: int = 300, threads: int | 
             run_batch(short, res, genomes, seeds, engine="reference")
             ref_times.append(time.perf_counter() - start)
         reference_rate = robots * short.n_steps / statistics.median(ref_times)
-        rows.append({
-            "name": name, "episodes": episodes, "robots": robots, "steps": task.n_steps,
-            "kernel_seconds": kernel_s, "kernel_times": times, "kernel_rate": kernel_rate,
-            "reference_rate": reference_rate, "speedup": kernel_rate / reference_rate,
-        })
+        rows.append(
+            {
+                "name": name,
+                "episodes": episodes,
+                "robots": robots,
+                "steps": task.n_steps,
+                "kernel_seconds": kernel_s,
+                "kernel_times": times,
+                "kernel_rate": kernel_rate,
+                "reference_rate": reference_rate,
+                "speedup": kernel_rate / reference_rate,
+            }
+        )
     task, res, genomes, seeds = _setup(1, 20, 600.0)
     traced = run_batch(task, res, genomes, seeds, trace=True).trace
     trace_mb = sum(np.asarray(a).nbytes for a in traced.values()) / 1e6
-    return {"threads": numba.get_num_threads(), "warmup_seconds": warmup, "workloads": rows,
-            "trace_megabytes": trace_mb}
+    return {
+        "threads": numba.get_num_threads(),
+        "warmup_seconds": warmup,
+        "workloads": rows,
+        "trace_megabytes": trace_mb,
+    }

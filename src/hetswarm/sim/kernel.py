@@ -37,8 +37,18 @@ Means = namedtuple("Means", "light order group_light group_order")
 
 def robot_vector(params) -> np.ndarray:
     return np.array(
-        [params.radius, params.axle, params.wheel_max, params.speed_offset, params.speed_scale,
-         params.turn_scale, params.control_dt, params.substeps, params.sense_range, params.empty_distance],
+        [
+            params.radius,
+            params.axle,
+            params.wheel_max,
+            params.speed_offset,
+            params.speed_scale,
+            params.turn_scale,
+            params.control_dt,
+            params.substeps,
+            params.sense_range,
+            params.empty_distance,
+        ],
         dtype=np.float64,
     )
 
@@ -337,13 +347,35 @@ def _sense_once(x, y, h, grid, cell, p):
     inputs = np.empty((n, N_INPUTS))
     light = np.empty(n)
     phi = np.empty(n)
-    _sense(x, y, h, grid, cell, p, inputs, light, phi, np.empty(n), np.empty(n), np.empty((n, 4)),
-           np.empty((n, 4), dtype=np.int64), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64))
+    _sense(
+        x,
+        y,
+        h,
+        grid,
+        cell,
+        p,
+        inputs,
+        light,
+        phi,
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, 4)),
+        np.empty((n, 4), dtype=np.int64),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+    )
     return inputs, light, phi
 
 
 def sense(positions, headings, arena, params):
     """The kernel's (N, 9) inputs, (N,) light and (N,) φ for one swarm state (for tests and checks)."""
     pos = np.ascontiguousarray(positions, dtype=np.float64)
-    return _sense_once(pos[:, 0].copy(), pos[:, 1].copy(), np.ascontiguousarray(headings, dtype=np.float64),
-                       np.ascontiguousarray(arena.grid, dtype=np.float64), float(arena.cell), robot_vector(params))
+    return _sense_once(
+        pos[:, 0].copy(),
+        pos[:, 1].copy(),
+        np.ascontiguousarray(headings, dtype=np.float64),
+        np.ascontiguousarray(arena.grid, dtype=np.float64),
+        float(arena.cell),
+        robot_vector(params),
+    )

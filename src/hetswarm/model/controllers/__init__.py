@@ -16,8 +16,19 @@ from hetswarm.errors import UserError
 from hetswarm.model.controllers import mlp, reservoir
 from hetswarm.model.controllers.base import HIDDEN, N_INPUTS, N_OUTPUTS, ControllerKind
 
-__all__ = ["HIDDEN", "KINDS", "N_INPUTS", "N_OUTPUTS", "ControllerKind", "Networks", "Reservoirs",
-           "controller_kind", "draw_networks", "draw_reservoirs", "register"]
+__all__ = [
+    "HIDDEN",
+    "KINDS",
+    "N_INPUTS",
+    "N_OUTPUTS",
+    "ControllerKind",
+    "Networks",
+    "Reservoirs",
+    "controller_kind",
+    "draw_networks",
+    "draw_reservoirs",
+    "register",
+]
 
 KINDS: dict[str, ControllerKind] = {k.name: k for k in (reservoir.KIND, mlp.KIND)}
 
@@ -85,8 +96,10 @@ class Networks:
         """The genome as (K, genes): group k's block is x[genes·k : genes·(k+1)] (§5)."""
         genome = np.asarray(genome, dtype=np.float64)
         if genome.ndim != 1 or genome.size != self.genome_length:
-            raise UserError(f"genome has {genome.size} numbers; these {self.kind} networks ({self.n_groups} groups × "
-                            f"{self.genes_per_group}) need {self.genome_length}")
+            raise UserError(
+                f"genome has {genome.size} numbers; these {self.kind} networks ({self.n_groups} groups × "
+                f"{self.genes_per_group}) need {self.genome_length}"
+            )
         if not np.all(np.isfinite(genome)):
             raise UserError("genome contains NaN or infinite values")
         return genome.reshape(self.n_groups, self.genes_per_group)
@@ -104,7 +117,7 @@ class Networks:
         return {"kind": self.kind, "n_groups": self.n_groups, "hidden": self.hidden, "fixed": dict(self.fixed)}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Networks":
+    def from_dict(cls, data: dict) -> Networks:
         return cls(data["kind"], data["n_groups"], data["hidden"], dict(data["fixed"]))
 
 

@@ -30,19 +30,27 @@ def split(weights: np.ndarray, hidden: int) -> tuple[np.ndarray, np.ndarray, np.
     """weights (..., genes) → W_1 (..., H, 9), W_2 (..., H, H), W_out (..., 2, H)."""
     lead = weights.shape[:-1]
     a, b = hidden * N_INPUTS, hidden * N_INPUTS + hidden * hidden
-    return (weights[..., :a].reshape(*lead, hidden, N_INPUTS), weights[..., a:b].reshape(*lead, hidden, hidden),
-            weights[..., b:].reshape(*lead, N_OUTPUTS, hidden))
+    return (
+        weights[..., :a].reshape(*lead, hidden, N_INPUTS),
+        weights[..., a:b].reshape(*lead, hidden, hidden),
+        weights[..., b:].reshape(*lead, N_OUTPUTS, hidden),
+    )
 
 
-def forward(fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray) -> np.ndarray:
+def forward(
+    fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray
+) -> np.ndarray:
     return two_layers(*split(weights, hidden), inputs, network)
 
 
 def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
     """(W_1ᵀ (E, K, 9, H), W_2ᵀ (E, K, H, H), W_out (E, K, 2, H)) of every episode's genome."""
     w1, w2, w_out = split(weights, hidden)
-    return (np.ascontiguousarray(w1.transpose(0, 1, 3, 2)), np.ascontiguousarray(w2.transpose(0, 1, 3, 2)),
-            np.ascontiguousarray(w_out))
+    return (
+        np.ascontiguousarray(w1.transpose(0, 1, 3, 2)),
+        np.ascontiguousarray(w2.transpose(0, 1, 3, 2)),
+        np.ascontiguousarray(w_out),
+    )
 
 
 @njit(cache=True)
@@ -63,5 +71,11 @@ def work(hidden: int) -> int:
 KIND = ControllerKind(
     name="mlp",
     summary="the same 9 → H → H → 2 network with every weight evolved (H·9 + H·H + 2·H genes per group)",
-    genes=genes, fixed=fixed, draw=draw, forward=forward, kernel_arrays=kernel_arrays, act=act, work=work,
+    genes=genes,
+    fixed=fixed,
+    draw=draw,
+    forward=forward,
+    kernel_arrays=kernel_arrays,
+    act=act,
+    work=work,
 )

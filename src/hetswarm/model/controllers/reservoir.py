@@ -40,7 +40,9 @@ def two_layers(w1, w2, w_out, inputs, network) -> np.ndarray:
     return np.tanh(np.einsum("nij,nj->ni", w_out[network], h2))
 
 
-def forward(fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray) -> np.ndarray:
+def forward(
+    fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray
+) -> np.ndarray:
     w_out = weights.reshape(len(weights), N_OUTPUTS, hidden)  # x[2H·k : 2H·(k+1)] row-major (§5)
     return two_layers(fixed_arrays["w1"], fixed_arrays["w2"], w_out, inputs, network)
 
@@ -100,5 +102,11 @@ def work(hidden: int) -> int:
 KIND = ControllerKind(
     name="reservoir",
     summary="the paper's network: fixed random reservoirs, evolved output weights (2·H genes per group)",
-    genes=genes, fixed=fixed, draw=draw, forward=forward, kernel_arrays=kernel_arrays, act=act, work=work,
+    genes=genes,
+    fixed=fixed,
+    draw=draw,
+    forward=forward,
+    kernel_arrays=kernel_arrays,
+    act=act,
+    work=work,
 )
