@@ -30,7 +30,7 @@ from bad_inputs import (BENCH_BAD, CHEAP_CONFIG, EVOLVE, SIMULATE, VIDEO, VIEW, 
 from conftest import run_cli
 from hetswarm import limits
 from hetswarm.config import load_config
-from hetswarm.controller import SavedController
+from hetswarm.controller import SavedController, save_networks
 from hetswarm.experiments.regulator import load_regulator
 
 COUNTS: collections.Counter = collections.Counter()  # (test, answer) → cases, for the report
@@ -85,9 +85,8 @@ def good(tmp_path_factory):
     genome = np.random.default_rng(2).uniform(-1, 1, res.genome_length)
     trace = hs.run_batch(task, res, genome, [3], trace=True).trace  # also compiles (or loads) the kernel
     hs.save_trace(folder / "trace.npz", trace)
-    res.save(folder / "res.npz")
-    ctrl = SavedController(genome, res, fitness=0.3, run=0, generation=1, candidate=2,
-                           task={"arena": "circle", "n_robots": 4, "counts": [2, 2], "r_dist": 1.0, "duration": 2.0})
+    save_networks(folder / "res.npz", res)
+    ctrl = SavedController(genome, res, fitness=0.3, run=0, generation=1, candidate=2, task=task)
     return {"folder": folder, "trace": trace, "genome": genome, "reservoirs": res, "controller": ctrl.to_json()}
 
 
@@ -241,7 +240,7 @@ def test_genome_files(scale, capsys, good):
 def test_reservoir_files(scale, capsys, good):
     """simulate --reservoirs with corrupted .npz reservoirs (missing keys, dtypes, shapes, NaN)."""
     res = good["reservoirs"]
-    arrays = {"w1": res.w1, "w2": res.w2}
+    arrays = {"w1": res.fixed["w1"], "w2": res.fixed["w2"]}
     files = st.one_of(damaged_bytes(_npz_bytes(arrays)), damaged_arrays(arrays).map(_npz_bytes))
 
     @fuzz(scale, 40)
@@ -332,22 +331,39 @@ def _load_answer(load, path):
 
 @pytest.mark.parametrize("scale", SCALES)
 def test_controller_files(scale, good):
-    """validate --controller's loader on corrupted controller .json: a controller or one UserError."""
+    """validate --controller's loader on corrupted controller .json: a controller or one UserError.
+
+    Both layouts: "networks" {kind, n_groups, hidden, fixed} and the older "reservoirs" {w1, w2}."""
     valid = good["controller"]
-    keys = sorted(valid) + ["reservoirs.w1", "reservoirs.w2", "task.n_robots", "task.counts", "task.duration"]
+    old = {k: v for k, v in json.loads(json.dumps(valid)).items() if k != "networks"}
+    old["reservoirs"] = valid["networks"]["fixed"]  # a file written before controller kinds
+    old["task"] = {k: v for k, v in old["task"].items() if k not in ("fitness", "controller", "robot")}
+    for data in (valid, old):  # both layouts load, to the same controller
+        with Workdir() as work:
+            (work / "c.json").write_bytes(json_bytes(data))
+            back = SavedController.load(work / "c.json")
+            assert back.networks.kind == "reservoir" and back.task == hs.Task.from_dict(valid["task"])
+            assert np.array_equal(back.networks.fixed["w1"], np.array(valid["networks"]["fixed"]["w1"]))
+    keys = sorted(valid) + ["networks.kind", "networks.n_groups", "networks.hidden", "networks.fixed",
+                            "networks.fixed.w1", "networks.fixed.w2", "task.n_robots", "task.counts", "task.duration",
+                            "task.fitness", "task.controller", "task.robot", "task.robot.substeps"]
+    old_keys = sorted(old) + ["reservoirs.w1", "reservoirs.w2", "task.n_robots", "task.counts", "task.duration"]
 
     @st.composite
-    def replaced(draw):
-        data = json.loads(json.dumps(valid))
+    def replaced(draw, start, keys):
+        data = json.loads(json.dumps(start))
         for key in draw(st.lists(st.sampled_from(keys), min_size=1, max_size=3, unique=True)):
-            *parent, name = key.split(".")
-            target = data[parent[0]] if parent else data
+            *parents, name = key.split(".")
+            target = data
+            for parent in parents:
+                target = target.get(parent) if isinstance(target, dict) else None
             if isinstance(target, dict):
                 target[name] = draw(json_values)
         return json_bytes(data)
 
     @fuzz(scale, 40)
-    @given(st.one_of(replaced(), damaged_bytes(json_bytes(valid)), json_values.map(json_bytes)))
+    @given(st.one_of(replaced(valid, keys), replaced(old, old_keys), damaged_bytes(json_bytes(valid)),
+                     damaged_bytes(json_bytes(old)), json_values.map(json_bytes)))
     def case(data):
         with Workdir() as work:
             (work / "c.json").write_bytes(data)
