@@ -71,12 +71,12 @@ def _warm_up(evaluator=None) -> None:
     """Compile / load the numba cache (in every Dask worker too) before timing."""
     from hetswarm.config import load_config
     from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys
-    from hetswarm.evolve.rundir import run_reservoirs
+    from hetswarm.evolve.rundir import run_networks
 
     config = load_config("smoke", {"duration": 1.0})
     evaluator = evaluator or LocalEvaluator()
     genomes = np.zeros((12, config.genome_length))
-    evaluator.evaluate(config.task_dict(), run_reservoirs(config, 0), genomes, 0, episode_keys(0, 0, 6, 2), "warm-up")
+    evaluator.evaluate(config.to_task(), run_networks(config, 0), genomes, 0, episode_keys(0, 0, 6, 2), "warm-up")
 
 
 def dask_overhead(generations: int, workers: int, workdir: Path, rounds: int = 1) -> dict:
