@@ -231,6 +231,11 @@ class Validation:
         integrity.sweep_temp(self.out, recursive=True, patterns=(".*.tmp", ".retest.*.mp4"))
         integrity.settle(self.out)
         self._write_manifest()
+        t = self.training
+        self.echo(
+            f"validating a {t.controller} controller ({self.ctrl.networks.n_groups} groups × {self.ctrl.networks.hidden} "
+            f"hidden units) on fitness {t.fitness!r}, {self.reps} repetitions per condition, seed {self.seed}"
+        )
         if added:
             self.echo(f"also running {', '.join(added)}: needed by the experiments asked for and not done yet")
         timings = {}
