@@ -10,7 +10,7 @@ from hetswarm.commands.experiments import draw_validation, validate_and_draw
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import registry
-from hetswarm.experiments.registry import EXPERIMENTS, Training, parse_only, with_needs
+from hetswarm.experiments.registry import EXPERIMENTS, parse_only, with_needs
 from hetswarm.experiments.tidy import COLUMNS, read_rows
 from hetswarm.experiments.validate import Validation, run_validation
 from hetswarm.seeds import generator, seed_label, seed_sequence
@@ -22,7 +22,7 @@ REPS = 2
 def controller(seed=1):
     res = h.draw_reservoirs(generator(seed), 2)
     return SavedController(generator(seed + 1).uniform(-1, 1, res.genome_length), res, fitness=0.3, run=0,
-                           generation=2, candidate=1, task=dict(TASK))
+                           generation=2, candidate=1, task=h.Task.from_dict(TASK))
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +44,7 @@ def test_registry_ids_and_names_are_unique():
 def test_every_experiment_builds_uniquely_named_conditions(name):
     """§8: each condition of an experiment has its own name (the resume key) and its configuration index."""
     regs = {"derived": h.regulator_preset("paper"), "paper": h.regulator_preset("paper")}
-    conds = EXPERIMENTS[name].conditions(Training(), regs)
+    conds = EXPERIMENTS[name].conditions(h.Task(), regs)
     assert len({c.name for c in conds}) == len(conds) > 0
     for c in conds:
         assert sum(c.counts) == c.n_robots
@@ -54,9 +54,9 @@ def test_every_experiment_builds_uniquely_named_conditions(name):
 def test_condition_grid_sizes():
     """§8.2, §8.4–§8.6: 5 × 6 ratio grid, 6 periods, 3 sizes and 3 arenas × (fixed, adaptive)."""
     regs = {"derived": h.regulator_preset("paper")}
-    sizes = {n: len(EXPERIMENTS[n].conditions(Training(), regs)) for n in ("ratios", "periods", "scalability", "robustness")}
+    sizes = {n: len(EXPERIMENTS[n].conditions(h.Task(), regs)) for n in ("ratios", "periods", "scalability", "robustness")}
     assert sizes == {"ratios": 30, "periods": 6, "scalability": 6, "robustness": 6}
-    scal = EXPERIMENTS["scalability"].conditions(Training(), regs)
+    scal = EXPERIMENTS["scalability"].conditions(h.Task(), regs)
     assert sorted({c.n_robots for c in scal}) == [10, 20, 50] and {c.counts for c in scal if c.n_robots == 50} == {(25, 25)}
 
 
@@ -108,7 +108,7 @@ def test_an_episode_reproduces_from_its_row(validated):
     task = h.Task(n_robots=20, counts=(n0, n1), r_dist=row["r_dist"], duration=TASK["duration"])
     config = registry.R_DISTS.index(row["r_dist"])
     seed = seed_sequence(5, EXPERIMENTS["ratios"].id, config, int(row["repetition"]))
-    assert h.run_batch(task, ctrl.reservoirs, ctrl.genome, [seed]).fitness[0] == row["fitness"]
+    assert h.run_batch(task, ctrl.networks, ctrl.genome, [seed]).fitness[0] == row["fitness"]
 
 
 def test_regulator_file_is_derived_and_used(validated):

@@ -19,7 +19,7 @@ TASK = {"arena": "circle", "n_robots": 20, "counts": [10, 10], "r_dist": 1.0, "d
 def reported(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
     res = h.draw_reservoirs(generator(3), 2)
-    ctrl = SavedController(generator(4).uniform(-1, 1, res.genome_length), res, task=dict(TASK))
+    ctrl = SavedController(generator(4).uniform(-1, 1, res.genome_length), res, task=h.Task.from_dict(TASK))
     validate_and_draw(ctrl, runs / "validation", reps=2, seed=1, echo=lambda s: None)
     md, page = write_report(runs)
     return runs, md.read_text(), page.read_text()

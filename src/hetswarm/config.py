@@ -22,8 +22,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.model.controllers import KINDS, controller_kind
-from hetswarm.model.fitness import FITNESS
+from hetswarm.model.controllers import controller_kind
+from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.task import Task, even_counts
 
@@ -46,19 +46,14 @@ class TaskConfig(_Section):
     @field_validator("fitness")
     @classmethod
     def _known_fitness(cls, name: str) -> str:
-        if name not in FITNESS:
-            raise ValueError(f"unknown fitness {name!r}; valid: {', '.join(FITNESS)}")
+        fitness_function(name)  # an unknown name: the valid ones listed
         return name
 
 
 # [robot]: the constants of §3–§4, one key per RobotParams field with its default; RobotParams checks values
-class _RobotBase(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
 RobotConfig = create_model(
     "RobotConfig",
-    __base__=_RobotBase,
+    __base__=_Section,
     **{f.name: (int if f.type in (int, "int") else float, f.default) for f in dataclasses.fields(RobotParams)},
 )
 
@@ -73,8 +68,7 @@ class ControllerConfig(_Section):
     @field_validator("kind")
     @classmethod
     def _known_kind(cls, name: str) -> str:
-        if name not in KINDS:
-            raise ValueError(f"unknown controller kind {name!r}; valid: {', '.join(KINDS)}")
+        controller_kind(name)  # an unknown kind: the valid ones listed
         return name
 
 
