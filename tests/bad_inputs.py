@@ -134,6 +134,9 @@ SIMULATE = {
     "--arena": st.one_of(st.sampled_from(["circle", "linear", "bimodal", "banana", "moon", "x.npy:3", ":3",
                                           "x.npy:", "{work}/file:3"]), junk_text),
     "--trace": out_paths("t.npz") | st.just("{work}/t.txt"),
+    "--controller": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
+    "--fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
+    "--hidden": ints(st.integers(1, 12), 1, 1_000),
 }
 BENCH_BAD = {  # only bad values: a valid bench runs for minutes
     "--repeats": st.one_of(st.integers(max_value=0).map(str), st.integers(min_value=1001).map(str), junk_text,
@@ -166,6 +169,8 @@ EVOLVE = {
     "--duration": floats(st.sampled_from([0.5, 1.0]), 0.0, 86_400.0),
     "--seed": ints(st.integers(0, 10), 0, 2**63 - 1),
     "--dask-timeout": floats(st.just(5.0), 0.0, 3600.0),
+    "--controller": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
+    "--fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
     "--out": out_paths("run"),
 }
 
@@ -174,7 +179,8 @@ EVOLVE = {
 CHEAP_CONFIG = {  # one generation of 2 candidates × 1 episode of 0.5 s with 4 robots
     "name": "bad", "seed": 1, "runs": 1,
     "task": {"arena": "circle", "n_robots": 4, "counts": [2, 2], "r_dist": 1.0, "duration": 0.5},
-    "controller": {"n_groups": 2, "hidden": 9},
+    "robot": {"substeps": 2},
+    "controller": {"kind": "reservoir", "n_groups": 2, "hidden": 9},
     "optimiser": {"popsize": 2, "sigma0": 1.0, "bounds": [-5.0, 5.0], "generations": 1, "reps": 1},
 }
 _huge = st.sampled_from([10**12, 10**30, 2**63, -(2**63) - 1, 10**400, HUGE])
@@ -190,6 +196,10 @@ CONFIG_VALUES = {  # per key: cheap valid values, and values that are wrong for 
     "task.counts": st.sampled_from([[2, 2], [4, 0], [], [4], [2, -2], [2.0, 2], [10**20, 0], [1] * 200]),
     "task.r_dist": st.one_of(st.floats(0.0, 2.0), st.sampled_from([-1.0, 1e17, 101.0])),
     "task.duration": st.sampled_from([0.5, 1, 0, -1.0, 1e20, 0.123, 86400.5]),
+    "task.fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
+    "robot.substeps": st.sampled_from([2, 1, 0, 1000, 1001, 2.5]),
+    "robot.radius": st.sampled_from([0.055, 0.0, -1.0, 10.5]),
+    "controller.kind": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
     "controller.n_groups": st.sampled_from([2, 0, 3, 10**9, 25]),
     "controller.hidden": st.sampled_from([3, 9, 0, 1001, 100_000_000]),
     "optimiser.popsize": st.sampled_from([2, 3, 1, 0, 10**11, 100_000_000_000]),
@@ -235,7 +245,7 @@ def configs(draw) -> bytes:
         *section, name = key.split(".")
         (config[section[0]] if section else config)[name] = value
     if draw(st.integers(0, 5)) == 0:
-        where = draw(st.sampled_from([None, "task", "controller", "optimiser"]))
+        where = draw(st.sampled_from([None, "task", "robot", "controller", "optimiser"]))
         (config[where] if where else config)[draw(st.sampled_from(["bogus", "populationsize", "Seed"]))] = 1
     if draw(st.integers(0, 8)) == 0:
         config[draw(st.sampled_from(["task", "optimiser"]))] = draw(wrong_type)  # a section that is no table
