@@ -44,15 +44,21 @@ def paper_run(generations: int, workdir: Path) -> dict:
     config = load_config("paper", {"runs": 1, "generations": generations})
     evaluator = LocalEvaluator()
     evaluator.evaluate = Timed(evaluator.evaluate)
-    kernel = Timed(batch.run_kernel)
-    batch.run_kernel, original = kernel, batch.run_kernel
+    original = batch.kernel_for
+    kernel = Timed(None)  # the time inside the kernel calls, whatever kind's kernel runs
+
+    def timed_kernel_for(kind):
+        kernel.fn = original(kind)
+        return kernel
+
+    batch.kernel_for = timed_kernel_for
     try:
         _warm_up()
         t0 = time.perf_counter()
         run_experiment(config, workdir / "paper", quiet=True, evaluator=evaluator)
         wall = time.perf_counter() - t0
     finally:
-        batch.run_kernel = original
+        batch.kernel_for = original
     episodes = generations * config.episodes_per_generation
     return {
         "generations": generations,

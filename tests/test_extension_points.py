@@ -317,3 +317,54 @@ def test_mlp_with_flocking_evolves_validates_and_is_named(capsys, tmp_path, monk
     code, out, err = run_cli(capsys, "report", "mine")
     assert code == 0, err
     assert "Controller kind `mlp`, fitness `flocking`" in (tmp_path / "mine/report.md").read_text()
+
+
+# ---- the kernel of each kind, and its cache -------------------------------------------------
+
+CACHE_PROBE = """
+import numpy as np, hetswarm as hs
+from hetswarm.sim.kernel import kernel_for
+for kind in hs.KINDS:
+    net = hs.draw_networks(kind, np.random.default_rng(1), 2)
+    hs.run_batch(hs.Task(n_robots=4, counts=(2, 2), duration=0.3, controller=kind), net, np.zeros(net.genome_length), [1])
+    print(kind, sum(kernel_for(net.spec).stats.cache_hits.values()))
+"""
+
+
+@pytest.mark.slow
+def test_every_packaged_kinds_kernel_is_loaded_from_the_cache_by_the_next_process(tmp_path):
+    """A fresh process loads each kind's compiled kernel instead of compiling it again (≈ 8 s each)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", CACHE_PROBE], capture_output=True, text=True, env=env, timeout=300)
+            for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[-1].stderr
+    first, second = (dict(line.split() for line in r.stdout.splitlines()) for r in runs)
+    assert set(second) == set(KINDS) and all(first[k] == "0" for k in KINDS) and all(second[k] == "1" for k in KINDS)
+
+
+def test_the_kernel_cache_is_stamped_with_every_source_compiled_into_it(tmp_path, monkeypatch):
+    """numba stamps a cache with one source file; the kernel's stamp covers the kinds' act steps too,
+    so an edited controller module recompiles the kernel instead of running the old network."""
+    from hetswarm.sim import kernel
+
+    names = {p.name for p in kernel._SOURCES}
+    assert {"kernel.py", "sensors.py", "reservoir.py", "mlp.py", "base.py", "__init__.py"} <= names
+    files = [tmp_path / "a.py", tmp_path / "b.py"]
+    for f in files:
+        f.write_text("x = 1\n")
+    monkeypatch.setattr(kernel, "_SOURCES", tuple(files))
+    before = kernel._sources_stamp()
+    files[1].write_text("x = 2\n")
+    assert kernel._sources_stamp() != before
+
+
+def test_a_kind_outside_the_package_runs_an_uncached_kernel(linear_kind):
+    """Its source is not in the stamp, so its kernel is compiled per process, never cached."""
+    from hetswarm.sim.kernel import kernel_for
+
+    assert type(kernel_for(linear_kind)._cache).__name__ == "NullCache"
+    assert type(kernel_for(KINDS["reservoir"])._cache).__name__ == "_KernelCache"

@@ -45,7 +45,7 @@ def test_kernel_and_reference_agree_for_200_control_periods(counts):
 def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     """§3: positions after 200 control periods within 1e-9 (float64 end state, not the float32 trace)."""
     from hetswarm.model.reference import run_episode
-    from hetswarm.sim.kernel import Means, State, Switching, Trace, World, robot_vector, run_kernel
+    from hetswarm.sim.kernel import Means, State, Switching, Trace, World, kernel_for, robot_vector
 
     task = hs.Task(duration=20.0)
     res = hs.draw_reservoirs(generator(2), 2)
@@ -62,9 +62,9 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
                      np.zeros((0, 0, 20)), np.zeros((0, 0, 3)), np.zeros((0, 0, 3)))
     world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)))
-    act, ctrl = res.spec.act, res.kernel_arrays(res.weights(genome)[None].copy())
+    kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(res.weights(genome)[None].copy())
     for t0, t1 in ((0, 77), (77, task.n_steps)):
-        run_kernel(act, ctrl, world, st, off, no_trace, out, t0, t1)
+        kernel(ctrl, world, st, off, no_trace, out, t0, t1)
     assert np.abs(np.column_stack([st_x[0], st_y[0]]) - end_ref[0]).max() < 1e-9
     assert np.abs(np.angle(np.exp(1j * (st_h[0] - end_ref[1])))).max() < 1e-9
 

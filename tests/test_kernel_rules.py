@@ -21,7 +21,7 @@ from hetswarm.model.sensors import quadrant
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import simulate_states
 from hetswarm.sim.kernel import (Means, State, Switching, Trace, World, _light, _move, _quadrant, robot_vector,
-                                 run_kernel, sense as kernel_sense)
+                                 kernel_for, sense as kernel_sense)
 
 from conftest import random_genomes
 
@@ -300,9 +300,9 @@ def _kernel_state(task, res, genomes, pos0, head0, chunks):
                      np.zeros((0, 0, k + 1)), np.zeros((0, 0, k + 1)))
     world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((e, 0, n)))
-    act, ctrl = res.spec.act, res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
+    kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
     for t0, t1 in chunks:
-        run_kernel(act, ctrl, world, st, off, no_trace, out, t0, t1)
+        kernel(ctrl, world, st, off, no_trace, out, t0, t1)
     # the §6 means as the reference reports them: light / 255 (the light fitness), order as is
     metrics = [out.light / G_MAX, out.group_light / G_MAX, out.order, out.group_order]
     return np.stack([st.x, st.y], axis=2), st.h, metrics

@@ -17,7 +17,7 @@ from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
-from hetswarm.sim.kernel import Means, State, Switching, Trace, World, robot_vector, run_kernel
+from hetswarm.sim.kernel import Means, State, Switching, Trace, World, kernel_for, robot_vector
 
 ENGINES = ("kernel", "reference")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
@@ -205,10 +205,10 @@ def simulate_states(
         np.zeros((e, k, 2)),
         np.zeros((e, k), dtype=np.int64),
     )
-    act, ctrl = networks.spec.act, networks.kernel_arrays(weights)
+    ctrl, kernel = networks.kernel_arrays(weights), kernel_for(networks.spec)
     chunk = chunk_steps(e, n, steps)
     for t0 in range(0, steps, chunk):
-        run_kernel(act, ctrl, world, st, sw, tr, out, t0, min(t0 + chunk, steps))
+        kernel(ctrl, world, st, sw, tr, out, t0, min(t0 + chunk, steps))
         interrupt.check()  # a signal stops the batch here, within one chunk (docs/reliability.md)
     result = BatchResult.of(task, EpisodeMeans(out.light, out.order, out.group_light, out.group_order))
     if trace:

@@ -7,7 +7,7 @@ floating-point expression mirrors `hetswarm.model` so that trajectories agree to
 The kernel's arguments are records (named tuples of arrays), one per concern, so that a new
 controller, fitness or trace array changes one record, not every signature:
 
-- `act`, `ctrl`: the controller kind's numba step and the arrays it reads (`ControllerKind`);
+- `ctrl`: the arrays the controller kind's numba step reads (`ControllerKind`; one kernel per kind);
 - `World`: the arena's light grid and cell, the robot constants, T and the controller's scratch size;
 - `State`: what an episode carries between chunks (positions, headings, networks, running sums);
 - `Switching`: the adaptive controller of §8.4 (period 0: off);
@@ -17,12 +17,18 @@ controller, fitness or trace array changes one record, not every signature:
 
 from __future__ import annotations
 
+import hashlib
 import math
+import re
+import types
 from collections import namedtuple
+from pathlib import Path
 
 import numpy as np
 from numba import njit, prange
+from numba.core import caching
 
+from hetswarm.model import controllers, sensors
 from hetswarm.model.sensors import N_INPUTS
 
 # indices into the robot-parameter vector built by `robot_vector`
@@ -221,8 +227,7 @@ def _record(e, frame, x, y, h, network, light, tr):
         tr.light[e, frame, i] = light[i]
 
 
-@njit(cache=True)
-def _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1):
+def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     """Control periods t0 … t1 − 1 of episode e, from and back into its state `st`.
 
     The state after a chunk is exactly the state the one-call loop would hold at t1: positions,
@@ -277,7 +282,7 @@ def _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1):
                     if light[i] <= sw.thresholds[b]:
                         band += 1
                 network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
-        act(ctrl, e, inputs, network, outputs, work)
+        _ACT(ctrl, e, inputs, network, outputs, work)
         _wheels(outputs, p, u, omega)
         for sub in range(substeps):
             _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sub == 0)
@@ -325,20 +330,81 @@ def _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1):
             out.group_order[e, g] = st.g_acc[e, g, 1] / steps if steps > 0 else np.nan
 
 
-@njit(cache=True, parallel=True)
-def run_kernel(act, ctrl, world, st, sw, tr, out, t0, t1):
+# each kind's copies of `_episode` and `_run_kernel` read their own `_ACT` (the kind's act step) and
+# `_EPISODE` (the kind's `_episode`): see `kernel_for`
+_ACT = _EPISODE = None
+
+
+def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     """Advance E episodes from control period t0 to t1 (≤ T); the §6 means land in `out` at t1 = T.
 
-    `act(ctrl, e, inputs, network, outputs, work)` is the controller kind's step (`ControllerKind`).
-    State `st` (a `State`), updated in place: x, y, h (E, N) positions and headings, network (E, N)
-    the network each robot expresses, acc (E, 2) running sums of l_t and Φ_t, g_acc (E, K, 2) and
-    g_steps (E, K) the per-group sums and their step counts. Start from the spawn, network = each
-    robot's group (§5), zeros. `sw.period` > 0 switches on the adaptive controller with
-    `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …) and tr.lt,
-    tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
+    `_ACT(ctrl, e, inputs, network, outputs, work)` is the controller kind's step (`ControllerKind`),
+    `ctrl` the arrays it reads. State `st` (a `State`), updated in place: x, y, h (E, N) positions
+    and headings, network (E, N) the network each robot expresses, acc (E, 2) running sums of l_t
+    and Φ_t, g_acc (E, K, 2) and g_steps (E, K) the per-group sums and their step counts. Start from
+    the spawn, network = each robot's group (§5), zeros. `sw.period` > 0 switches on the adaptive
+    controller with `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
+    and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
     for e in prange(st.x.shape[0]):
-        _episode(e, act, ctrl, world, st, sw, tr, out, t0, t1)
+        _EPISODE(e, ctrl, world, st, sw, tr, out, t0, t1)
+
+
+# ---- one compiled kernel per controller kind, and its cache --------------------------------------
+# Each kind gets its own copies of `_episode` and `_run_kernel`, which call the kind's act step as a
+# global: numba then compiles the step into the kernel (no call through a pointer), and the cache is
+# keyed by plain array types, not by a function object (a function passed as an argument never
+# matches across processes, and passing one on as a value makes numba refuse to cache). numba stamps a cached function with its own source file only, so an edited
+# reservoir.py would leave the old network in a kernel loaded from the cache: the kernel's cache is
+# stamped with every source compiled into it (this file, the controller kinds, the sensors). A kind
+# defined outside the package (a script, a test) is compiled once per process, never cached, since
+# its source is not among them.
+_SOURCES = (Path(__file__), Path(sensors.__file__), *sorted(Path(controllers.__file__).parent.glob("*.py")))
+
+
+def _sources_stamp() -> str:
+    digest = hashlib.sha256()
+    for path in _SOURCES:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _stamped(locator: type) -> type:
+    return type(f"Stamped{locator.__name__}", (locator,), {"get_source_stamp": lambda self: _sources_stamp()})
+
+
+class _KernelCacheImpl(caching.CompileResultCacheImpl):
+    _locator_classes = [_stamped(c) for c in caching.CompileResultCacheImpl._locator_classes]
+
+
+class _KernelCache(caching.FunctionCache):
+    _impl_class = _KernelCacheImpl
+
+
+_kernels: dict[str, tuple] = {}
+
+
+def _copy(function, name: str, **names):
+    """`function` under another name, reading `names` as globals (its own copy of the module's)."""
+    copy = types.FunctionType(function.__code__, {**globals(), **names}, name)
+    copy.__qualname__, copy.__doc__ = name, function.__doc__
+    return copy
+
+
+def kernel_for(kind):
+    """The compiled kernel of a controller kind: `kernel(ctrl, world, st, sw, tr, out, t0, t1)`."""
+    known = _kernels.get(kind.name)
+    if known is not None and known[0] is kind.act:
+        return known[1]
+    cached = (getattr(getattr(kind.act, "py_func", None), "__module__", None) or "").startswith("hetswarm.")
+    suffix = re.sub(r"\W", "_", kind.name)
+    episode = njit(_copy(_episode, f"_episode_{suffix}", _ACT=kind.act))  # compiled into the kernel
+    copy = _copy(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode)
+    kernel = njit(parallel=True, cache=cached)(copy)
+    if cached:
+        kernel._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above
+    _kernels[kind.name] = (kind.act, kernel)
+    return kernel
 
 
 @njit(cache=True)
