@@ -29,12 +29,14 @@ def generations_done(out: Path, run: int) -> int:
 
 
 @pytest.mark.slow
-def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path):
+@pytest.mark.parametrize("kind, fitness", [("reservoir", "light"), ("mlp", "flocking")])
+def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fitness):
     """§7: kill -9 while a generation is being evaluated; running the same command again ends
-    with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit."""
+    with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit —
+    for the paper's controller and fitness, and for another kind and fitness (issue 9)."""
     # a generation of 16 episodes × 3000 steps takes ~0.2 s here: the kill lands inside one
     config = load_config("smoke", {"name": "killed", "runs": 2, "popsize": 8, "reps": 2, "generations": 4,
-                                   "duration": 300.0, "seed": 11})
+                                   "duration": 300.0, "seed": 11, "controller.kind": kind, "task.fitness": fitness})
     path = tmp_path / "killed.toml"
     path.write_text(config.to_toml())
     reference = tmp_path / "reference"

@@ -106,6 +106,11 @@ def _linear_act(arrays, e, inputs, network, out, work):
             out[i, o] = math.tanh(s)
 
 
+@njit(cache=False)
+def _linear_work(hidden):
+    return np.empty(1)
+
+
 def _linear_forward(fixed, weights, hidden, inputs, network):
     w = weights.reshape(len(weights), 2, 9)
     return np.tanh(np.einsum("nij,nj->ni", w[network], inputs))
@@ -115,7 +120,7 @@ LINEAR = ControllerKind(
     name="linear-test", summary="tanh(W · s), 18 genes per group (a plugin written in a test)",
     genes=lambda hidden: 18, fixed=lambda k, hidden: {}, draw=lambda rng, k, hidden: {},
     forward=_linear_forward, kernel_arrays=lambda fixed, weights, hidden: (weights.reshape(*weights.shape[:2], 2, 9),),
-    act=_linear_act, work=lambda hidden: 1,
+    act=_linear_act, work=_linear_work,
 )
 
 
@@ -368,3 +373,41 @@ def test_a_kind_outside_the_package_runs_an_uncached_kernel(linear_kind):
 
     assert type(kernel_for(linear_kind)._cache).__name__ == "NullCache"
     assert type(kernel_for(KINDS["reservoir"])._cache).__name__ == "_KernelCache"
+
+
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_the_dask_unit_of_work_gives_the_local_numbers_for_every_kind_fitness_and_robot(kind):
+    """§9: Dask workers get the task and the networks as plain values (`to_dict`); the numbers are
+    those of the local evaluator, bit for bit, with another fitness and robot constants too."""
+    from hetswarm.evolve.evaluate import LocalEvaluator, episode_fitness, episode_keys
+
+    task = SHORT.replace(controller=kind, fitness="flocking", robot=hs.RobotParams(wheel_max=0.1, substeps=3))
+    networks = draw_networks(kind, generator(6), 2, 4)
+    genomes = _genomes(networks, 6)
+    keys = episode_keys(0, 1, 3, 2)
+    local = LocalEvaluator().evaluate(task, networks, genomes, 9, keys, "test")
+    shipped = episode_fitness(task.to_dict(), networks.to_dict(), genomes, 9, keys)
+    assert local.tobytes() == shipped.tobytes()
+
+
+def test_a_runs_networks_cannot_be_changed_after_they_are_drawn():
+    """§5: the fixed arrays are drawn once per run; neither the mapping nor the arrays can be changed."""
+    networks = hs.draw_reservoirs(generator(1), 2)
+    with pytest.raises(TypeError):
+        networks.fixed["w1"] = np.zeros((2, 9, 9))
+    with pytest.raises(ValueError, match="read-only"):
+        networks.fixed["w1"][0, 0, 0] = 1.0
+    mine = np.zeros((1, 9, 9))
+    hs.Reservoirs(mine, np.zeros((1, 9, 9)))
+    mine[0, 0, 0] = 1.0  # the caller's array stays the caller's
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: hs.draw_reservoirs(generator(1), 2).weights(np.zeros((2, 18))), "flat list of numbers"),
+    (lambda: hs.RobotParams(control_dt=1e-6), "control_dt must be ≥ 0.001"),
+    (lambda: SavedController(np.zeros(36), hs.draw_reservoirs(generator(1), 2), task={"arena": "circle"}),
+     "needs Networks and a Task"),
+])
+def test_misuses_of_the_api_are_one_clear_error(make, message):
+    with pytest.raises(hs.UserError, match=message):
+        make()

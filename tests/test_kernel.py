@@ -60,7 +60,7 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     out = Means(np.empty(1), np.empty(1), np.empty((1, 2)), np.empty((1, 2)))
     no_trace = Trace(0, np.zeros((0, 0, 20, 2)), np.zeros((0, 0, 20)), np.zeros((0, 0, 20), np.int8),
                      np.zeros((0, 0, 20)), np.zeros((0, 0, 3)), np.zeros((0, 0, 3)))
-    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
+    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(res.weights(genome)[None].copy())
     for t0, t1 in ((0, 77), (77, task.n_steps)):

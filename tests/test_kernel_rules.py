@@ -298,7 +298,7 @@ def _kernel_state(task, res, genomes, pos0, head0, chunks):
     out = Means(np.full(e, -1.0), np.full(e, -1.0), np.full((e, k), -1.0), np.full((e, k), -1.0))
     no_trace = Trace(0, np.zeros((0, 0, n, 2)), np.zeros((0, 0, n)), np.zeros((0, 0, n), np.int8), np.zeros((0, 0, n)),
                      np.zeros((0, 0, k + 1)), np.zeros((0, 0, k + 1)))
-    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.spec.work(res.hidden))
+    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((e, 0, n)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
     for t0, t1 in chunks:

@@ -69,6 +69,8 @@ class SavedController:
     task: Task = field(default_factory=Task)
 
     def __post_init__(self):
+        if not isinstance(self.networks, Networks) or not isinstance(self.task, Task):
+            raise UserError("a SavedController needs Networks and a Task (Task.from_dict reads a task's dict form)")
         self.networks.weights(self.genome)  # wrong length or NaN → UserError
         if self.task.controller != self.networks.kind:
             raise UserError(

@@ -36,6 +36,8 @@ class RobotParams:
                 raise UserError(f"robot parameter {name} must be > 0, got {getattr(self, name)!r}")
         if self.substeps < 1 or int(self.substeps) != self.substeps:
             raise UserError(f"robot parameter substeps must be a positive integer, got {self.substeps!r}")
+        if self.control_dt < MIN_CONTROL_DT:  # shorter periods make days of episodes out of seconds
+            raise UserError(f"robot parameter control_dt must be ≥ {MIN_CONTROL_DT:g} s, got {self.control_dt!r}")
         for name, high in ROBOT_LIMITS.items():  # settable from TOML ([robot]): bounded like every input
             if abs(getattr(self, name)) > high:
                 raise UserError(f"robot parameter {name} must be within ±{high:g}, got {getattr(self, name)!r}")
@@ -50,6 +52,7 @@ class RobotParams:
         return 2.0 * self.radius
 
 
+MIN_CONTROL_DT = 1e-3  # s: 1 kHz; with the one-day duration limit, at most 8.64e7 control periods
 # |value| bounds of the settable constants: far past any robot, short of overflow or a hung kernel
 ROBOT_LIMITS = {
     "radius": 10.0,

@@ -193,7 +193,7 @@ def simulate_states(
         float(task.field.cell),
         robot_vector(task.robot),
         steps,
-        networks.spec.work(networks.hidden),
+        networks.hidden,
     )
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
     st = State(

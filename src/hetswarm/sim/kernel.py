@@ -8,7 +8,7 @@ The kernel's arguments are records (named tuples of arrays), one per concern, so
 controller, fitness or trace array changes one record, not every signature:
 
 - `ctrl`: the arrays the controller kind's numba step reads (`ControllerKind`; one kernel per kind);
-- `World`: the arena's light grid and cell, the robot constants, T and the controller's scratch size;
+- `World`: the arena's light grid and cell, the robot constants, T and the networks' hidden units;
 - `State`: what an episode carries between chunks (positions, headings, networks, running sums);
 - `Switching`: the adaptive controller of §8.4 (period 0: off);
 - `Trace`: the frames and per-period metrics of §6 (every 0: off);
@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+import threading
 import types
 from collections import namedtuple
 from pathlib import Path
@@ -34,7 +35,7 @@ from hetswarm.model.sensors import N_INPUTS
 # indices into the robot-parameter vector built by `robot_vector`
 RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
 
-World = namedtuple("World", "grid cell robot n_steps work")
+World = namedtuple("World", "grid cell robot n_steps hidden")
 State = namedtuple("State", "x y h network acc g_acc g_steps")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
@@ -247,7 +248,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     network = st.network[e]
     inputs = np.empty((n, N_INPUTS))
     outputs = np.empty((n, 2))
-    work = np.empty(world.work)
+    work = _WORK(world.hidden)  # the kind's scratch, once per episode
     light = np.empty(n)
     phi = np.empty(n)
     cos_h = np.empty(n)
@@ -330,9 +331,9 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
             out.group_order[e, g] = st.g_acc[e, g, 1] / steps if steps > 0 else np.nan
 
 
-# each kind's copies of `_episode` and `_run_kernel` read their own `_ACT` (the kind's act step) and
-# `_EPISODE` (the kind's `_episode`): see `kernel_for`
-_ACT = _EPISODE = None
+# each kind's copies of `_episode` and `_run_kernel` read their own `_ACT` and `_WORK` (the kind's
+# act step and scratch) and `_EPISODE` (the kind's `_episode`): see `kernel_for`
+_ACT = _WORK = _EPISODE = None
 
 
 def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
@@ -354,11 +355,12 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
 # Each kind gets its own copies of `_episode` and `_run_kernel`, which call the kind's act step as a
 # global: numba then compiles the step into the kernel (no call through a pointer), and the cache is
 # keyed by plain array types, not by a function object (a function passed as an argument never
-# matches across processes, and passing one on as a value makes numba refuse to cache). numba stamps a cached function with its own source file only, so an edited
-# reservoir.py would leave the old network in a kernel loaded from the cache: the kernel's cache is
-# stamped with every source compiled into it (this file, the controller kinds, the sensors). A kind
-# defined outside the package (a script, a test) is compiled once per process, never cached, since
-# its source is not among them.
+# matches across processes, and passing one on as a value makes numba refuse to cache). numba
+# stamps a cached function with its own source file only, so an edited reservoir.py would leave
+# the old network in a kernel loaded from the cache: the kernel's cache is stamped with every source
+# compiled into it (this file, the controller kinds, the sensors). A kind defined outside the
+# package (a script, a test) is compiled once per process, never cached, since its source is not
+# among them.
 _SOURCES = (Path(__file__), Path(sensors.__file__), *sorted(Path(controllers.__file__).parent.glob("*.py")))
 
 
@@ -381,7 +383,8 @@ class _KernelCache(caching.FunctionCache):
     _impl_class = _KernelCacheImpl
 
 
-_kernels: dict[str, tuple] = {}
+_kernels: dict[str, tuple] = {}  # kind name → (its act step, its kernel)
+_kernels_lock = threading.Lock()  # concurrent runs ask for the same kernel
 
 
 def _copy(function, name: str, **names):
@@ -393,17 +396,21 @@ def _copy(function, name: str, **names):
 
 def kernel_for(kind):
     """The compiled kernel of a controller kind: `kernel(ctrl, world, st, sw, tr, out, t0, t1)`."""
-    known = _kernels.get(kind.name)
-    if known is not None and known[0] is kind.act:
+    with _kernels_lock:
+        known = _kernels.get(kind.name)
+        if known is None or known[0] is not kind.act:
+            known = _kernels[kind.name] = (kind.act, _new_kernel(kind))
         return known[1]
+
+
+def _new_kernel(kind):
     cached = (getattr(getattr(kind.act, "py_func", None), "__module__", None) or "").startswith("hetswarm.")
     suffix = re.sub(r"\W", "_", kind.name)
-    episode = njit(_copy(_episode, f"_episode_{suffix}", _ACT=kind.act))  # compiled into the kernel
+    episode = njit(_copy(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work))  # compiled into the kernel
     copy = _copy(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode)
     kernel = njit(parallel=True, cache=cached)(copy)
     if cached:
         kernel._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above
-    _kernels[kind.name] = (kind.act, kernel)
     return kernel
 
 

@@ -8,6 +8,7 @@ registers it by name, here and only here. `[controller] kind = "mlp"` in an expe
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
@@ -76,8 +77,10 @@ class Networks:
                 raise UserError(f"{self.kind} array {name} must have shape {shape}, got {value.shape}")
             if not np.all(np.isfinite(value)):
                 raise UserError(f"{self.kind} array {name} contains NaN or infinite values")
+            value = value.copy() if value is self.fixed[name] else value
+            value.setflags(write=False)  # a run's networks never change after they are drawn (§5)
             arrays[name] = value
-        object.__setattr__(self, "fixed", arrays)
+        object.__setattr__(self, "fixed", MappingProxyType(arrays))
 
     @property
     def spec(self) -> ControllerKind:
@@ -95,7 +98,11 @@ class Networks:
     def weights(self, genome) -> np.ndarray:
         """The genome as (K, genes): group k's block is x[genes·k : genes·(k+1)] (§5)."""
         genome = np.asarray(genome, dtype=np.float64)
-        if genome.ndim != 1 or genome.size != self.genome_length:
+        if genome.ndim != 1:
+            raise UserError(
+                f"a genome must be a flat list of {self.genome_length} numbers, got an array of shape {genome.shape}"
+            )
+        if genome.size != self.genome_length:
             raise UserError(
                 f"genome has {genome.size} numbers; these {self.kind} networks ({self.n_groups} groups × "
                 f"{self.genes_per_group}) need {self.genome_length}"

@@ -31,8 +31,9 @@ class ControllerKind:
     - `forward(fixed, weights, hidden, inputs, network)`: the NumPy reference: weights (K, genes),
       inputs (N, 9), network (N,) the network each robot expresses → outputs (N, 2) in [−1, 1].
     - `kernel_arrays(fixed, weights, hidden)`: weights (E, K, genes) → the tuple of arrays `act` reads.
-    - `act(arrays, e, inputs, network, out, work)`: numba step of episode e, writing out (N, 2);
-      `work` is a scratch vector of `work(hidden)` floats the kernel allocates once per episode.
+    - `act(arrays, e, inputs, network, out, work)`: numba step of episode e, writing out (N, 2).
+    - `work(hidden)`: a numba function giving `act`'s scratch (e.g. a tuple of arrays); the kernel
+      calls it once per episode, so `act` allocates nothing per control period.
     """
 
     name: str
@@ -43,4 +44,4 @@ class ControllerKind:
     forward: Callable[[dict, np.ndarray, int, np.ndarray, np.ndarray], np.ndarray]
     kernel_arrays: Callable[[dict, np.ndarray, int], tuple]
     act: Any  # a numba dispatcher
-    work: Callable[[int], int]
+    work: Any  # a numba dispatcher

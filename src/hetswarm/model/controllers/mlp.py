@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
-from hetswarm.model.controllers.reservoir import layers_step, two_layers
+from hetswarm.model.controllers.reservoir import layers, two_layers, work
 
 
 def genes(hidden: int) -> int:
@@ -44,28 +44,21 @@ def forward(
 
 
 def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
-    """(W_1ᵀ (E, K, 9, H), W_2ᵀ (E, K, H, H), W_out (E, K, 2, H)) of every episode's genome."""
-    w1, w2, w_out = split(weights, hidden)
+    """(W_1ᵀ (E·K, 9, H), W_2ᵀ (E·K, H, H), W_out (E·K, 2, H)): episode e's group k is row e·K + k."""
+    w1, w2, w_out = split(weights.reshape(weights.shape[0] * weights.shape[1], -1), hidden)
     return (
-        np.ascontiguousarray(w1.transpose(0, 1, 3, 2)),
-        np.ascontiguousarray(w2.transpose(0, 1, 3, 2)),
+        np.ascontiguousarray(w1.transpose(0, 2, 1)),
+        np.ascontiguousarray(w2.transpose(0, 2, 1)),
         np.ascontiguousarray(w_out),
+        weights.shape[1],
     )
 
 
 @njit(cache=True)
 def act(arrays, e, inputs, network, out, work):
-    w1t, w2t, w_out = arrays
-    n_hidden = w1t.shape[3]
-    hid1 = work[:n_hidden]
-    hid2 = work[n_hidden:]
-    for i in range(inputs.shape[0]):
-        k = network[i]
-        layers_step(w1t[e, k], w2t[e, k], w_out[e, k], inputs, i, out, hid1, hid2)
-
-
-def work(hidden: int) -> int:
-    return 2 * hidden
+    w1t, w2t, w_out, n_groups = arrays
+    hid1, hid2 = work
+    layers(w1t, w2t, w_out, e, n_groups, True, inputs, network, out, hid1, hid2)
 
 
 KIND = ControllerKind(

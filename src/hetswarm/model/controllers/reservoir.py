@@ -48,55 +48,59 @@ def forward(
 
 
 def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
-    """(W_1ᵀ (K, 9, H), W_2ᵀ (K, H, H), W_out (E, K, 2, H)); transposed so `act` runs over contiguous units."""
+    """(W_1ᵀ (K, 9, H), W_2ᵀ (K, H, H), W_out (E·K, 2, H)): transposed so `act` runs over contiguous
+    units; W_out of episode e and group k is row e·K + k."""
     w1t = np.ascontiguousarray(fixed_arrays["w1"].transpose(0, 2, 1))
     w2t = np.ascontiguousarray(fixed_arrays["w2"].transpose(0, 2, 1))
-    w_out = np.ascontiguousarray(weights.reshape(weights.shape[0], weights.shape[1], N_OUTPUTS, hidden))
+    w_out = np.ascontiguousarray(weights.reshape(weights.shape[0] * weights.shape[1], N_OUTPUTS, hidden))
     return w1t, w2t, w_out
 
 
-@njit(cache=True, inline="always")
-def layers_step(w1t, w2t, w_out, inputs, i, out, hid1, hid2):
-    """Robot i's two ReLU layers and tanh outputs; w1t (9, H), w2t (H, H), w_out (2, H) of its network.
+@njit(cache=True)
+def layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2):
+    """Every robot's two ReLU layers and tanh outputs, into out (N, 2).
 
+    Robot i of group k reads W_1ᵀ, W_2ᵀ row k (row e·K + k if `per_episode`) and W_out row e·K + k.
     Looping over inputs outside and hidden units inside keeps every unit's sum in the
     reference's order (bit for bit) while the inner loop runs over contiguous units (SIMD).
     """
-    n_hidden = w1t.shape[1]
-    for a in range(n_hidden):
-        hid1[a] = 0.0
-        hid2[a] = 0.0
-    for b in range(w1t.shape[0]):
-        s = inputs[i, b]
+    n_in = w1t.shape[1]
+    n_hidden = w1t.shape[2]
+    for i in range(inputs.shape[0]):
+        k = network[i]
+        jo = e * n_groups + k
+        j = jo if per_episode else k
         for a in range(n_hidden):
-            hid1[a] += w1t[b, a] * s
-    for b in range(n_hidden):
-        s = hid1[b] if hid1[b] > 0.0 else 0.0  # ReLU
+            hid1[a] = 0.0
+            hid2[a] = 0.0
+        for b in range(n_in):
+            s = inputs[i, b]
+            for a in range(n_hidden):
+                hid1[a] += w1t[j, b, a] * s
+        for b in range(n_hidden):
+            s = hid1[b] if hid1[b] > 0.0 else 0.0  # ReLU
+            for a in range(n_hidden):
+                hid2[a] += w2t[j, b, a] * s
+        v = 0.0
+        w = 0.0
         for a in range(n_hidden):
-            hid2[a] += w2t[b, a] * s
-    v = 0.0
-    w = 0.0
-    for a in range(n_hidden):
-        s = hid2[a] if hid2[a] > 0.0 else 0.0
-        v += w_out[0, a] * s
-        w += w_out[1, a] * s
-    out[i, 0] = math.tanh(v)
-    out[i, 1] = math.tanh(w)
+            s = hid2[a] if hid2[a] > 0.0 else 0.0
+            v += w_out[jo, 0, a] * s
+            w += w_out[jo, 1, a] * s
+        out[i, 0] = math.tanh(v)
+        out[i, 1] = math.tanh(w)
 
 
 @njit(cache=True)
 def act(arrays, e, inputs, network, out, work):
     w1t, w2t, w_out = arrays
-    n_hidden = w1t.shape[2]
-    hid1 = work[:n_hidden]
-    hid2 = work[n_hidden:]
-    for i in range(inputs.shape[0]):
-        k = network[i]
-        layers_step(w1t[k], w2t[k], w_out[e, k], inputs, i, out, hid1, hid2)
+    hid1, hid2 = work
+    layers(w1t, w2t, w_out, e, w1t.shape[0], False, inputs, network, out, hid1, hid2)
 
 
-def work(hidden: int) -> int:
-    return 2 * hidden
+@njit(cache=True)
+def work(hidden):
+    return np.empty(hidden), np.empty(hidden)
 
 
 KIND = ControllerKind(
