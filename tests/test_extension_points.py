@@ -403,7 +403,7 @@ def test_a_runs_networks_cannot_be_changed_after_they_are_drawn():
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda: hs.draw_reservoirs(generator(1), 2).weights(np.zeros((2, 18))), "flat list of numbers"),
+    (lambda: hs.draw_reservoirs(generator(1), 2).weights(np.zeros((2, 18))), "flat list of 36 numbers"),
     (lambda: hs.RobotParams(control_dt=1e-6), "control_dt must be ≥ 0.001"),
     (lambda: SavedController(np.zeros(36), hs.draw_reservoirs(generator(1), 2), task={"arena": "circle"}),
      "needs Networks and a Task"),
