@@ -87,8 +87,23 @@ junk_text = st.one_of(
     st.sampled_from(["", " ", "abc", "--", "-", "½", "1,5", "0x10", "1e", "none", "True", "\x00"]),
     st.text(alphabet=string.ascii_letters + string.punctuation.replace("-", "") + " ", max_size=8),
 )
-junk_number = st.sampled_from(["nan", "inf", "-inf", "NaN", "1e400", "-1e400", "1e20", "-1e20", "-0.5",
-                               "99999999999999999999999", "-99999999999999999999999", str(2**63), str(2**64)])
+junk_number = st.sampled_from(
+    [
+        "nan",
+        "inf",
+        "-inf",
+        "NaN",
+        "1e400",
+        "-1e400",
+        "1e20",
+        "-1e20",
+        "-0.5",
+        "99999999999999999999999",
+        "-99999999999999999999999",
+        str(2**63),
+        str(2**64),
+    ]
+)
 junk = st.one_of(junk_text, junk_number)
 
 
@@ -100,51 +115,72 @@ def ints(valid: st.SearchStrategy, low: int, high: int) -> st.SearchStrategy:
 
 def floats(valid: st.SearchStrategy, low: float, high: float) -> st.SearchStrategy:
     """A cheap valid float, or one outside [low, high] (NaN and inf too), or junk, as CLI text."""
-    outside = st.one_of(st.floats(max_value=low, exclude_max=True), st.floats(min_value=high, exclude_min=True),
-                        st.sampled_from([math.nan, math.inf, -math.inf]))
+    outside = st.one_of(
+        st.floats(max_value=low, exclude_max=True),
+        st.floats(min_value=high, exclude_min=True),
+        st.sampled_from([math.nan, math.inf, -math.inf]),
+    )
     return st.one_of(valid.map(repr), outside.map(repr), junk)
 
 
 def options(table: dict[str, st.SearchStrategy], min_size: int = 0) -> st.SearchStrategy:
     """Some of the flags in `table`, each with a generated value, as a flat argv list."""
     names = sorted(table)
-    return st.lists(st.sampled_from(names), unique=True, min_size=min_size).flatmap(
-        lambda chosen: st.tuples(*[table[n].map(lambda v, n=n: [n, v]) for n in chosen])
-    ).map(lambda pairs: [x for pair in pairs for x in pair])
+    return (
+        st.lists(st.sampled_from(names), unique=True, min_size=min_size)
+        .flatmap(lambda chosen: st.tuples(*[table[n].map(lambda v, n=n: [n, v]) for n in chosen]))
+        .map(lambda pairs: [x for pair in pairs for x in pair])
+    )
 
 
 # output paths: a fresh folder (made on write), a file used as a folder, /proc, a folder as the file
 def out_paths(name: str) -> st.SearchStrategy:
-    return st.sampled_from([f"{{work}}/{name}", f"{{work}}/new/deeper/{name}", f"{{work}}/file/{name}",
-                            f"/proc/version/{name}", f"/proc/no-such-dir/{name}", "{work}", "", name.rsplit(".")[0]])
+    return st.sampled_from(
+        [
+            f"{{work}}/{name}",
+            f"{{work}}/new/deeper/{name}",
+            f"{{work}}/file/{name}",
+            f"/proc/version/{name}",
+            f"/proc/no-such-dir/{name}",
+            "{work}",
+            "",
+            name.rsplit(".")[0],
+        ]
+    )
 
 
 # --- command lines --------------------------------------------------------------------------------
 
 SIMULATE = {
     "--robots": ints(st.integers(1, 8), 1, 10_000),
-    "--groups": st.one_of(st.lists(st.integers(-2, 10), min_size=1, max_size=4).map(lambda c: ",".join(map(str, c))),
-                          junk),
+    "--groups": st.one_of(
+        st.lists(st.integers(-2, 10), min_size=1, max_size=4).map(lambda c: ",".join(map(str, c))), junk
+    ),
     "--r-dist": floats(st.floats(0.0, 3.0), 0.0, 100.0),
     "--duration": floats(st.sampled_from([0.1, 0.5, 1.0]), 0.0, 86_400.0) | st.sampled_from(["0.123", "0.05"]),
     "--seed": ints(st.integers(0, 2**63 - 1), 0, 2**63 - 1),
     "--reps": ints(st.integers(1, 3), 1, 1_000_000),
     "--trace-every": ints(st.integers(1, 20), 1, 10**9),
     "--max-mb": floats(st.floats(1e-3, 1e3), 0.0, 1e9),
-    "--arena": st.one_of(st.sampled_from(["circle", "linear", "bimodal", "banana", "moon", "x.npy:3", ":3",
-                                          "x.npy:", "{work}/file:3"]), junk_text),
+    "--arena": st.one_of(
+        st.sampled_from(["circle", "linear", "bimodal", "banana", "moon", "x.npy:3", ":3", "x.npy:", "{work}/file:3"]),
+        junk_text,
+    ),
     "--trace": out_paths("t.npz") | st.just("{work}/t.txt"),
     "--controller": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
     "--fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
     "--hidden": ints(st.integers(1, 12), 1, 1_000),
 }
 BENCH_BAD = {  # only bad values: a valid bench runs for minutes
-    "--repeats": st.one_of(st.integers(max_value=0).map(str), st.integers(min_value=1001).map(str), junk_text,
-                           junk_number),
-    "--reference-steps": st.one_of(st.integers(max_value=0).map(str), st.integers(min_value=6001).map(str),
-                                   junk_text, junk_number),
-    "--threads": st.one_of(st.integers(max_value=0).map(str), st.integers(min_value=1025).map(str), junk_text,
-                           junk_number),
+    "--repeats": st.one_of(
+        st.integers(max_value=0).map(str), st.integers(min_value=1001).map(str), junk_text, junk_number
+    ),
+    "--reference-steps": st.one_of(
+        st.integers(max_value=0).map(str), st.integers(min_value=6001).map(str), junk_text, junk_number
+    ),
+    "--threads": st.one_of(
+        st.integers(max_value=0).map(str), st.integers(min_value=1025).map(str), junk_text, junk_number
+    ),
 }
 VIEW = {
     "--episode": ints(st.just(0), 0, 0),
@@ -177,7 +213,9 @@ EVOLVE = {
 # --- TOML configs ---------------------------------------------------------------------------------
 
 CHEAP_CONFIG = {  # one generation of 2 candidates × 1 episode of 0.5 s with 4 robots
-    "name": "bad", "seed": 1, "runs": 1,
+    "name": "bad",
+    "seed": 1,
+    "runs": 1,
     "task": {"arena": "circle", "n_robots": 4, "counts": [2, 2], "r_dist": 1.0, "duration": 0.5},
     "robot": {"substeps": 2},
     "controller": {"kind": "reservoir", "n_groups": 2, "hidden": 9},
@@ -185,8 +223,12 @@ CHEAP_CONFIG = {  # one generation of 2 candidates × 1 episode of 0.5 s with 4 
 }
 _huge = st.sampled_from([10**12, 10**30, 2**63, -(2**63) - 1, 10**400, HUGE])
 _special = st.sampled_from([math.nan, math.inf, -math.inf, -1, 0, -0.0, 1e300, -1e300])
-wrong_type = st.one_of(st.text(max_size=6), st.booleans(), st.lists(st.integers(0, 3), max_size=3),
-                       st.dictionaries(st.sampled_from(["a", "b"]), st.integers(0, 3), max_size=2))
+wrong_type = st.one_of(
+    st.text(max_size=6),
+    st.booleans(),
+    st.lists(st.integers(0, 3), max_size=3),
+    st.dictionaries(st.sampled_from(["a", "b"]), st.integers(0, 3), max_size=2),
+)
 CONFIG_VALUES = {  # per key: cheap valid values, and values that are wrong for it
     "name": st.sampled_from(["ok", "", "a/b", "x" * 200, "-lead", "ü"]),
     "seed": st.one_of(st.integers(0, 10), st.integers(max_value=-1), st.floats(0.5, 2.0)),
@@ -240,8 +282,9 @@ def configs(draw) -> bytes:
     """A cheap valid config with some values replaced, unknown keys added, and the bytes damaged."""
     config = json.loads(json.dumps(CHEAP_CONFIG))
     for key in draw(st.lists(st.sampled_from(sorted(CONFIG_VALUES)), unique=True, max_size=4)):
-        value = draw(st.one_of(CONFIG_VALUES[key], wrong_type, _huge, _special) if draw(st.booleans())
-                     else CONFIG_VALUES[key])
+        value = draw(
+            st.one_of(CONFIG_VALUES[key], wrong_type, _huge, _special) if draw(st.booleans()) else CONFIG_VALUES[key]
+        )
         *section, name = key.split(".")
         (config[section[0]] if section else config)[name] = value
     if draw(st.integers(0, 5)) == 0:
@@ -267,6 +310,7 @@ def configs(draw) -> bytes:
 
 
 # --- corrupted files ------------------------------------------------------------------------------
+
 
 @st.composite
 def damaged_bytes(draw, data: bytes) -> bytes:
@@ -296,8 +340,24 @@ def damaged_arrays(draw, arrays: dict[str, np.ndarray], time_key: str | None = N
         a = np.asarray(out[name])
         if a.dtype.kind not in "biuf":  # a string array from an earlier step: keep damaging its shape
             a = np.zeros(a.shape)
-        kind = draw(st.sampled_from(["drop", "str", "complex", "bool", "int8", "shape", "empty", "scalar",
-                                     "nan", "inf", "huge", "backwards"]))
+        kind = draw(
+            st.sampled_from(
+                [
+                    "drop",
+                    "str",
+                    "complex",
+                    "bool",
+                    "int8",
+                    "shape",
+                    "empty",
+                    "scalar",
+                    "nan",
+                    "inf",
+                    "huge",
+                    "backwards",
+                ]
+            )
+        )
         if kind == "drop":
             del out[name]
             if not out:
@@ -327,8 +387,14 @@ def damaged_arrays(draw, arrays: dict[str, np.ndarray], time_key: str | None = N
 
 
 json_values = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=5),
-              st.sampled_from([10**400, -(10**400), HUGE])),
+    st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(),
+        st.floats(),
+        st.text(max_size=5),
+        st.sampled_from([10**400, -(10**400), HUGE]),
+    ),
     lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=5), inner, max_size=4),
     max_leaves=20,
 )

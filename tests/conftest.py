@@ -1,6 +1,5 @@
 """Shared fixtures: small tasks, seeded reservoirs and genomes."""
 
-import numpy as np
 import pytest
 from hypothesis import settings
 

@@ -1,7 +1,5 @@
 """Arenas: fields, grid lookup, sources and user fields (SPEC §1, §2)."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -83,8 +81,12 @@ def test_field_from_npy_and_png(tmp_path):
 
 @pytest.mark.parametrize(
     "values, message",
-    [(np.zeros(5), "2-D"), (np.array([[1.0, np.nan]]), "NaN"), (np.array([[0.0, 300.0]]), r"\[0, 255\]"),
-     (np.array([[-1.0, 3.0]]), r"\[0, 255\]")],
+    [
+        (np.zeros(5), "2-D"),
+        (np.array([[1.0, np.nan]]), "NaN"),
+        (np.array([[0.0, 300.0]]), r"\[0, 255\]"),
+        (np.array([[-1.0, 3.0]]), r"\[0, 255\]"),
+    ],
 )
 def test_bad_field_arrays_are_user_errors(tmp_path, values, message):
     np.save(tmp_path / "bad.npy", values)

@@ -24,9 +24,26 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import hetswarm as hs
-from bad_inputs import (BENCH_BAD, CHEAP_CONFIG, EVOLVE, SIMULATE, VIDEO, VIEW, Workdir, assert_clean_answer,
-                        configs, damaged_arrays, damaged_bytes, fill, json_bytes, json_values, leftovers, options,
-                        run_guarded, toml_text)
+from bad_inputs import (
+    BENCH_BAD,
+    CHEAP_CONFIG,
+    EVOLVE,
+    SIMULATE,
+    VIDEO,
+    VIEW,
+    Workdir,
+    assert_clean_answer,
+    configs,
+    damaged_arrays,
+    damaged_bytes,
+    fill,
+    json_bytes,
+    json_values,
+    leftovers,
+    options,
+    run_guarded,
+    toml_text,
+)
 from conftest import run_cli
 from hetswarm import limits
 from hetswarm.config import load_config
@@ -55,8 +72,13 @@ SCALES = [pytest.param(1, id="default"), pytest.param(10, id="slow", marks=pytes
 
 def fuzz(scale: int, examples: int):
     """hypothesis settings: `examples` × scale cases; the default run is derandomised (same cases each time)."""
-    return settings(max_examples=examples * scale, deadline=None, database=None, derandomize=scale == 1,
-                    suppress_health_check=list(HealthCheck))
+    return settings(
+        max_examples=examples * scale,
+        deadline=None,
+        database=None,
+        derandomize=scale == 1,
+        suppress_health_check=list(HealthCheck),
+    )
 
 
 def files_in(folder: Path) -> set[Path]:
@@ -91,6 +113,7 @@ def good(tmp_path_factory):
 
 
 # --- command lines --------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("scale", SCALES)
 def test_simulate_command_lines(scale, capsys, good):
@@ -196,6 +219,7 @@ def _cheap_or_invalid(path: Path) -> bool:
 
 # --- corrupted files ------------------------------------------------------------------------------
 
+
 def _npy_bytes(array) -> bytes:
     buf = io.BytesIO()
     np.save(buf, np.asarray(array), allow_pickle=False)
@@ -293,8 +317,21 @@ def test_field_files(scale, capsys):
         name, data, side = file
         with Workdir() as work:
             (work / name).write_bytes(data)
-            check(capsys, ["simulate", "--robots", "4", "--duration", "0.5", "--r-dist", "0.5",
-                           "--arena", f"{{work}}/{name}:{side}"], work)
+            check(
+                capsys,
+                [
+                    "simulate",
+                    "--robots",
+                    "4",
+                    "--duration",
+                    "0.5",
+                    "--r-dist",
+                    "0.5",
+                    "--arena",
+                    f"{{work}}/{name}:{side}",
+                ],
+                work,
+            )
 
     case()
 
@@ -311,8 +348,12 @@ def test_trace_files(scale, capsys, good):
         with Workdir() as work:
             (work / "t.npz").write_bytes(data)
             if which == 0:
-                check(capsys, ["video", "{work}/t.npz", "-o", "{work}/v.mp4", "--size", "64", "--speed", "20",
-                               "--no-progress"], work, seconds=30)
+                check(
+                    capsys,
+                    ["video", "{work}/t.npz", "-o", "{work}/v.mp4", "--size", "64", "--speed", "20", "--no-progress"],
+                    work,
+                    seconds=30,
+                )
             else:
                 check(capsys, ["view", "{work}/t.npz", "-o", "{work}/r.html"], work)
 
@@ -344,9 +385,21 @@ def test_controller_files(scale, good):
             back = SavedController.load(work / "c.json")
             assert back.networks.kind == "reservoir" and back.task == hs.Task.from_dict(valid["task"])
             assert np.array_equal(back.networks.fixed["w1"], np.array(valid["networks"]["fixed"]["w1"]))
-    keys = sorted(valid) + ["networks.kind", "networks.n_groups", "networks.hidden", "networks.fixed",
-                            "networks.fixed.w1", "networks.fixed.w2", "task.n_robots", "task.counts", "task.duration",
-                            "task.fitness", "task.controller", "task.robot", "task.robot.substeps"]
+    keys = sorted(valid) + [
+        "networks.kind",
+        "networks.n_groups",
+        "networks.hidden",
+        "networks.fixed",
+        "networks.fixed.w1",
+        "networks.fixed.w2",
+        "task.n_robots",
+        "task.counts",
+        "task.duration",
+        "task.fitness",
+        "task.controller",
+        "task.robot",
+        "task.robot.substeps",
+    ]
     old_keys = sorted(old) + ["reservoirs.w1", "reservoirs.w2", "task.n_robots", "task.counts", "task.duration"]
 
     @st.composite
@@ -362,8 +415,15 @@ def test_controller_files(scale, good):
         return json_bytes(data)
 
     @fuzz(scale, 40)
-    @given(st.one_of(replaced(valid, keys), replaced(old, old_keys), damaged_bytes(json_bytes(valid)),
-                     damaged_bytes(json_bytes(old)), json_values.map(json_bytes)))
+    @given(
+        st.one_of(
+            replaced(valid, keys),
+            replaced(old, old_keys),
+            damaged_bytes(json_bytes(valid)),
+            damaged_bytes(json_bytes(old)),
+            json_values.map(json_bytes),
+        )
+    )
     def case(data):
         with Workdir() as work:
             (work / "c.json").write_bytes(data)
@@ -376,13 +436,19 @@ def test_controller_files(scale, good):
 def test_regulator_files(scale):
     """The regulator file loader (validate --regulator FILE.toml) on generated and damaged TOML (§8.4)."""
     numbers = st.one_of(st.floats(-10, 300), st.sampled_from([math.nan, math.inf, 10**400, -1]), st.text(max_size=3))
-    tables = st.fixed_dictionaries({"thresholds": st.lists(numbers, max_size=4) | numbers,
-                                    "p_green": st.lists(st.one_of(st.floats(-0.5, 1.5), numbers), max_size=5),
-                                    "period": st.one_of(st.floats(0.0, 1e25), numbers)})
+    tables = st.fixed_dictionaries(
+        {
+            "thresholds": st.lists(numbers, max_size=4) | numbers,
+            "p_green": st.lists(st.one_of(st.floats(-0.5, 1.5), numbers), max_size=5),
+            "period": st.one_of(st.floats(0.0, 1e25), numbers),
+        }
+    )
     valid = toml_text({"thresholds": [229.0, 76.0], "p_green": [1.0, 0.75, 0.5], "period": 5.0}).encode()
 
     @fuzz(scale, 40)
-    @given(st.one_of(tables.map(lambda t: toml_text(t).encode()), damaged_bytes(valid), st.just(b"\xef\xbb\xbf" + valid)))
+    @given(
+        st.one_of(tables.map(lambda t: toml_text(t).encode()), damaged_bytes(valid), st.just(b"\xef\xbb\xbf" + valid))
+    )
     def case(data):
         with Workdir() as work:
             (work / "reg.toml").write_bytes(data)
@@ -393,16 +459,20 @@ def test_regulator_files(scale):
 
 # --- the cases the tester reported (issue 8), one by one -------------------------------------------
 
-@pytest.mark.parametrize("argv, needle", [
-    (["simulate", "--duration", "1e20"], "≤ 86,400"),
-    (["simulate", "--robots", "99999999999999999999"], "10,000"),
-    (["simulate", "--r-dist", "1e17"], "r_dist"),
-    (["simulate", "--reps", "1000000000000"], "--reps"),
-    (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "540 GB"),
-    (["simulate", "--seed", "99999999999999999999"], "--seed"),
-    (["bench", "--threads", "0"], "--threads"),
-    (["simulate", "--duration", "86400", "--trace", "/proc/version/t.npz"], "is a file"),
-])
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["simulate", "--duration", "1e20"], "≤ 86,400"),
+        (["simulate", "--robots", "99999999999999999999"], "10,000"),
+        (["simulate", "--r-dist", "1e17"], "r_dist"),
+        (["simulate", "--reps", "1000000000000"], "--reps"),
+        (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "540 GB"),
+        (["simulate", "--seed", "99999999999999999999"], "--seed"),
+        (["bench", "--threads", "0"], "--threads"),
+        (["simulate", "--duration", "86400", "--trace", "/proc/version/t.npz"], "is a file"),
+    ],
+)
 def test_reported_huge_numbers_are_one_line(capsys, argv, needle):
     """Issue 8: numbers past a limit (limits.py) are refused up front, naming the limit or the memory."""
     code, _, err = run_guarded(capsys, argv, 10)
@@ -469,8 +539,10 @@ def test_trace_time_running_backwards_is_refused(good, tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("name, value", [("positions", np.nan), ("positions", np.inf), ("field", np.nan),
-                                         ("headings", -np.inf), ("field", 300.0)])
+@pytest.mark.parametrize(
+    "name, value",
+    [("positions", np.nan), ("positions", np.inf), ("field", np.nan), ("headings", -np.inf), ("field", 300.0)],
+)
 def test_nan_or_out_of_range_trace_values_are_refused(good, tmp_path, name, value):
     """§1, §6: NaN/inf positions or headings, NaN fields, fields outside [0, 255] are not drawn."""
     from hetswarm.report.viewer import write_replay
@@ -487,8 +559,9 @@ def test_gif_past_ten_times_the_mp4_is_refused(good, tmp_path, capsys):
 
     assert gif_bytes(20, 240) < 10 * mp4_bytes(20, 240) and gif_bytes(2000, 720) > 10 * mp4_bytes(2000, 720)
     hs.save_trace(tmp_path / "t.npz", good["trace"])
-    code, _, err = run_cli(capsys, "video", str(tmp_path / "t.npz"), "-o", str(tmp_path / "v.gif"), "--speed", "0.01",
-                           "--no-progress")
+    code, _, err = run_cli(
+        capsys, "video", str(tmp_path / "t.npz"), "-o", str(tmp_path / "v.gif"), "--speed", "0.01", "--no-progress"
+    )
     assert code == 2 and ".mp4" in err and "10×" in err
     assert not (tmp_path / "v.gif").exists()
 

@@ -29,8 +29,17 @@ def test_simulate_takes_a_genome_file_and_saves_a_trace(capsys, tmp_path):
     (tmp_path / "g.json").write_text(json.dumps({"genome": genome.tolist()}))
     runs = []
     for name in ("g.npy", "g.json"):
-        code, out, err = run_cli(capsys, "simulate", "--duration", "2", "--genome", str(tmp_path / name), "--json",
-                                 "--trace", str(tmp_path / f"{name}.npz"))
+        code, out, err = run_cli(
+            capsys,
+            "simulate",
+            "--duration",
+            "2",
+            "--genome",
+            str(tmp_path / name),
+            "--json",
+            "--trace",
+            str(tmp_path / f"{name}.npz"),
+        )
         assert code == 0, err
         runs.append(json.loads(out)["fitness"])
     assert runs[0] == runs[1]
@@ -45,22 +54,25 @@ def test_simulate_is_reproducible_and_seeded(capsys):
     assert json.loads(a)["fitness"] == json.loads(b)["fitness"] != json.loads(c)["fitness"]
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--arena", "moon"], "valid: circle"),
-    (["--robots", "0"], "robots"),
-    (["--groups", "25,-5"], "≥ 0"),
-    (["--groups", "10,5"], "sum"),
-    (["--groups", "a,b"], "comma-separated"),
-    (["--r-dist", "-1"], "r_dist"),
-    (["--duration", "0"], "duration"),
-    (["--duration", "1.234"], "multiple"),
-    (["--reps", "0"], "reps"),
-    (["--genome", "/does/not/exist.npy"], "does not exist"),
-    (["--genome", "genome.txt"], ".npy or .json"),
-    (["--trace", "/proc/no-such/t.npz"], "cannot"),  # io makes missing folders; /proc refuses them
-    (["--trace", "/proc/version/t.npz"], "is a file"),  # a file used as a folder
-    (["--no-such-flag"], "No such option"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--arena", "moon"], "valid: circle"),
+        (["--robots", "0"], "robots"),
+        (["--groups", "25,-5"], "≥ 0"),
+        (["--groups", "10,5"], "sum"),
+        (["--groups", "a,b"], "comma-separated"),
+        (["--r-dist", "-1"], "r_dist"),
+        (["--duration", "0"], "duration"),
+        (["--duration", "1.234"], "multiple"),
+        (["--reps", "0"], "reps"),
+        (["--genome", "/does/not/exist.npy"], "does not exist"),
+        (["--genome", "genome.txt"], ".npy or .json"),
+        (["--trace", "/proc/no-such/t.npz"], "cannot"),  # io makes missing folders; /proc refuses them
+        (["--trace", "/proc/version/t.npz"], "is a file"),  # a file used as a folder
+        (["--no-such-flag"], "No such option"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(capsys, args, message):
     code, out, err = run_cli(capsys, "simulate", "--duration", "1", *args)
     assert code == 2
@@ -83,6 +95,7 @@ def test_existing_trace_is_not_touched_on_bad_input(capsys, tmp_path):
 
 
 def test_console_script_exits_2_without_traceback():
-    proc = subprocess.run([sys.executable, "-m", "hetswarm", "simulate", "--arena", "moon"],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "hetswarm", "simulate", "--arena", "moon"], capture_output=True, text=True
+    )
     assert proc.returncode == 2 and proc.stderr.startswith("error: unknown arena") and "Traceback" not in proc.stderr

@@ -28,14 +28,26 @@ def test_paper_preset_is_specs_experiment():
     c = load_config("paper")
     assert (c.runs, c.optimiser.generations, c.optimiser.popsize, c.optimiser.reps) == (10, 100, 30, 3)
     assert (c.optimiser.sigma0, c.optimiser.bounds) == (1.0, [-5.0, 5.0])
-    assert (c.task.arena, c.task.n_robots, c.task.counts, c.task.r_dist, c.task.duration) == ("circle", 20, [10, 10], 1.0, 600.0)
+    assert (c.task.arena, c.task.n_robots, c.task.counts, c.task.r_dist, c.task.duration) == (
+        "circle",
+        20,
+        [10, 10],
+        1.0,
+        600.0,
+    )
     assert (c.controller.n_groups, c.controller.hidden) == (2, 9)
     assert c.genome_length == 36
 
 
 def test_smoke_preset_is_tiny():
     c = load_config("smoke")
-    assert (c.runs, c.optimiser.generations, c.optimiser.popsize, c.optimiser.reps, c.task.duration) == (1, 3, 6, 2, 60.0)
+    assert (c.runs, c.optimiser.generations, c.optimiser.popsize, c.optimiser.reps, c.task.duration) == (
+        1,
+        3,
+        6,
+        2,
+        60.0,
+    )
 
 
 def write(tmp_path, text: str):
@@ -61,45 +73,61 @@ reps = 2
 
 def test_toml_file_loads_with_defaults_for_missing_keys(tmp_path):
     c = load_config(write(tmp_path, BASE))
-    assert (c.name, c.seed, c.runs, c.task.arena, c.optimiser.sigma0, c.controller.n_groups) == ("mine", 3, 2, "circle", 1.0, 2)
+    assert (c.name, c.seed, c.runs, c.task.arena, c.optimiser.sigma0, c.controller.n_groups) == (
+        "mine",
+        3,
+        2,
+        "circle",
+        1.0,
+        2,
+    )
 
 
-@pytest.mark.parametrize("text, key", [
-    ("colour = 'red'\n" + BASE, "colour"),
-    (BASE.replace("reps = 2", "reps = 2\nrepetitions = 3"), "optimiser.repetitions"),
-    (BASE + "[robots]\nn = 3\n", "robots"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("colour = 'red'\n" + BASE, "colour"),
+        (BASE.replace("reps = 2", "reps = 2\nrepetitions = 3"), "optimiser.repetitions"),
+        (BASE + "[robots]\nn = 3\n", "robots"),
+    ],
+)
 def test_unknown_keys_are_errors_naming_the_key(tmp_path, text, key):
     with pytest.raises(UserError, match=f"unknown key '{key}'"):
         load_config(write(tmp_path, text))
 
 
-@pytest.mark.parametrize("old, new, key", [
-    ("popsize = 8", "popsize = '8'", "optimiser.popsize"),
-    ("popsize = 8", "popsize = 8.5", "optimiser.popsize"),
-    ("duration = 20.0", "duration = 'long'", "task.duration"),
-    ("counts = [5, 5]", "counts = 5", "task.counts"),
-    ("seed = 3", "seed = true", "seed"),
-])
+@pytest.mark.parametrize(
+    "old, new, key",
+    [
+        ("popsize = 8", "popsize = '8'", "optimiser.popsize"),
+        ("popsize = 8", "popsize = 8.5", "optimiser.popsize"),
+        ("duration = 20.0", "duration = 'long'", "task.duration"),
+        ("counts = [5, 5]", "counts = 5", "task.counts"),
+        ("seed = 3", "seed = true", "seed"),
+    ],
+)
 def test_wrong_types_are_errors_naming_the_key(tmp_path, old, new, key):
     with pytest.raises(UserError, match=key.replace(".", r"\.")):
         load_config(write(tmp_path, BASE.replace(old, new)))
 
 
-@pytest.mark.parametrize("override, match", [
-    ({"popsize": 1}, r"optimiser\.popsize: Input should be greater than or equal to 2"),
-    ({"reps": 0}, r"optimiser\.reps: Input should be greater than or equal to 1"),
-    ({"generations": 0}, r"optimiser\.generations"),
-    ({"runs": 0}, r"runs"),
-    ({"bounds": [5.0, -5.0]}, r"optimiser\.bounds: bounds must be \[low, high\] with finite low < high"),
-    ({"bounds": [1.0, 1.0]}, r"optimiser\.bounds"),
-    ({"sigma0": 0.0}, r"optimiser\.sigma0"),
-    ({"counts": [3, 3]}, r"sum to 6, not to the 20 robots"),
-    ({"duration": 0.05}, r"not a multiple of the control period"),
-    ({"arena": "moon"}, r"unknown arena 'moon'"),
-    ({"seed": -1}, r"seed"),
-    ({"name": "a/b"}, r"name"),
-])
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ({"popsize": 1}, r"optimiser\.popsize: Input should be greater than or equal to 2"),
+        ({"reps": 0}, r"optimiser\.reps: Input should be greater than or equal to 1"),
+        ({"generations": 0}, r"optimiser\.generations"),
+        ({"runs": 0}, r"runs"),
+        ({"bounds": [5.0, -5.0]}, r"optimiser\.bounds: bounds must be \[low, high\] with finite low < high"),
+        ({"bounds": [1.0, 1.0]}, r"optimiser\.bounds"),
+        ({"sigma0": 0.0}, r"optimiser\.sigma0"),
+        ({"counts": [3, 3]}, r"sum to 6, not to the 20 robots"),
+        ({"duration": 0.05}, r"not a multiple of the control period"),
+        ({"arena": "moon"}, r"unknown arena 'moon'"),
+        ({"seed": -1}, r"seed"),
+        ({"name": "a/b"}, r"name"),
+    ],
+)
 def test_impossible_values_are_errors(override, match):
     """Issue 3 bad input: popsize < 2, reps < 1, generations < 1, low ≥ high, counts not summing to N, …"""
     with pytest.raises(UserError, match=match):
@@ -156,15 +184,31 @@ def test_differences_name_the_changed_keys():
 
 @settings(max_examples=30, deadline=None)
 @given(
-    seed=st.integers(0, 2**32), runs=st.integers(1, 20), popsize=st.integers(2, 64),
-    generations=st.integers(1, 500), reps=st.integers(1, 9),
+    seed=st.integers(0, 2**32),
+    runs=st.integers(1, 20),
+    popsize=st.integers(2, 64),
+    generations=st.integers(1, 500),
+    reps=st.integers(1, 9),
     counts=st.lists(st.integers(0, 10), min_size=1, max_size=4).filter(lambda c: sum(c) > 0),
     steps=st.integers(1, 6000),
 )
-def test_any_valid_config_round_trips_through_toml(tmp_path_factory, seed, runs, popsize, generations, reps, counts, steps):
+def test_any_valid_config_round_trips_through_toml(
+    tmp_path_factory, seed, runs, popsize, generations, reps, counts, steps
+):
     """Property: what `to_toml` writes, `load_config` reads back as the same config."""
-    c = load_config("smoke", {"seed": seed, "runs": runs, "popsize": popsize, "generations": generations,
-                              "reps": reps, "n_robots": sum(counts), "counts": counts, "duration": steps / 10})
+    c = load_config(
+        "smoke",
+        {
+            "seed": seed,
+            "runs": runs,
+            "popsize": popsize,
+            "generations": generations,
+            "reps": reps,
+            "n_robots": sum(counts),
+            "counts": counts,
+            "duration": steps / 10,
+        },
+    )
     assert isinstance(c, ExperimentConfig) and c.controller.n_groups == len(counts)
     path = tmp_path_factory.mktemp("cfg") / "c.toml"
     path.write_text(c.to_toml())

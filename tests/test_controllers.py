@@ -53,8 +53,9 @@ def test_each_group_drives_its_robots_with_its_own_network():
     assert not np.allclose(y[0], y[1])
 
 
-@pytest.mark.parametrize("bad, message", [(np.zeros(35), "36"), (np.full(36, np.nan), "NaN"),
-                                          (np.full(36, np.inf), "infinite")])
+@pytest.mark.parametrize(
+    "bad, message", [(np.zeros(35), "36"), (np.full(36, np.nan), "NaN"), (np.full(36, np.inf), "infinite")]
+)
 def test_bad_genomes_are_user_errors(bad, message):
     with pytest.raises(hs.UserError, match=message):
         hs.draw_reservoirs(generator(1), 2).weights(bad)

@@ -15,8 +15,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 HETSWARM = [sys.executable, "-m", "hetswarm"]
 # in the order a reader meets them; later commands read what earlier ones wrote
-DOCUMENTS = ("README.md", "docs/model.md", "docs/evolution.md", "docs/validation.md", "docs/reproduce.md",
-             "docs/viewer.md", "docs/reliability.md")
+DOCUMENTS = (
+    "README.md",
+    "docs/model.md",
+    "docs/evolution.md",
+    "docs/validation.md",
+    "docs/reproduce.md",
+    "docs/viewer.md",
+    "docs/reliability.md",
+)
 SKIPPED = ("tcp://", "$", "--dask")  # a cluster's address: docs/slurm.md, not runnable here
 
 

@@ -14,8 +14,7 @@ from hetswarm import UserError, integrity, run_batch
 from hetswarm.cli import main
 from hetswarm.config import load_config
 from hetswarm.controller import SavedController
-from hetswarm.evolve import finished_best, run_experiment
-from hetswarm.evolve import cmaes, rundir
+from hetswarm.evolve import cmaes, finished_best, run_experiment, rundir
 from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, parse_dask
 from hetswarm.evolve.loop import evaluate_generation
 from hetswarm.io import load_npz, save_npz, write_json
@@ -83,6 +82,7 @@ def finished(tmp_path_factory) -> tuple[Path, object]:
 
 # --- pycma settings (§7) ------------------------------------------------------------------
 
+
 def test_pycma_settings_are_specs():
     """§7: λ, σ0 1.0, BoundTransform on [−5, 5], seed NaN, a private randn, initial mean from the run seed."""
     config = load_config("paper")
@@ -141,6 +141,7 @@ def test_replay_reproduces_the_asks_and_rejects_a_changed_record():
 
 # --- seeds, median, evaluation (§7, §9) -----------------------------------------------------
 
+
 def test_candidate_fitness_is_the_median_of_its_repetitions():
     """§7: each candidate is evaluated in `reps` episodes; its fitness is their median."""
 
@@ -179,11 +180,14 @@ def test_reservoirs_are_drawn_from_the_run_seed(finished):
         saved = load_npz(rundir.run_path(out, run) / rundir.RESERVOIRS)
         drawn = draw_reservoirs(generator(config.seed, run, 0), 2, 9)
         assert np.array_equal(saved["w1"], drawn.fixed["w1"]) and np.array_equal(saved["w2"], drawn.fixed["w2"])
-    assert not np.array_equal(load_npz(rundir.run_path(out, 0) / "reservoirs.npz")["w1"],
-                              load_npz(rundir.run_path(out, 1) / "reservoirs.npz")["w1"])
+    assert not np.array_equal(
+        load_npz(rundir.run_path(out, 0) / "reservoirs.npz")["w1"],
+        load_npz(rundir.run_path(out, 1) / "reservoirs.npz")["w1"],
+    )
 
 
 # --- the run directory (§7) --------------------------------------------------------------
+
 
 def test_run_directory_holds_everything_of_the_layout(finished):
     """§7: config, reservoirs, full history, progress table, status, run bests and the overall best."""
@@ -195,7 +199,11 @@ def test_run_directory_holds_everything_of_the_layout(finished):
         h = history(out, run)
         assert h["genomes"].shape == (3, lam, length) and h["fitness_reps"].shape == (3, lam, reps)
         assert h["fitness"].shape == (3, lam)
-        assert json.loads((folder / "status.json").read_text()) == {"generations_done": 3, "generations": 3, "finished": True}
+        assert json.loads((folder / "status.json").read_text()) == {
+            "generations_done": 3,
+            "generations": 3,
+            "finished": True,
+        }
         lines = (folder / "progress.csv").read_text().splitlines()
         assert lines[0] == "generation,best,mean,sd,best_so_far,genotype_sd_g0,genotype_sd_g1,genotype_sd"
         rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
@@ -206,7 +214,9 @@ def test_run_directory_holds_everything_of_the_layout(finished):
         best = SavedController.load(folder / "best.json")
         assert best.fitness == h["fitness"].max() and best.run == run
         assert np.array_equal(best.genome, h["genomes"][best.generation, best.candidate])
-        assert best.task == Task(arena="circle", n_robots=6, counts=(3, 3), r_dist=1.0, duration=10.0) == config.to_task()
+        assert (
+            best.task == Task(arena="circle", n_robots=6, counts=(3, 3), r_dist=1.0, duration=10.0) == config.to_task()
+        )
 
 
 def test_overall_best_is_the_highest_median_over_runs_and_generations(finished):
@@ -231,6 +241,7 @@ def test_finished_best_refuses_a_directory_without_a_finished_run(tmp_path):
 
 # --- resume (§7) -------------------------------------------------------------------------
 
+
 def cut_back(out: Path, config, run: int, generations: int) -> None:
     """Make run `run` look as if it stopped after `generations` (what a crash leaves)."""
     h = history(out, run)
@@ -253,8 +264,13 @@ def test_resume_ends_bit_identical_to_the_uninterrupted_run(finished, tmp_path):
     counting = CountingEvaluator()
     run_experiment(config, copy, quiet=True, evaluator=counting)
     assert counting.calls == 2 + 3  # only the missing generations were evaluated
-    for name in ("runs/run_000/history.npz", "runs/run_001/history.npz", "runs/run_000/progress.csv",
-                 "runs/run_001/best.json", "best.json"):
+    for name in (
+        "runs/run_000/history.npz",
+        "runs/run_001/history.npz",
+        "runs/run_000/progress.csv",
+        "runs/run_001/best.json",
+        "best.json",
+    ):
         assert (copy / name).read_bytes() == (out / name).read_bytes(), name
 
 
@@ -275,17 +291,32 @@ def test_resume_refuses_another_config_and_touches_nothing(finished):
     assert snapshot(out) == before
 
 
-@pytest.mark.parametrize("damage, match", [
-    (lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2]), r"cannot read .*history\.npz"),
-    (lambda p: p.write_bytes(b"garbage"), r"cannot read .*history\.npz"),
-    (lambda p: save_npz(p, genomes=np.zeros((1, 6, 36)), fitness_reps=np.ones((1, 6, 2)), fitness=np.zeros((1, 6))),
-     r"not the median of its repetitions"),
-    (lambda p: save_npz(p, genomes=np.zeros((1, 5, 36)), fitness_reps=np.ones((1, 5, 2)), fitness=np.ones((1, 5))),
-     r"do not fit λ=6"),
-    (lambda p: save_npz(p, genomes=np.zeros((1, 6, 36)), fitness_reps=np.ones((1, 6, 2)), fitness=np.ones((1, 6))),
-     r"status\.json records 2: the history is truncated"),
-    (lambda p: p.unlink(), r"holds 0 generations but status\.json records 2"),
-])
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        (lambda p: p.write_bytes(p.read_bytes()[: len(p.read_bytes()) // 2]), r"cannot read .*history\.npz"),
+        (lambda p: p.write_bytes(b"garbage"), r"cannot read .*history\.npz"),
+        (
+            lambda p: save_npz(
+                p, genomes=np.zeros((1, 6, 36)), fitness_reps=np.ones((1, 6, 2)), fitness=np.zeros((1, 6))
+            ),
+            r"not the median of its repetitions",
+        ),
+        (
+            lambda p: save_npz(
+                p, genomes=np.zeros((1, 5, 36)), fitness_reps=np.ones((1, 5, 2)), fitness=np.ones((1, 5))
+            ),
+            r"do not fit λ=6",
+        ),
+        (
+            lambda p: save_npz(
+                p, genomes=np.zeros((1, 6, 36)), fitness_reps=np.ones((1, 6, 2)), fitness=np.ones((1, 6))
+            ),
+            r"status\.json records 2: the history is truncated",
+        ),
+        (lambda p: p.unlink(), r"holds 0 generations but status\.json records 2"),
+    ],
+)
 def test_a_damaged_history_is_reported_not_restarted(tmp_path, damage, match):
     """Issue 3: a truncated or corrupted history is an error naming the file; nothing is rewritten."""
     config = tiny(runs=1)
@@ -298,8 +329,27 @@ def test_a_damaged_history_is_reported_not_restarted(tmp_path, damage, match):
     with pytest.raises(UserError, match=match):
         run_experiment(config, out, quiet=True)
     assert snapshot(out) == before
-    assert cli("evolve", "smoke", "--out", out, "--duration", 10, "--popsize", 6, "--generations", 3, "--runs", 1,
-               "--seed", 7, "--groups", "3,3") == 2
+    assert (
+        cli(
+            "evolve",
+            "smoke",
+            "--out",
+            out,
+            "--duration",
+            10,
+            "--popsize",
+            6,
+            "--generations",
+            3,
+            "--runs",
+            1,
+            "--seed",
+            7,
+            "--groups",
+            "3,3",
+        )
+        == 2
+    )
     assert snapshot(out) == before
 
 
@@ -318,11 +368,29 @@ def test_a_record_that_does_not_replay_is_refused(tmp_path):
 
 # --- K, CLI, bad input ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("groups, counts", [("1", [20]), ("3", [7, 7, 6]), ("5,15", [5, 15])])
 def test_homogeneous_and_three_group_swarms_evolve(tmp_path, groups, counts):
     """§5: K = 1 (the homogeneous baseline) and K = 3 work end to end; genomes are 18·K long."""
     out = tmp_path / "k"
-    assert cli("evolve", "smoke", "--out", out, "--duration", 10, "--groups", groups, "--popsize", 6, "--generations", 2, "-q") == 0
+    assert (
+        cli(
+            "evolve",
+            "smoke",
+            "--out",
+            out,
+            "--duration",
+            10,
+            "--groups",
+            groups,
+            "--popsize",
+            6,
+            "--generations",
+            2,
+            "-q",
+        )
+        == 0
+    )
     config = load_config(out / "config.toml")
     assert config.task.counts == counts and config.controller.n_groups == len(counts)
     k = len(counts)
@@ -360,15 +428,18 @@ def test_default_out_is_runs_slash_config_name(tmp_path, monkeypatch):
     assert (tmp_path / "runs" / "smoke" / "best.json").is_file()
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--popsize", 1], "optimiser.popsize"),
-    (["--reps", 0], "optimiser.reps"),
-    (["--generations", 0], "optimiser.generations"),
-    (["--groups", "5,5"], "sum to 10, not to the 20 robots"),
-    (["--groups", "x"], "--groups must be"),
-    (["--dask", "local:0"], "positive number of workers"),
-    (["--preset", "paper"], "either a config file or --preset"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--popsize", 1], "optimiser.popsize"),
+        (["--reps", 0], "optimiser.reps"),
+        (["--generations", 0], "optimiser.generations"),
+        (["--groups", "5,5"], "sum to 10, not to the 20 robots"),
+        (["--groups", "x"], "--groups must be"),
+        (["--dask", "local:0"], "positive number of workers"),
+        (["--preset", "paper"], "either a config file or --preset"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, match):
     """Issue 3 bad input: one-line error, exit code 2, nothing written."""
     out = tmp_path / "never"
@@ -410,7 +481,10 @@ def test_unreachable_dask_scheduler_is_a_clear_error(tmp_path, capsys):
 
 
 def test_dask_spec_parsing():
-    assert parse_dask("local:3") == ("local", 3) and parse_dask("tcp://10.0.0.1:8786") == ("address", "tcp://10.0.0.1:8786")
+    assert parse_dask("local:3") == ("local", 3) and parse_dask("tcp://10.0.0.1:8786") == (
+        "address",
+        "tcp://10.0.0.1:8786",
+    )
     with pytest.raises(UserError):
         parse_dask("local:two")
 

@@ -16,8 +16,13 @@ from hetswarm.config import load_config
 from hetswarm.evolve import run_experiment
 from hetswarm.evolve.evaluate import DaskEvaluator
 
-COMPARED = ("best.json", "runs/run_000/history.npz", "runs/run_000/best.json",
-            "runs/run_001/history.npz", "runs/run_001/progress.csv")
+COMPARED = (
+    "best.json",
+    "runs/run_000/history.npz",
+    "runs/run_000/best.json",
+    "runs/run_001/history.npz",
+    "runs/run_001/progress.csv",
+)
 
 
 def same_results(a: Path, b: Path) -> None:
@@ -44,8 +49,14 @@ def test_killing_a_worker_mid_run_still_finishes_identically(tmp_path):
     config = load_config("smoke", {"runs": 2, "popsize": 8, "reps": 2, "generations": 3, "duration": 600.0, "seed": 5})
     run_experiment(config, tmp_path / "local", quiet=True)
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.CRITICAL, env={"NUMBA_NUM_THREADS": "1"})
+    cluster = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
+        env={"NUMBA_NUM_THREADS": "1"},
+    )
     client = Client(cluster)
     try:
         pids = client.run(os.getpid)  # worker address → process id

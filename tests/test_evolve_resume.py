@@ -16,9 +16,17 @@ from hetswarm.config import load_config
 from hetswarm.evolve import run_experiment
 
 HETSWARM = Path(sys.executable).with_name("hetswarm")
-COMPARED = ("config.toml", "best.json", "runs/run_000/history.npz", "runs/run_000/progress.csv",
-            "runs/run_000/best.json", "runs/run_000/status.json", "runs/run_000/reservoirs.npz",
-            "runs/run_001/history.npz", "runs/run_001/best.json")
+COMPARED = (
+    "config.toml",
+    "best.json",
+    "runs/run_000/history.npz",
+    "runs/run_000/progress.csv",
+    "runs/run_000/best.json",
+    "runs/run_000/status.json",
+    "runs/run_000/reservoirs.npz",
+    "runs/run_001/history.npz",
+    "runs/run_001/best.json",
+)
 
 
 def generations_done(out: Path, run: int) -> int:
@@ -35,8 +43,20 @@ def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fi
     with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit —
     for the paper's controller and fitness, and for another kind and fitness (issue 9)."""
     # a generation of 16 episodes × 3000 steps takes ~0.2 s here: the kill lands inside one
-    config = load_config("smoke", {"name": "killed", "runs": 2, "popsize": 8, "reps": 2, "generations": 4,
-                                   "duration": 300.0, "seed": 11, "controller.kind": kind, "task.fitness": fitness})
+    config = load_config(
+        "smoke",
+        {
+            "name": "killed",
+            "runs": 2,
+            "popsize": 8,
+            "reps": 2,
+            "generations": 4,
+            "duration": 300.0,
+            "seed": 11,
+            "controller.kind": kind,
+            "task.fitness": fitness,
+        },
+    )
     path = tmp_path / "killed.toml"
     path.write_text(config.to_toml())
     reference = tmp_path / "reference"

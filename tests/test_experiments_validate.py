@@ -1,6 +1,7 @@
 """`validate`: the registry, episode seeds (§9), tidy CSVs, resume and bad input (SPEC §8)."""
 
 import json
+
 import pytest
 
 import hetswarm as h
@@ -21,8 +22,15 @@ REPS = 2
 
 def controller(seed=1):
     res = h.draw_reservoirs(generator(seed), 2)
-    return SavedController(generator(seed + 1).uniform(-1, 1, res.genome_length), res, fitness=0.3, run=0,
-                           generation=2, candidate=1, task=h.Task.from_dict(TASK))
+    return SavedController(
+        generator(seed + 1).uniform(-1, 1, res.genome_length),
+        res,
+        fitness=0.3,
+        run=0,
+        generation=2,
+        candidate=1,
+        task=h.Task.from_dict(TASK),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +45,16 @@ def test_registry_ids_and_names_are_unique():
     """§9: every experiment has its own stable seed id."""
     ids = [e.id for e in EXPERIMENTS.values()]
     assert len(set(ids)) == len(ids)
-    assert list(EXPERIMENTS) == ["retest", "ratios", "regulator", "adaptive", "periods", "scalability", "robustness", "aggregate"]
+    assert list(EXPERIMENTS) == [
+        "retest",
+        "ratios",
+        "regulator",
+        "adaptive",
+        "periods",
+        "scalability",
+        "robustness",
+        "aggregate",
+    ]
 
 
 @pytest.mark.parametrize("name", [n for n, e in EXPERIMENTS.items() if e.conditions is not None])
@@ -54,10 +71,14 @@ def test_every_experiment_builds_uniquely_named_conditions(name):
 def test_condition_grid_sizes():
     """§8.2, §8.4–§8.6: 5 × 6 ratio grid, 6 periods, 3 sizes and 3 arenas × (fixed, adaptive)."""
     regs = {"derived": h.regulator_preset("paper")}
-    sizes = {n: len(EXPERIMENTS[n].conditions(h.Task(), regs)) for n in ("ratios", "periods", "scalability", "robustness")}
+    sizes = {
+        n: len(EXPERIMENTS[n].conditions(h.Task(), regs)) for n in ("ratios", "periods", "scalability", "robustness")
+    }
     assert sizes == {"ratios": 30, "periods": 6, "scalability": 6, "robustness": 6}
     scal = EXPERIMENTS["scalability"].conditions(h.Task(), regs)
-    assert sorted({c.n_robots for c in scal}) == [10, 20, 50] and {c.counts for c in scal if c.n_robots == 50} == {(25, 25)}
+    assert sorted({c.n_robots for c in scal}) == [10, 20, 50] and {c.counts for c in scal if c.n_robots == 50} == {
+        (25, 25)
+    }
 
 
 def test_unknown_only_name_is_refused():
@@ -75,8 +96,14 @@ def test_needs_are_added_only_when_missing():
 def test_tidy_csvs_have_one_row_per_episode_and_the_columns(validated):
     """§8: one row per episode with every condition column, the repetition, the episode seed and the metrics."""
     out, _ = validated
-    expected = {"retest": 1, "ratios": 30 * REPS, "adaptive": 3 * REPS, "periods": 6 * REPS, "scalability": 9 * REPS,
-                "robustness": 9 * REPS}
+    expected = {
+        "retest": 1,
+        "ratios": 30 * REPS,
+        "adaptive": 3 * REPS,
+        "periods": 6 * REPS,
+        "scalability": 9 * REPS,
+        "robustness": 9 * REPS,
+    }
     for exp, n in expected.items():
         header = (out / exp / "episodes.csv").read_text().splitlines()[0].split(",")
         assert tuple(header) == COLUMNS
@@ -94,7 +121,9 @@ def test_episode_seeds_are_keyed_by_experiment_configuration_and_repetition(vali
     rows = read_rows(out / "scalability" / "episodes.csv")
     for r in rows:
         config = registry.SWARM_SIZES.index(int(r["n_robots"]))
-        assert r["episode_seed"] == seed_label(seed_sequence(5, EXPERIMENTS["scalability"].id, config, int(r["repetition"])))
+        assert r["episode_seed"] == seed_label(
+            seed_sequence(5, EXPERIMENTS["scalability"].id, config, int(r["repetition"]))
+        )
     fixed = {r["episode_seed"] for r in rows if r["controller"] == "fixed"}
     assert fixed == {r["episode_seed"] for r in rows if r["controller"] == "adaptive"}  # paired spawns
 
@@ -194,18 +223,32 @@ def test_cli_bad_controller_file_is_refused(tmp_path, capsys):
     assert not (tmp_path / "validation").exists()
 
 
-@pytest.mark.parametrize("toml, words", [
-    ("thresholds = [76.0, 229.0]\np_green = [1.0, 0.75, 0.5]\n", "decreasing"),
-    ("thresholds = [229.0, 76.0]\np_green = [1.0, 0.75, -0.5]\n", "[0, 1]"),
-])
+@pytest.mark.parametrize(
+    "toml, words",
+    [
+        ("thresholds = [76.0, 229.0]\np_green = [1.0, 0.75, 0.5]\n", "decreasing"),
+        ("thresholds = [229.0, 76.0]\np_green = [1.0, 0.75, -0.5]\n", "[0, 1]"),
+    ],
+)
 def test_cli_bad_regulator_file_is_refused_without_writing(validated, tmp_path, capsys, toml, words):
     """Bad input: a regulator file whose thresholds do not decrease or whose P_green leave [0, 1]; nothing overwritten."""
     out, _ = validated
     controller().save(tmp_path / "c.json")
     (tmp_path / "r.toml").write_text(toml)
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
-    code, err = _cli(["validate", str(tmp_path), "--controller", str(tmp_path / "c.json"), "--regulator",
-                      str(tmp_path / "r.toml"), "--out", str(out)], capsys)
+    code, err = _cli(
+        [
+            "validate",
+            str(tmp_path),
+            "--controller",
+            str(tmp_path / "c.json"),
+            "--regulator",
+            str(tmp_path / "r.toml"),
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 2 and err.count("\n") == 1 and words in err
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
 
@@ -220,8 +263,21 @@ def test_cli_unknown_only_is_refused(tmp_path, capsys):
 def test_cli_validate_only_subset(tmp_path, capsys):
     """`--only ratios` runs the ratio grid only, into RUNS_DIR/validation."""
     controller().save(tmp_path / "c.json")
-    main(["validate", str(tmp_path), "--controller", str(tmp_path / "c.json"), "--only", "retest,ratios",
-          "--reps", "2", "--duration", "1", "--quiet"])
+    main(
+        [
+            "validate",
+            str(tmp_path),
+            "--controller",
+            str(tmp_path / "c.json"),
+            "--only",
+            "retest,ratios",
+            "--reps",
+            "2",
+            "--duration",
+            "1",
+            "--quiet",
+        ]
+    )
     assert sorted(p.name for p in (tmp_path / "validation").iterdir() if p.is_dir()) == ["figures", "ratios", "retest"]
     assert "validation done" in capsys.readouterr().out
 
@@ -247,7 +303,9 @@ def test_validation_writes_results_and_the_command_layer_draws_them(tmp_path):
     assert not (out / "figures").exists()
     lines = []
     draw_validation(out, lines.append)
-    assert lines[0] == f"replay {out / 'retest' / 'replay.html'}" and lines[1] == f"video {out / 'retest' / 'retest.mp4'}"
+    assert (
+        lines[0] == f"replay {out / 'retest' / 'replay.html'}" and lines[1] == f"video {out / 'retest' / 'retest.mp4'}"
+    )
     assert len(lines) > 3 and all(line.startswith("figure ") for line in lines[2:-1])
     assert lines[-1] == f"validation results in {out}"
     assert (out / "figures" / "retest.png").is_file() and integrity.verify(out) == []

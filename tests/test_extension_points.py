@@ -9,10 +9,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numba import njit
 
 import hetswarm as hs
+from conftest import run_cli
 from hetswarm.config import load_config
 from hetswarm.controller import SavedController, load_networks, save_networks
 from hetswarm.model import controllers
@@ -20,8 +22,6 @@ from hetswarm.model.controllers import KINDS, ControllerKind, Networks, draw_net
 from hetswarm.model.fitness import FITNESS, EpisodeMeans, fitness_function
 from hetswarm.model.regulator import regulator_preset
 from hetswarm.seeds import generator, seed_sequence
-
-from conftest import run_cli
 
 SHORT = hs.Task(n_robots=8, counts=(5, 3), duration=3.0)
 
@@ -71,7 +71,7 @@ def test_every_kind_outputs_stay_in_minus_1_1_and_depend_on_the_genome(kind):
     y = networks.forward(networks.weights(genome), inputs, network)
     assert y.shape == (6, 2) and np.all(np.abs(y) <= 1.0)
     changed = genome.copy()
-    changed[networks.genes_per_group:] += 1.0  # group 1's block only
+    changed[networks.genes_per_group :] += 1.0  # group 1's block only
     z = networks.forward(networks.weights(changed), inputs, network)
     assert np.array_equal(y[:3], z[:3]) and not np.allclose(y[3:], z[3:])
 
@@ -117,10 +117,15 @@ def _linear_forward(fixed, weights, hidden, inputs, network):
 
 
 LINEAR = ControllerKind(
-    name="linear-test", summary="tanh(W · s), 18 genes per group (a plugin written in a test)",
-    genes=lambda hidden: 18, fixed=lambda k, hidden: {}, draw=lambda rng, k, hidden: {},
-    forward=_linear_forward, kernel_arrays=lambda fixed, weights, hidden: (weights.reshape(*weights.shape[:2], 2, 9),),
-    act=_linear_act, work=_linear_work,
+    name="linear-test",
+    summary="tanh(W · s), 18 genes per group (a plugin written in a test)",
+    genes=lambda hidden: 18,
+    fixed=lambda k, hidden: {},
+    draw=lambda rng, k, hidden: {},
+    forward=_linear_forward,
+    kernel_arrays=lambda fixed, weights, hidden: (weights.reshape(*weights.shape[:2], 2, 9),),
+    act=_linear_act,
+    work=_linear_work,
 )
 
 
@@ -148,8 +153,9 @@ def test_every_registered_fitness_agrees_between_kernel_and_reference(name):
     ref = hs.run_batch(task, networks, _genomes(networks, 3), seeds, engine="reference")
     np.testing.assert_allclose(fast.fitness, ref.fitness, atol=1e-9)
     np.testing.assert_allclose(fast.group_fitness, ref.group_fitness, atol=1e-9)
-    swarm, group = fitness_function(name).of(EpisodeMeans(fast.light * 255, fast.order, fast.group_light * 255,
-                                                          fast.group_order))
+    swarm, group = fitness_function(name).of(
+        EpisodeMeans(fast.light * 255, fast.order, fast.group_light * 255, fast.group_order)
+    )
     np.testing.assert_allclose(swarm, fast.fitness, rtol=1e-12)
 
 
@@ -166,26 +172,42 @@ def test_light_is_the_papers_fitness_and_flocking_is_the_mean_order():
     assert flock.light.tobytes() == light.light.tobytes() and flock.order.tobytes() == light.order.tobytes()
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: hs.Task(controller="lstm"), "unknown controller kind 'lstm'; valid: reservoir, mlp"),
-    (lambda: hs.Task(fitness="speed"), "unknown fitness 'speed'; valid: light, flocking"),
-    (lambda: draw_networks("lstm", generator(1), 2), "valid: reservoir, mlp"),
-    (lambda: hs.run_batch(SHORT.replace(controller="mlp"), hs.draw_reservoirs(generator(1), 2), np.zeros(36), [1]),
-     "the task's controller is 'mlp' but the networks are 'reservoir'"),
-    (lambda: Networks("mlp", 2, 9, {"w1": np.zeros((2, 9, 9))}), "mlp networks need the fixed arrays none"),
-    (lambda: Networks("reservoir", 2, 9, {"w1": np.zeros((2, 9, 9)), "w2": np.zeros((2, 9, 8))}), "w2 must have shape"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: hs.Task(controller="lstm"), "unknown controller kind 'lstm'; valid: reservoir, mlp"),
+        (lambda: hs.Task(fitness="speed"), "unknown fitness 'speed'; valid: light, flocking"),
+        (lambda: draw_networks("lstm", generator(1), 2), "valid: reservoir, mlp"),
+        (
+            lambda: hs.run_batch(
+                SHORT.replace(controller="mlp"), hs.draw_reservoirs(generator(1), 2), np.zeros(36), [1]
+            ),
+            "the task's controller is 'mlp' but the networks are 'reservoir'",
+        ),
+        (lambda: Networks("mlp", 2, 9, {"w1": np.zeros((2, 9, 9))}), "mlp networks need the fixed arrays none"),
+        (
+            lambda: Networks("reservoir", 2, 9, {"w1": np.zeros((2, 9, 9)), "w2": np.zeros((2, 9, 8))}),
+            "w2 must have shape",
+        ),
+    ],
+)
 def test_unknown_names_and_mismatched_networks_are_one_clear_error(make, message):
     with pytest.raises(hs.UserError, match=message.replace("(", r"\(").replace(")", r"\)")):
         make()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["simulate", "--controller", "lstm", "--duration", "1"], "unknown controller kind 'lstm'; valid: reservoir, mlp"),
-    (["simulate", "--fitness", "speed", "--duration", "1"], "unknown fitness 'speed'; valid: light, flocking"),
-    (["evolve", "--preset", "smoke", "--controller", "lstm"], "valid: reservoir, mlp"),
-    (["evolve", "--preset", "smoke", "--fitness", "speed"], "valid: light, flocking"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["simulate", "--controller", "lstm", "--duration", "1"],
+            "unknown controller kind 'lstm'; valid: reservoir, mlp",
+        ),
+        (["simulate", "--fitness", "speed", "--duration", "1"], "unknown fitness 'speed'; valid: light, flocking"),
+        (["evolve", "--preset", "smoke", "--controller", "lstm"], "valid: reservoir, mlp"),
+        (["evolve", "--preset", "smoke", "--fitness", "speed"], "valid: light, flocking"),
+    ],
+)
 def test_the_cli_refuses_unknown_names_with_exit_2_and_the_valid_ones(capsys, tmp_path, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
     code, out, err = run_cli(capsys, *argv)
@@ -195,8 +217,9 @@ def test_the_cli_refuses_unknown_names_with_exit_2_and_the_valid_ones(capsys, tm
 
 def test_simulate_runs_every_kind_and_fitness_and_says_which(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    code, out, err = run_cli(capsys, "simulate", "--controller", "mlp", "--fitness", "flocking", "--duration", "2",
-                             "--reps", "2", "--json")
+    code, out, err = run_cli(
+        capsys, "simulate", "--controller", "mlp", "--fitness", "flocking", "--duration", "2", "--reps", "2", "--json"
+    )
     data = json.loads(out)
     assert code == 0 and data["controller"] == "mlp" and data["fitness_name"] == "flocking"
     assert data["fitness"] == data["order"]
@@ -206,10 +229,24 @@ def test_simulate_runs_every_kind_and_fitness_and_says_which(capsys, tmp_path, m
 
 _tasks = st.builds(
     lambda n, share, r, steps, fit, kind, radius, substeps: hs.Task(
-        arena="banana", n_robots=n, counts=(n - int(n * share), int(n * share)), r_dist=r, duration=steps / 10,
-        fitness=fit, controller=kind, robot=hs.RobotParams(radius=radius, substeps=substeps)),
-    st.integers(1, 60), st.floats(0, 1), st.floats(0, 2), st.integers(1, 10_000), st.sampled_from(list(FITNESS)),
-    st.sampled_from(list(KINDS)), st.floats(0.01, 0.2), st.integers(1, 5))
+        arena="banana",
+        n_robots=n,
+        counts=(n - int(n * share), int(n * share)),
+        r_dist=r,
+        duration=steps / 10,
+        fitness=fit,
+        controller=kind,
+        robot=hs.RobotParams(radius=radius, substeps=substeps),
+    ),
+    st.integers(1, 60),
+    st.floats(0, 1),
+    st.floats(0, 2),
+    st.integers(1, 10_000),
+    st.sampled_from(list(FITNESS)),
+    st.sampled_from(list(KINDS)),
+    st.floats(0.01, 0.2),
+    st.integers(1, 5),
+)
 
 
 @given(_tasks)
@@ -219,17 +256,20 @@ def test_a_task_survives_its_dict_form_and_json(task):
     assert hs.Task.from_dict(json.loads(json.dumps(task.to_dict()))) == task
 
 
-@pytest.mark.parametrize("data, message", [
-    ({"arena": 3}, "task 'arena' has the wrong type"),
-    ({"n_robots": 2.0}, "task 'n_robots' has the wrong type"),
-    ({"counts": [10.0, 10]}, "must be a list of integers"),
-    ({"colour": "red"}, "unknown task setting 'colour'"),
-    ({"robot": {"wings": 2}}, "unknown robot parameter 'wings'"),
-    ({"robot": {"substeps": 2.5}}, "robot parameter 'substeps' has the wrong type"),
-    ({"robot": {"radius": True}}, "robot parameter 'radius' has the wrong type"),
-    ({"fitness": "speed"}, "unknown fitness 'speed'"),
-    ([1, 2], "a task must be a table"),
-])
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"arena": 3}, "task 'arena' has the wrong type"),
+        ({"n_robots": 2.0}, "task 'n_robots' has the wrong type"),
+        ({"counts": [10.0, 10]}, "must be a list of integers"),
+        ({"colour": "red"}, "unknown task setting 'colour'"),
+        ({"robot": {"wings": 2}}, "unknown robot parameter 'wings'"),
+        ({"robot": {"substeps": 2.5}}, "robot parameter 'substeps' has the wrong type"),
+        ({"robot": {"radius": True}}, "robot parameter 'radius' has the wrong type"),
+        ({"fitness": "speed"}, "unknown fitness 'speed'"),
+        ([1, 2], "a task must be a table"),
+    ],
+)
 def test_a_bad_task_dict_is_one_error_naming_the_setting(data, message):
     with pytest.raises(hs.UserError, match=message):
         hs.Task.from_dict(data)
@@ -253,15 +293,18 @@ def test_robot_parameters_are_settable_from_toml_and_reach_the_task(tmp_path):
     assert robot.radius == 0.06 and robot.substeps == 3 and robot.axle == hs.RobotParams().axle
 
 
-@pytest.mark.parametrize("body, message", [
-    ("[robot]\nradius = -0.1\n", "robot parameter radius must be > 0"),
-    ("[robot]\nsubsteps = 2.5\n", "robot.substeps"),
-    ("[robot]\nwheels = 3\n", "unknown key 'robot.wheels'"),
-    ("[robot]\nsubsteps = 100000\n", "substeps must be within"),
-    ("[robot]\ncontrol_dt = 0.7\n", "not a multiple of the control period"),
-    ("[controller]\nkind = \"lstm\"\n", "unknown controller kind 'lstm'; valid: reservoir, mlp"),
-    ("[task]\nfitness = \"speed\"\n", "unknown fitness 'speed'; valid: light, flocking"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("[robot]\nradius = -0.1\n", "robot parameter radius must be > 0"),
+        ("[robot]\nsubsteps = 2.5\n", "robot.substeps"),
+        ("[robot]\nwheels = 3\n", "unknown key 'robot.wheels'"),
+        ("[robot]\nsubsteps = 100000\n", "substeps must be within"),
+        ("[robot]\ncontrol_dt = 0.7\n", "not a multiple of the control period"),
+        ('[controller]\nkind = "lstm"\n', "unknown controller kind 'lstm'; valid: reservoir, mlp"),
+        ('[task]\nfitness = "speed"\n', "unknown fitness 'speed'; valid: light, flocking"),
+    ],
+)
 def test_bad_robot_controller_and_fitness_settings_exit_2(capsys, tmp_path, monkeypatch, body, message):
     monkeypatch.chdir(tmp_path)
     tiny = "[optimiser]\npopsize = 2\ngenerations = 1\nreps = 1\n"  # a regression would not run for minutes
@@ -312,8 +355,9 @@ def test_mlp_with_flocking_evolves_validates_and_is_named(capsys, tmp_path, monk
     assert best.networks.kind == "mlp" and best.task.fitness == "flocking" and best.networks.fixed == {}
     assert list(np.load(tmp_path / "mine/runs/run_000/reservoirs.npz").files) == []
     # the best's recorded fitness is what the simulator gives it again (its median over 1 repetition)
-    code, out, err = run_cli(capsys, "validate", "mine", "--reps", "2", "--duration", "5", "--only", "ratios",
-                             "--out", "mine/validation")
+    code, out, err = run_cli(
+        capsys, "validate", "mine", "--reps", "2", "--duration", "5", "--only", "ratios", "--out", "mine/validation"
+    )
     assert code == 0, err
     rows = (tmp_path / "mine/validation/ratios/episodes.csv").read_text().splitlines()
     assert "fitness_name" in rows[0] and all(",flocking," in r for r in rows[1:])
@@ -344,8 +388,10 @@ def test_every_packaged_kinds_kernel_is_loaded_from_the_cache_by_the_next_proces
     import sys
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    runs = [subprocess.run([sys.executable, "-c", CACHE_PROBE], capture_output=True, text=True, env=env, timeout=300)
-            for _ in range(2)]
+    runs = [
+        subprocess.run([sys.executable, "-c", CACHE_PROBE], capture_output=True, text=True, env=env, timeout=300)
+        for _ in range(2)
+    ]
     assert all(r.returncode == 0 for r in runs), runs[-1].stderr
     first, second = (dict(line.split() for line in r.stdout.splitlines()) for r in runs)
     assert set(second) == set(KINDS) and all(first[k] == "0" for k in KINDS) and all(second[k] == "1" for k in KINDS)
@@ -402,12 +448,17 @@ def test_a_runs_networks_cannot_be_changed_after_they_are_drawn():
     mine[0, 0, 0] = 1.0  # the caller's array stays the caller's
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: hs.draw_reservoirs(generator(1), 2).weights(np.zeros((2, 18))), "flat list of 36 numbers"),
-    (lambda: hs.RobotParams(control_dt=1e-6), "control_dt must be ≥ 0.001"),
-    (lambda: SavedController(np.zeros(36), hs.draw_reservoirs(generator(1), 2), task={"arena": "circle"}),
-     "needs Networks and a Task"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: hs.draw_reservoirs(generator(1), 2).weights(np.zeros((2, 18))), "flat list of 36 numbers"),
+        (lambda: hs.RobotParams(control_dt=1e-6), "control_dt must be ≥ 0.001"),
+        (
+            lambda: SavedController(np.zeros(36), hs.draw_reservoirs(generator(1), 2), task={"arena": "circle"}),
+            "needs Networks and a Task",
+        ),
+    ],
+)
 def test_misuses_of_the_api_are_one_clear_error(make, message):
     with pytest.raises(hs.UserError, match=message):
         make()

@@ -14,7 +14,7 @@ import pytest
 from conftest import run_cli
 from hetswarm import integrity
 from hetswarm.errors import UserError
-from hetswarm.evolve import rundir, run_experiment
+from hetswarm.evolve import run_experiment, rundir
 from hetswarm.evolve.evaluate import LocalEvaluator
 from hetswarm.experiments.tidy import COLUMNS, read_rows, rows_text
 from hetswarm.io import save_npz, write_bytes
@@ -22,10 +22,14 @@ from hetswarm.io import save_npz, write_bytes
 EVOLVE = ("evolve", "smoke", "--duration", "5", "--generations", "2", "-q")
 VALIDATE = ("--reps", "2", "--duration", "2", "-q")
 
-RUN_FILES = ["config.toml", "best.json", "runs/run_000/history.npz", "runs/run_000/best.json",
-             "runs/run_000/progress.csv"]
-VALIDATION_FILES = ["validation/ratios/episodes.csv", "validation/regulator/regulator.toml",
-                    "validation/manifest.json"]
+RUN_FILES = [
+    "config.toml",
+    "best.json",
+    "runs/run_000/history.npz",
+    "runs/run_000/best.json",
+    "runs/run_000/progress.csv",
+]
+VALIDATION_FILES = ["validation/ratios/episodes.csv", "validation/regulator/regulator.toml", "validation/manifest.json"]
 
 
 def cli(capsys, *args):
@@ -34,8 +38,11 @@ def cli(capsys, *args):
 
 def state(folder: Path) -> dict[str, tuple[bytes, int]]:
     """Every file under `folder` with its bytes and mtime: to show that nothing was rewritten."""
-    return {p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -69,12 +76,15 @@ def truncate(path: Path) -> None:
     path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 3])
 
 
-DAMAGES = {"changed": (change_byte, "was changed after hetswarm wrote it"),
-           "truncated": (truncate, "is shorter than hetswarm wrote it"),
-           "removed": (Path.unlink, "is missing")}
+DAMAGES = {
+    "changed": (change_byte, "was changed after hetswarm wrote it"),
+    "truncated": (truncate, "is shorter than hetswarm wrote it"),
+    "removed": (Path.unlink, "is missing"),
+}
 
 
 # --- a fresh directory ----------------------------------------------------------------------
+
 
 def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
     """Issue 8: every directory hetswarm writes has a checksum list; `hetswarm check` finds it intact."""
@@ -84,8 +94,14 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
     for root in (made, made / "runs" / "run_000", made / "validation"):
         assert (root / integrity.FILE).is_file() and integrity.verify(root) == []
     listed = integrity.listed(made / "validation")
-    assert {"manifest.json", "ratios/episodes.csv", "regulator/regulator.toml", "retest/trace.npz",
-            "timings.json", "figures/ratios.png"} <= set(listed)
+    assert {
+        "manifest.json",
+        "ratios/episodes.csv",
+        "regulator/regulator.toml",
+        "retest/trace.npz",
+        "timings.json",
+        "figures/ratios.png",
+    } <= set(listed)
     assert set(integrity.listed(made / "runs" / "run_000")) == set(rundir.RUN_FILES)
     assert set(integrity.listed(made)) == {"config.toml", "best.json"}
     data = json.loads((made / integrity.FILE).read_text())
@@ -94,6 +110,7 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
 
 
 # --- damage is named by check, evolve, validate and report; nothing is rewritten ------------
+
 
 @pytest.mark.parametrize("damage", DAMAGES)
 @pytest.mark.parametrize("rel", RUN_FILES + VALIDATION_FILES)
@@ -156,6 +173,7 @@ def test_an_edited_fitness_in_episodes_csv_is_refused_by_report(copy, capsys):
 
 # --- what is damaged anyway (accepted, or an older directory) is one line -------------------
 
+
 def _set_cell(path: Path, column: str, value: str, line: int = 1) -> None:
     lines = path.read_text().splitlines()
     cells = lines[line].split(",")
@@ -172,14 +190,21 @@ def test_a_nan_fitness_accepted_by_the_user_is_still_refused_by_report(copy, cap
     assert code == 2 and "episodes.csv' line 2: column 'fitness' is NaN" in err and err.count("\n") == 1
 
 
-@pytest.mark.parametrize("rel, data, words", [
-    ("config.toml", bytes(range(256)) * 4, "config.toml"),
-    ("runs/run_000/progress.csv", b"generation,best,mean,sd,best_so_far\n0,0.1,0.1,0.0,0.1\n1,0.2,x", "progress.csv"),
-    ("runs/run_000/progress.csv", b"\x00\x01\xff" * 40, "progress.csv"),
-    ("validation/ratios/episodes.csv", b"\x89PNG\x00\xff\xfe" * 30, "episodes.csv"),
-    ("validation/manifest.json", b"[1, 2]", "manifest.json"),
-    ("validation/timings.json", b'{"ratios": "slow"}', "timings.json"),
-])
+@pytest.mark.parametrize(
+    "rel, data, words",
+    [
+        ("config.toml", bytes(range(256)) * 4, "config.toml"),
+        (
+            "runs/run_000/progress.csv",
+            b"generation,best,mean,sd,best_so_far\n0,0.1,0.1,0.0,0.1\n1,0.2,x",
+            "progress.csv",
+        ),
+        ("runs/run_000/progress.csv", b"\x00\x01\xff" * 40, "progress.csv"),
+        ("validation/ratios/episodes.csv", b"\x89PNG\x00\xff\xfe" * 30, "episodes.csv"),
+        ("validation/manifest.json", b"[1, 2]", "manifest.json"),
+        ("validation/timings.json", b'{"ratios": "slow"}', "timings.json"),
+    ],
+)
 def test_damaged_files_accepted_anyway_are_one_error_line_in_report(copy, capsys, rel, data, words):
     """Tester's case: a truncated or binary episodes.csv or a random-bytes config.toml ended in a traceback."""
     (copy / rel).write_bytes(data)
@@ -188,13 +213,16 @@ def test_damaged_files_accepted_anyway_are_one_error_line_in_report(copy, capsys
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1 and words in err, err
 
 
-@pytest.mark.parametrize("text, words", [
-    ("", "not a hetswarm episode table"),
-    ("a,b\n1,2\n", "not a hetswarm episode table"),
-    (None, "is truncated"),
-    (b"\xff\xfe\x00abc", "not UTF-8"),
-    (b"experiment\x00,condition\n", "binary"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("", "not a hetswarm episode table"),
+        ("a,b\n1,2\n", "not a hetswarm episode table"),
+        (None, "is truncated"),
+        (b"\xff\xfe\x00abc", "not UTF-8"),
+        (b"experiment\x00,condition\n", "binary"),
+    ],
+)
 def test_read_rows_refuses_a_damaged_table_in_one_line(tmp_path, text, words):
     path = tmp_path / "episodes.csv"
     good = rows_text([_row()])
@@ -206,19 +234,44 @@ def test_read_rows_refuses_a_damaged_table_in_one_line(tmp_path, text, words):
 
 
 def _row(**over) -> dict:
-    row = {"experiment": "ratios", "condition": "c", "arena": "circle", "n_robots": 20, "counts": "20:0",
-           "r_dist": 0.0, "controller": "fixed", "regulator": "", "period": float("nan"), "duration": 2.0,
-           "repetition": 0, "episode_seed": "1-2-3", "fitness_name": "light", "fitness": 0.5, "fitness_g0": 0.5, "fitness_g1": float("nan"),
-           "order": 0.3, "order_g0": 0.3, "order_g1": float("nan")}
+    row = {
+        "experiment": "ratios",
+        "condition": "c",
+        "arena": "circle",
+        "n_robots": 20,
+        "counts": "20:0",
+        "r_dist": 0.0,
+        "controller": "fixed",
+        "regulator": "",
+        "period": float("nan"),
+        "duration": 2.0,
+        "repetition": 0,
+        "episode_seed": "1-2-3",
+        "fitness_name": "light",
+        "fitness": 0.5,
+        "fitness_g0": 0.5,
+        "fitness_g1": float("nan"),
+        "order": 0.3,
+        "order_g0": 0.3,
+        "order_g1": float("nan"),
+    }
     row.update(over)
     return row
 
 
-@pytest.mark.parametrize("column, value, words", [
-    ("fitness", "nan", "is NaN"), ("order", "nan", "is NaN"), ("fitness", "1.5", "outside \\[0, 1\\]"),
-    ("fitness_g0", "-0.1", "outside \\[0, 1\\]"), ("fitness", "abc", "not a number"), ("fitness", "", "is empty"),
-    ("n_robots", "2.5", "not an integer"), ("duration", "inf", "infinite"),
-])
+@pytest.mark.parametrize(
+    "column, value, words",
+    [
+        ("fitness", "nan", "is NaN"),
+        ("order", "nan", "is NaN"),
+        ("fitness", "1.5", "outside \\[0, 1\\]"),
+        ("fitness_g0", "-0.1", "outside \\[0, 1\\]"),
+        ("fitness", "abc", "not a number"),
+        ("fitness", "", "is empty"),
+        ("n_robots", "2.5", "not an integer"),
+        ("duration", "inf", "infinite"),
+    ],
+)
 def test_read_rows_refuses_bad_cells(tmp_path, column, value, words):
     """§6: fitness and order are in [0, 1] and always defined; group columns may be NaN (empty group)."""
     path = tmp_path / "episodes.csv"
@@ -238,6 +291,7 @@ def test_a_row_with_a_missing_cell_is_refused(tmp_path):
 
 
 # --- older directories: refused with a hint, accepted on request ----------------------------
+
 
 def test_a_directory_without_checksums_is_refused_until_accepted(copy, capsys):
     """Issue 8 (decision): without checksums.json nothing can be verified, so commands refuse and
@@ -262,6 +316,7 @@ def test_check_refuses_a_folder_that_is_not_hetswarms(tmp_path, capsys):
 
 
 # --- crash safety ---------------------------------------------------------------------------
+
 
 def test_a_kill_between_the_pending_and_the_final_manifest_write_is_not_damage(copy):
     """Issue 8: the two phases of an update, stopped after phase 1 or after the file write, verify clean."""
@@ -316,6 +371,7 @@ def test_a_write_by_other_code_that_was_cut_short_is_settled_by_the_next_run(tmp
 
 # --- a failed command does not poison its directory -----------------------------------------
 
+
 def test_reproduce_with_a_bad_seed_fails_at_once_and_creates_nothing(tmp_path, capsys):
     """Issue 8: `reproduce --seed -1` is refused before the evolution stage, in well under a second."""
     start = time.perf_counter()
@@ -336,8 +392,12 @@ def test_an_evolve_that_fails_before_its_first_generation_does_not_block_another
 
     out = tmp_path / "r"
     with pytest.raises(UserError, match="the evaluation failed"):
-        run_experiment(load_config("smoke", {"duration": 5.0, "generations": 2, "seed": 1}), out, quiet=True,
-                       evaluator=FailingEvaluator())
+        run_experiment(
+            load_config("smoke", {"duration": 5.0, "generations": 2, "seed": 1}),
+            out,
+            quiet=True,
+            evaluator=FailingEvaluator(),
+        )
     assert not [p for p in out.rglob("*") if p.is_file() and p.name != ".lock"]
     code, _, err = cli(capsys, *EVOLVE, "--out", out)
     assert code == 0, err
@@ -419,8 +479,11 @@ def test_sigkills_at_random_moments_of_checkpointing_never_look_like_damage(tmp_
         deadline = time.monotonic() + 60
         status = out / "runs/run_000/status.json"
         start_mtime = status.stat().st_mtime_ns if status.exists() else 0
-        while proc.poll() is None and time.monotonic() < deadline and \
-                (not status.exists() or status.stat().st_mtime_ns == start_mtime):
+        while (
+            proc.poll() is None
+            and time.monotonic() < deadline
+            and (not status.exists() or status.stat().st_mtime_ns == start_mtime)
+        ):
             time.sleep(0.001)  # until this process has written a checkpoint
         time.sleep(rng.uniform(0.0, 0.05))
         if proc.poll() is None:

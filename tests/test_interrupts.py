@@ -23,8 +23,9 @@ PROMPT_S = 3.0  # a kernel chunk is ≈ 0.3 s; the rest is a shared, noisy machi
 
 
 def start(args, cwd) -> subprocess.Popen:
-    return subprocess.Popen(PYTHON + [str(a) for a in args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        PYTHON + [str(a) for a in args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def wait_for(condition, proc: subprocess.Popen, timeout: float = 120.0) -> None:
@@ -69,8 +70,9 @@ def no_temp_files(folder: Path) -> bool:
 @pytest.mark.parametrize("signum, code", SIGNALS)
 def test_long_simulate_stops_inside_its_batch(tmp_path, signum, code):
     """A batch of ≈ 15 s of work answers the signal within a kernel chunk, writing nothing."""
-    proc = start(["simulate", "--reps", 400, "--duration", 1200, "--trace", tmp_path / "t.npz",
-                  "--trace-every", 100], tmp_path)
+    proc = start(
+        ["simulate", "--reps", 400, "--duration", 1200, "--trace", tmp_path / "t.npz", "--trace-every", 100], tmp_path
+    )
     time.sleep(4.0)  # imports and the kernel's cache load, then well inside the batch
     assert proc.poll() is None
     took, err = interrupt(proc, signum)
@@ -84,8 +86,9 @@ def test_long_simulate_stops_inside_its_batch(tmp_path, signum, code):
 def evolve_config(tmp_path_factory):
     """A small experiment whose generations take ≈ 0.2 s, and its uninterrupted result."""
     folder = tmp_path_factory.mktemp("evolve")
-    config = load_config("smoke", {"name": "interrupted", "popsize": 8, "reps": 2, "generations": 8,
-                                   "duration": 200.0, "seed": 5})
+    config = load_config(
+        "smoke", {"name": "interrupted", "popsize": 8, "reps": 2, "generations": 8, "duration": 200.0, "seed": 5}
+    )
     path = folder / "interrupted.toml"
     path.write_text(config.to_toml())
     run_experiment(config, folder / "reference", quiet=True)

@@ -43,7 +43,11 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temp_file(tmp_path, mon
         raise failure
 
     monkeypatch.setattr(os, "fsync", broken)
-    with pytest.raises(type(failure)) if isinstance(failure, Interrupted) else pytest.raises(UserError, match="No space left"):
+    with (
+        pytest.raises(type(failure))
+        if isinstance(failure, Interrupted)
+        else pytest.raises(UserError, match="No space left")
+    ):
         io.write_json(target, {"new": True})
     assert io.read_json(target) == {"old": True}
     assert [p.name for p in tmp_path.iterdir()] == ["best.json"]

@@ -3,13 +3,13 @@
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import hetswarm as hs
+from conftest import random_genomes
 from hetswarm.seeds import generator, seed_sequence
 from hetswarm.sim.batch import simulate_states
-
-from conftest import random_genomes
 
 
 def crowded_states(n_episodes, n_robots, seed):
@@ -54,12 +54,26 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     ref = run_episode(task, res, genome, pos0[0], head0[0], trace_every=200)
     end_ref = ref["frames"][-1]
     # the kernel's float64 state at the end: its state arrays, advanced in two chunks
-    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(), task.groups.astype(np.int64)[None].copy(),
-               np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros((1, 2), np.int64))
+    st = State(
+        pos0[:, :, 0].copy(),
+        pos0[:, :, 1].copy(),
+        head0.copy(),
+        task.groups.astype(np.int64)[None].copy(),
+        np.zeros((1, 2)),
+        np.zeros((1, 2, 2)),
+        np.zeros((1, 2), np.int64),
+    )
     st_x, st_y, st_h = st.x, st.y, st.h
     out = Means(np.empty(1), np.empty(1), np.empty((1, 2)), np.empty((1, 2)))
-    no_trace = Trace(0, np.zeros((0, 0, 20, 2)), np.zeros((0, 0, 20)), np.zeros((0, 0, 20), np.int8),
-                     np.zeros((0, 0, 20)), np.zeros((0, 0, 3)), np.zeros((0, 0, 3)))
+    no_trace = Trace(
+        0,
+        np.zeros((0, 0, 20, 2)),
+        np.zeros((0, 0, 20)),
+        np.zeros((0, 0, 20), np.int8),
+        np.zeros((0, 0, 20)),
+        np.zeros((0, 0, 3)),
+        np.zeros((0, 0, 3)),
+    )
     world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(res.weights(genome)[None].copy())
@@ -171,11 +185,18 @@ def test_trace_round_trips_through_npz(tmp_path, reservoirs, genome):
     assert str(back["arena"]) == "circle"
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(n_robots=0, counts=(0,)), "positive"), (dict(counts=(-1, 21)), "≥ 0"), (dict(counts=(10, 9)), "sum"),
-    (dict(r_dist=-0.5), "r_dist"), (dict(duration=0.0), "duration"), (dict(duration=1.05), "multiple"),
-    (dict(arena="nowhere"), "valid"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(n_robots=0, counts=(0,)), "positive"),
+        (dict(counts=(-1, 21)), "≥ 0"),
+        (dict(counts=(10, 9)), "sum"),
+        (dict(r_dist=-0.5), "r_dist"),
+        (dict(duration=0.0), "duration"),
+        (dict(duration=1.05), "multiple"),
+        (dict(arena="nowhere"), "valid"),
+    ],
+)
 def test_bad_tasks_are_user_errors(kwargs, message):
     with pytest.raises(hs.UserError, match=message):
         hs.Task(**kwargs)

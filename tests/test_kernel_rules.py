@@ -11,19 +11,30 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import hetswarm as hs
 import hetswarm.sim.batch as batch
+from conftest import random_genomes
 from hetswarm.model.metrics import G_MAX
 from hetswarm.model.reference import run_episode
 from hetswarm.model.sensors import quadrant
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import simulate_states
-from hetswarm.sim.kernel import (Means, State, Switching, Trace, World, _light, _move, _quadrant, robot_vector,
-                                 kernel_for, sense as kernel_sense)
-
-from conftest import random_genomes
+from hetswarm.sim.kernel import (
+    Means,
+    State,
+    Switching,
+    Trace,
+    World,
+    _light,
+    _move,
+    _quadrant,
+    kernel_for,
+    robot_vector,
+)
+from hetswarm.sim.kernel import sense as kernel_sense
 
 
 def test_kernel_cell_lookup_is_floor_rows_are_y_and_outside_is_0():
@@ -39,9 +50,27 @@ def test_kernel_cell_lookup_is_floor_rows_are_y_and_outside_is_0():
     assert [_light(wide, 1.0, x, y) for x, y in ((2.5, 1.5), (1.5, 2.5), (3.0, 0.5))] == [1.0, 0.0, 0.0]
 
 
-_DIAGONALS = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0),
-              (-1.0, -0.0), (2.5, 2.5), (-3.0, 3.0), (0.5, 0.5), (-0.5, 0.5), (0.5, -0.5), (-0.5, -0.5),
-              (0.25, -0.25), (-0.25, 0.25), (1e-3, 1e-3), (-1e-3, 1e-3)]
+_DIAGONALS = [
+    (1.0, 1.0),
+    (1.0, -1.0),
+    (-1.0, 1.0),
+    (-1.0, -1.0),
+    (1.0, 0.0),
+    (0.0, 1.0),
+    (-1.0, 0.0),
+    (0.0, -1.0),
+    (-1.0, -0.0),
+    (2.5, 2.5),
+    (-3.0, 3.0),
+    (0.5, 0.5),
+    (-0.5, 0.5),
+    (0.5, -0.5),
+    (-0.5, -0.5),
+    (0.25, -0.25),
+    (-0.25, 0.25),
+    (1e-3, 1e-3),
+    (-1e-3, 1e-3),
+]
 
 
 @pytest.mark.parametrize("fx, fy", _DIAGONALS)
@@ -72,8 +101,9 @@ def test_kernel_order_counts_neighbours_strictly_within_2_m():
 def test_kernel_empty_quadrant_reads_the_empty_distance_parameter():
     """§4: an empty quadrant reads `empty_distance` (2.01 by default) − 1, and θ = 0."""
     for empty in (2.01, 2.5):
-        inputs, _, _ = kernel_sense(np.array([[5.0, 5.0]]), np.array([0.3]), hs.arena("circle"),
-                                    hs.RobotParams(empty_distance=empty))
+        inputs, _, _ = kernel_sense(
+            np.array([[5.0, 5.0]]), np.array([0.3]), hs.arena("circle"), hs.RobotParams(empty_distance=empty)
+        )
         assert inputs[0, :4].tolist() == pytest.approx([empty - 1.0] * 4) and inputs[0, 4:8].tolist() == [0.0] * 4
 
 
@@ -136,9 +166,13 @@ def test_kernel_pushes_any_overlap_however_small_and_no_touching_pair(contact):
     from hetswarm.model.robot import resolve_collisions
 
     d = contact * (1 - 1e-10)
-    for pos in (np.array([[1.0, 1.0], [1.0 + d, 1.0]]), np.array([[1.0, 1.0], [1.0 + 0.6 * d, 1.0 + 0.8 * d]]),
-                np.array([[1.0, 1.0], [1.0 + contact, 1.0]]), np.array([[0.0, 0.0], [0.3 * contact, 0.0]]),
-                np.array([[0.003, 1.0], [0.003 + 4 * contact, 1.0]])):  # 0.003 − 0.055 + 0.055 ≠ 0.003
+    for pos in (
+        np.array([[1.0, 1.0], [1.0 + d, 1.0]]),
+        np.array([[1.0, 1.0], [1.0 + 0.6 * d, 1.0 + 0.8 * d]]),
+        np.array([[1.0, 1.0], [1.0 + contact, 1.0]]),
+        np.array([[0.0, 0.0], [0.3 * contact, 0.0]]),
+        np.array([[0.003, 1.0], [0.003 + 4 * contact, 1.0]]),
+    ):  # 0.003 − 0.055 + 0.055 ≠ 0.003
         assert np.array_equal(_collide(pos, contact), resolve_collisions(pos.copy(), contact))
     assert _collide(np.array([[1.0, 1.0], [1.0 + d, 1.0]]), contact)[0, 0] < 1.0  # pushed by ~1e-11 m
     assert _collide(np.array([[1.0, 1.0], [1.0 + contact, 1.0]]), contact)[0, 0] == 1.0  # touching: not pushed
@@ -212,8 +246,9 @@ def test_a_draw_below_p_green_expresses_group_0_and_p_green_0_never_does(engine)
     below_one = np.nextafter(1.0, 0.0)
     for p, draw, network in ((0.0, 0.0, 1), (1.0, below_one, 0), (0.5, 0.5, 1), (0.5, np.nextafter(0.5, 0.0), 0)):
         reg = hs.Regulator((100.0,), (p, p), period=0.1)
-        out = simulate_states(task, res, np.zeros(36), pos, head, regulator=reg, draws=np.full((1, 1, 5), draw),
-                              trace=True, engine=engine)
+        out = simulate_states(
+            task, res, np.zeros(36), pos, head, regulator=reg, draws=np.full((1, 1, 5), draw), trace=True, engine=engine
+        )
         assert out.trace["network"][0, 1].tolist() == [network] * 5, (p, draw)
 
 
@@ -240,8 +275,9 @@ def test_a_lone_robot_with_zero_weights_drives_straight_at_0_025_m_s(engine):
     task = hs.Task(arena="linear", n_robots=1, counts=(1,), duration=1.0)
     res = hs.draw_reservoirs(generator(1), 1)
     x0 = 10.0101
-    out = simulate_states(task, res, np.zeros(18), np.array([[[x0, 5.0]]]), np.array([[0.0]]), trace=True,
-                          engine=engine)
+    out = simulate_states(
+        task, res, np.zeros(18), np.array([[[x0, 5.0]]]), np.array([[0.0]]), trace=True, engine=engine
+    )
     xs = x0 + 0.0025 * np.arange(1, 11)
     light = hs.arena("linear").light(np.column_stack([xs, np.full(10, 5.0)]))
     assert out.trace["swarm_light"][0] == pytest.approx(light, abs=1e-4)
@@ -251,8 +287,14 @@ def test_a_lone_robot_with_zero_weights_drives_straight_at_0_025_m_s(engine):
     assert out.order[0] == 0.0 and out.group_order[0, 0] == 0.0  # alone: φ = 0
     assert out.trace["group_light"][0, :, 0] == pytest.approx(light, abs=1e-4)  # a group of one robot
     assert out.trace["group_order"][0, :, 0].tolist() == [0.0] * 10
-    one = simulate_states(hs.Task(arena="linear", n_robots=1, counts=(1,), duration=0.1), res, np.zeros(18),
-                          np.array([[[x0, 5.0]]]), np.array([[0.0]]), engine=engine)
+    one = simulate_states(
+        hs.Task(arena="linear", n_robots=1, counts=(1,), duration=0.1),
+        res,
+        np.zeros(18),
+        np.array([[[x0, 5.0]]]),
+        np.array([[0.0]]),
+        engine=engine,
+    )
     assert one.group_fitness[0, 0] == pytest.approx(light[0] / 255.0) and one.group_order[0, 0] == 0.0
 
 
@@ -268,8 +310,9 @@ def test_an_aligned_pair_has_order_1_and_each_group_its_own_light(engine):
     assert out.group_fitness[0, 2] == pytest.approx(np.mean([l[1] for l in lights]) / 255.0, abs=1e-15)
     assert np.isnan(out.group_fitness[0, 1]) and np.isnan(out.group_order[0, 1])
     assert out.order[0] == 0.0  # 15 m apart: no neighbours
-    near = simulate_states(task, res, np.zeros(54), np.array([[[6.0, 5.0], [7.0, 5.0]]]), np.array([[0.3, 0.3]]),
-                           trace=True, engine=engine)
+    near = simulate_states(
+        task, res, np.zeros(54), np.array([[[6.0, 5.0], [7.0, 5.0]]]), np.array([[0.3, 0.3]]), trace=True, engine=engine
+    )
     assert near.order[0] == pytest.approx(1.0) and near.group_order[0, [0, 2]] == pytest.approx([1.0, 1.0])
     assert np.isnan(near.trace["group_light"][0, :, 1]).all() and np.isnan(near.trace["group_order"][0, :, 1]).all()
     assert near.trace["order"][0] == pytest.approx(np.ones(3))
@@ -292,12 +335,25 @@ def _crowd(n_episodes, n_robots, seed):
 def _kernel_state(task, res, genomes, pos0, head0, chunks):
     """The kernel's float64 end state and metrics, advanced over `chunks` (t0, t1) pairs."""
     e, n, k = pos0.shape[0], task.n_robots, res.n_groups
-    st = State(pos0[:, :, 0].copy(), pos0[:, :, 1].copy(), head0.copy(),
-               np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
-               np.zeros((e, 2)), np.zeros((e, k, 2)), np.zeros((e, k), dtype=np.int64))
+    st = State(
+        pos0[:, :, 0].copy(),
+        pos0[:, :, 1].copy(),
+        head0.copy(),
+        np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
+        np.zeros((e, 2)),
+        np.zeros((e, k, 2)),
+        np.zeros((e, k), dtype=np.int64),
+    )
     out = Means(np.full(e, -1.0), np.full(e, -1.0), np.full((e, k), -1.0), np.full((e, k), -1.0))
-    no_trace = Trace(0, np.zeros((0, 0, n, 2)), np.zeros((0, 0, n)), np.zeros((0, 0, n), np.int8), np.zeros((0, 0, n)),
-                     np.zeros((0, 0, k + 1)), np.zeros((0, 0, k + 1)))
+    no_trace = Trace(
+        0,
+        np.zeros((0, 0, n, 2)),
+        np.zeros((0, 0, n)),
+        np.zeros((0, 0, n), np.int8),
+        np.zeros((0, 0, n)),
+        np.zeros((0, 0, k + 1)),
+        np.zeros((0, 0, k + 1)),
+    )
     world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((e, 0, n)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
@@ -312,7 +368,9 @@ def _agree(task, res, genomes, pos0, head0):
     """Kernel end state within 1e-9 of the reference, metrics within 1e-10, in one call and in chunks."""
     steps = task.n_steps
     pos, head, metrics = _kernel_state(task, res, genomes, pos0, head0, [(0, steps)])
-    pos2, head2, metrics2 = _kernel_state(task, res, genomes, pos0, head0, [(0, 1), (1, steps // 2), (steps // 2, steps)])
+    pos2, head2, metrics2 = _kernel_state(
+        task, res, genomes, pos0, head0, [(0, 1), (1, steps // 2), (steps // 2, steps)]
+    )
     assert pos.tobytes() == pos2.tobytes() and head.tobytes() == head2.tobytes()
     assert all(a.tobytes() == b.tobytes() for a, b in zip(metrics, metrics2))
     for e in range(len(pos0)):
@@ -336,8 +394,18 @@ def test_kernel_agrees_with_reference_on_crowded_tiny_episodes():
 
 def test_kernel_agrees_with_reference_for_other_robot_parameters():
     """§3: every robot constant reaches the kernel from the parameter object (reverse clipping, 3 substeps)."""
-    robot = hs.RobotParams(radius=0.07, axle=0.09, wheel_max=0.12, speed_offset=-0.06, speed_scale=0.15,
-                           turn_scale=0.9, control_dt=0.2, substeps=3, sense_range=1.2, empty_distance=1.5)
+    robot = hs.RobotParams(
+        radius=0.07,
+        axle=0.09,
+        wheel_max=0.12,
+        speed_offset=-0.06,
+        speed_scale=0.15,
+        turn_scale=0.9,
+        control_dt=0.2,
+        substeps=3,
+        sense_range=1.2,
+        empty_distance=1.5,
+    )
     task = hs.Task(n_robots=5, counts=(3, 2), duration=1.6, robot=robot)
     res = hs.draw_reservoirs(generator(2, 2), 2)
     pos0, head0 = _crowd(2, 5, 6)
@@ -349,8 +417,13 @@ def test_kernel_agrees_with_reference_with_many_groups_and_saturated_outputs():
     task = hs.Task(n_robots=7, counts=(1, 2, 4), duration=1.0)
     res = hs.draw_reservoirs(generator(3, 3), 3)
     pos0, head0 = _crowd(1, 7, 8)
-    _agree(task, res, random_genomes(res, 1, seed=7) * 3.0, pos0 * 0 + pos0[:, :1] + np.linspace(0, 1.2, 7)[None, :, None],
-           head0)
+    _agree(
+        task,
+        res,
+        random_genomes(res, 1, seed=7) * 3.0,
+        pos0 * 0 + pos0[:, :1] + np.linspace(0, 1.2, 7)[None, :, None],
+        head0,
+    )
 
 
 def test_kernel_agrees_with_reference_for_reservoirs_of_other_sizes():
@@ -363,10 +436,21 @@ def test_kernel_agrees_with_reference_for_reservoirs_of_other_sizes():
 
 
 def _traces(task, res, genomes, pos0, head0, regulator=None, draws=None, every=1):
-    ker = simulate_states(task, res, genomes, pos0, head0, regulator=regulator, draws=draws, trace=True,
-                          trace_every=every)
-    ref = simulate_states(task, res, genomes, pos0, head0, regulator=regulator, draws=draws, trace=True,
-                          trace_every=every, engine="reference")
+    ker = simulate_states(
+        task, res, genomes, pos0, head0, regulator=regulator, draws=draws, trace=True, trace_every=every
+    )
+    ref = simulate_states(
+        task,
+        res,
+        genomes,
+        pos0,
+        head0,
+        regulator=regulator,
+        draws=draws,
+        trace=True,
+        trace_every=every,
+        engine="reference",
+    )
     return ker, ref
 
 

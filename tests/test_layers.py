@@ -24,15 +24,23 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "hetswarm"
 # `from hetswarm import limits` is an import of the module hetswarm.limits (layer 0).
 # A new module or package needs a line here: the test names any module it cannot place.
 LAYERS = {
-    "hetswarm.errors": 0, "hetswarm.limits": 0, "hetswarm.seeds": 0, "hetswarm.interrupt": 0,
+    "hetswarm.errors": 0,
+    "hetswarm.limits": 0,
+    "hetswarm.seeds": 0,
+    "hetswarm.interrupt": 0,
     "hetswarm.model.*": 1,
-    "hetswarm.io": 2, "hetswarm.integrity": 2,
-    "hetswarm.sim.*": 3, "hetswarm": 3,
-    "hetswarm.config": 4, "hetswarm.controller": 4,
+    "hetswarm.io": 2,
+    "hetswarm.integrity": 2,
+    "hetswarm.sim.*": 3,
+    "hetswarm": 3,
+    "hetswarm.config": 4,
+    "hetswarm.controller": 4,
     "hetswarm.evolve.*": 5,
     "hetswarm.experiments.*": 6,
     "hetswarm.report.*": 7,
-    "hetswarm.commands.*": 8, "hetswarm.cli": 8, "hetswarm.__main__": 8,
+    "hetswarm.commands.*": 8,
+    "hetswarm.cli": 8,
+    "hetswarm.__main__": 8,
 }
 LAYER_NAMES = ("base", "model", "files", "sim", "setup", "evolve", "experiments", "report", "commands")
 GUARDS = {"ImportError", "ModuleNotFoundError"}
@@ -46,8 +54,10 @@ def module_name(path: Path, root: Path = PACKAGE) -> str:
 
 def package_sources(root: Path = PACKAGE) -> dict[str, tuple[str, str]]:
     """{module name: (path relative to the repository, source)} of every .py file in the package."""
-    return {module_name(p, root): (p.relative_to(root.parents[1]).as_posix(), p.read_text(encoding="utf-8"))
-            for p in sorted(root.rglob("*.py"))}
+    return {
+        module_name(p, root): (p.relative_to(root.parents[1]).as_posix(), p.read_text(encoding="utf-8"))
+        for p in sorted(root.rglob("*.py"))
+    }
 
 
 def layer_of(name: str) -> int | None:
@@ -89,9 +99,14 @@ def imports(source: str, module: str, modules) -> list[tuple[int, str, ast.AST]]
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
                 found.append((node.lineno, sub if sub in modules else target, node))
-        elif (isinstance(node, ast.Call) and isinstance(node.func, (ast.Name, ast.Attribute))
-              and getattr(node.func, "id", getattr(node.func, "attr", None)) in ("import_module", "__import__")
-              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, (ast.Name, ast.Attribute))
+            and getattr(node.func, "id", getattr(node.func, "attr", None)) in ("import_module", "__import__")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             found.append((node.lineno, node.args[0].value, node))
     return [(line, name, node) for line, name, node in found if name == "hetswarm" or name.startswith("hetswarm.")]
 
@@ -107,10 +122,14 @@ def layer_problems(sources: dict[str, tuple[str, str]]) -> list[str]:
         for line, name, _ in imports(source, module, sources):
             theirs = layer_of(name)
             if theirs is None:
-                problems.append(f"{path}:{line} imports {name}, which has no layer: add it to LAYERS in tests/test_layers.py")
+                problems.append(
+                    f"{path}:{line} imports {name}, which has no layer: add it to LAYERS in tests/test_layers.py"
+                )
             elif theirs > own:
-                problems.append(f"{path}:{line} imports {name} (layer {theirs} {LAYER_NAMES[theirs]} > "
-                                f"layer {own} {LAYER_NAMES[own]})")
+                problems.append(
+                    f"{path}:{line} imports {name} (layer {theirs} {LAYER_NAMES[theirs]} > "
+                    f"layer {own} {LAYER_NAMES[own]})"
+                )
     return problems
 
 
@@ -125,7 +144,8 @@ def import_graph(sources: dict[str, tuple[str, str]]) -> dict[str, set[str]]:
     for module, (_, source) in sources.items():
         node = component(module)
         graph.setdefault(node, set()).update(
-            component(name) for _, name, _ in imports(source, module, sources) if component(name) != node)
+            component(name) for _, name, _ in imports(source, module, sources) if component(name) != node
+        )
     return graph
 
 
@@ -137,7 +157,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
         state[node] = 1
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                found.append(path[path.index(nxt):] + [node, nxt] if nxt in path else [node, nxt])
+                found.append(path[path.index(nxt) :] + [node, nxt] if nxt in path else [node, nxt])
             elif nxt not in state:
                 visit(nxt, path + [node])
         state[node] = 2
@@ -171,16 +191,21 @@ def import_guards(source: str, module: str, modules) -> list[tuple[int, str]]:
         if own:
             found.append((node.lineno, f"guards an import of {', '.join(own)}"))
         elif not anything:
-            found.append((node.lineno, "catches ImportError around calls, not around an import of a third-party module"))
+            found.append(
+                (node.lineno, "catches ImportError around calls, not around an import of a third-party module")
+            )
     return found
 
 
 # ---- the package ----------------------------------------------------------------------------
 
+
 def test_every_module_imports_only_its_own_layer_or_lower():
     """Issue 9: a module imports its own layer or lower ones, at the top of a file or inside a function."""
     problems = layer_problems(package_sources())
-    assert not problems, "imports against the layers (lowest first: " + ", ".join(LAYER_NAMES) + "):\n" + "\n".join(problems)
+    assert not problems, (
+        "imports against the layers (lowest first: " + ", ".join(LAYER_NAMES) + "):\n" + "\n".join(problems)
+    )
 
 
 def test_package_import_graph_has_no_cycle():
@@ -192,24 +217,43 @@ def test_package_import_graph_has_no_cycle():
 def test_no_import_error_guard_around_own_modules():
     """Issue 9: hetswarm's own modules are always there; `except ImportError` is for third-party ones only."""
     sources = package_sources()
-    problems = [f"{path}:{line} {why}" for module, (path, source) in sources.items()
-                for line, why in import_guards(source, module, sources)]
+    problems = [
+        f"{path}:{line} {why}"
+        for module, (path, source) in sources.items()
+        for line, why in import_guards(source, module, sources)
+    ]
     assert not problems, "ImportError guards around hetswarm's own modules:\n" + "\n".join(problems)
 
 
 def test_every_module_of_the_package_is_found():
     """The scan sees the whole package (a wrong path would make the tests above pass on nothing)."""
     sources = package_sources()
-    assert {"hetswarm", "hetswarm.errors", "hetswarm.model.arenas", "hetswarm.experiments.validate",
-            "hetswarm.commands.experiments", "hetswarm.cli"} <= set(sources)
+    assert {
+        "hetswarm",
+        "hetswarm.errors",
+        "hetswarm.model.arenas",
+        "hetswarm.experiments.validate",
+        "hetswarm.commands.experiments",
+        "hetswarm.cli",
+    } <= set(sources)
     assert sum(len(imports(src, m, sources)) for m, (_, src) in sources.items()) > 100
 
 
 # ---- the checks themselves fail on a violation ---------------------------------------------
 
-MODULES = {"hetswarm", "hetswarm.errors", "hetswarm.io", "hetswarm.model", "hetswarm.model.arenas",
-           "hetswarm.sim", "hetswarm.sim.batch", "hetswarm.experiments", "hetswarm.experiments.validate",
-           "hetswarm.report", "hetswarm.report.viewer"}
+MODULES = {
+    "hetswarm",
+    "hetswarm.errors",
+    "hetswarm.io",
+    "hetswarm.model",
+    "hetswarm.model.arenas",
+    "hetswarm.sim",
+    "hetswarm.sim.batch",
+    "hetswarm.experiments",
+    "hetswarm.experiments.validate",
+    "hetswarm.report",
+    "hetswarm.report.viewer",
+}
 
 
 def fake(module: str, source: str) -> dict[str, tuple[str, str]]:
@@ -219,37 +263,73 @@ def fake(module: str, source: str) -> dict[str, tuple[str, str]]:
     return sources
 
 
-@pytest.mark.parametrize("module, source, expected", [
-    ("hetswarm.experiments.validate", "def f():\n    from hetswarm.report.viewer import write_replay\n",
-     "hetswarm/experiments/validate.py:2 imports hetswarm.report.viewer (layer 7 report > layer 6 experiments)"),
-    ("hetswarm.model.arenas", "import hetswarm.io\n",
-     "hetswarm/model/arenas.py:1 imports hetswarm.io (layer 2 files > layer 1 model)"),
-    ("hetswarm.model.arenas", "from hetswarm import io\n",
-     "hetswarm/model/arenas.py:1 imports hetswarm.io (layer 2 files > layer 1 model)"),
-    ("hetswarm.model.arenas", "from hetswarm import UserError\n",
-     "hetswarm/model/arenas.py:1 imports hetswarm (layer 3 sim > layer 1 model)"),
-    ("hetswarm.model.arenas", "from ..sim import batch\n",
-     "hetswarm/model/arenas.py:1 imports hetswarm.sim.batch (layer 3 sim > layer 1 model)"),
-    ("hetswarm.model", "from .. import io\n",
-     "hetswarm/model.py:1 imports hetswarm.io (layer 2 files > layer 1 model)"),
-    ("hetswarm.sim.batch", "import importlib\nimportlib.import_module('hetswarm.report.viewer')\n",
-     "hetswarm/sim/batch.py:2 imports hetswarm.report.viewer (layer 7 report > layer 3 sim)"),
-    ("hetswarm.model.arenas", "class A:\n    def f(self):\n        try:\n            from hetswarm.sim import batch\n"
-                              "        except ImportError:\n            pass\n",
-     "hetswarm/model/arenas.py:4 imports hetswarm.sim.batch (layer 3 sim > layer 1 model)"),
-    ("hetswarm.sim.batch", "from hetswarm.plugins import extra\n",
-     "hetswarm/sim/batch.py:1 imports hetswarm.plugins, which has no layer: add it to LAYERS in tests/test_layers.py"),
-])
+@pytest.mark.parametrize(
+    "module, source, expected",
+    [
+        (
+            "hetswarm.experiments.validate",
+            "def f():\n    from hetswarm.report.viewer import write_replay\n",
+            "hetswarm/experiments/validate.py:2 imports hetswarm.report.viewer (layer 7 report > layer 6 experiments)",
+        ),
+        (
+            "hetswarm.model.arenas",
+            "import hetswarm.io\n",
+            "hetswarm/model/arenas.py:1 imports hetswarm.io (layer 2 files > layer 1 model)",
+        ),
+        (
+            "hetswarm.model.arenas",
+            "from hetswarm import io\n",
+            "hetswarm/model/arenas.py:1 imports hetswarm.io (layer 2 files > layer 1 model)",
+        ),
+        (
+            "hetswarm.model.arenas",
+            "from hetswarm import UserError\n",
+            "hetswarm/model/arenas.py:1 imports hetswarm (layer 3 sim > layer 1 model)",
+        ),
+        (
+            "hetswarm.model.arenas",
+            "from ..sim import batch\n",
+            "hetswarm/model/arenas.py:1 imports hetswarm.sim.batch (layer 3 sim > layer 1 model)",
+        ),
+        (
+            "hetswarm.model",
+            "from .. import io\n",
+            "hetswarm/model.py:1 imports hetswarm.io (layer 2 files > layer 1 model)",
+        ),
+        (
+            "hetswarm.sim.batch",
+            "import importlib\nimportlib.import_module('hetswarm.report.viewer')\n",
+            "hetswarm/sim/batch.py:2 imports hetswarm.report.viewer (layer 7 report > layer 3 sim)",
+        ),
+        (
+            "hetswarm.model.arenas",
+            "class A:\n    def f(self):\n        try:\n            from hetswarm.sim import batch\n"
+            "        except ImportError:\n            pass\n",
+            "hetswarm/model/arenas.py:4 imports hetswarm.sim.batch (layer 3 sim > layer 1 model)",
+        ),
+        (
+            "hetswarm.sim.batch",
+            "from hetswarm.plugins import extra\n",
+            "hetswarm/sim/batch.py:1 imports hetswarm.plugins, which has no layer: add it to LAYERS in tests/test_layers.py",
+        ),
+    ],
+)
 def test_an_import_of_a_higher_layer_is_reported(module, source, expected):
     """Top-level, function-level, relative and importlib imports of a higher layer are each caught."""
     assert layer_problems(fake(module, source)) == [expected]
 
 
-@pytest.mark.parametrize("module, source", [
-    ("hetswarm.report.viewer", "from hetswarm.experiments import validate\nfrom hetswarm.sim.batch import run_batch\n"),
-    ("hetswarm.sim.batch", "from .. import errors\nfrom hetswarm.model.arenas import Arena\nimport numpy\n"),
-    ("hetswarm.experiments.validate", "from hetswarm import UserError\n"),
-])
+@pytest.mark.parametrize(
+    "module, source",
+    [
+        (
+            "hetswarm.report.viewer",
+            "from hetswarm.experiments import validate\nfrom hetswarm.sim.batch import run_batch\n",
+        ),
+        ("hetswarm.sim.batch", "from .. import errors\nfrom hetswarm.model.arenas import Arena\nimport numpy\n"),
+        ("hetswarm.experiments.validate", "from hetswarm import UserError\n"),
+    ],
+)
 def test_an_import_of_the_same_or_a_lower_layer_passes(module, source):
     assert layer_problems(fake(module, source)) == []
 
@@ -258,7 +338,8 @@ def test_a_module_without_a_layer_is_reported():
     sources = fake("hetswarm.errors", "")
     sources["hetswarm.plugins.extra"] = ("hetswarm/plugins/extra.py", "")
     assert layer_problems(sources) == [
-        "hetswarm/plugins/extra.py: module hetswarm.plugins.extra has no layer: add it to LAYERS in tests/test_layers.py"]
+        "hetswarm/plugins/extra.py: module hetswarm.plugins.extra has no layer: add it to LAYERS in tests/test_layers.py"
+    ]
 
 
 def test_a_cycle_between_packages_is_reported():
@@ -269,20 +350,32 @@ def test_a_cycle_between_packages_is_reported():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
 
 
-@pytest.mark.parametrize("source, line", [
-    ("try:\n    from hetswarm.report.viewer import write_replay\nexcept ImportError:\n    write_replay = None\n", 1),
-    ("def f():\n    try:\n        from .. import io\n    except (ValueError, ModuleNotFoundError):\n        pass\n", 2),
-    ("try:\n    import hetswarm.io\nexcept:\n    pass\n", 1),
-    ("try:\n    paths += snapshot_strip(trace)\nexcept ImportError:\n    pass\n", 1),
-])
+@pytest.mark.parametrize(
+    "source, line",
+    [
+        (
+            "try:\n    from hetswarm.report.viewer import write_replay\nexcept ImportError:\n    write_replay = None\n",
+            1,
+        ),
+        (
+            "def f():\n    try:\n        from .. import io\n    except (ValueError, ModuleNotFoundError):\n        pass\n",
+            2,
+        ),
+        ("try:\n    import hetswarm.io\nexcept:\n    pass\n", 1),
+        ("try:\n    paths += snapshot_strip(trace)\nexcept ImportError:\n    pass\n", 1),
+    ],
+)
 def test_an_import_error_guard_around_own_modules_is_reported(source, line):
     assert [found[0] for found in import_guards(source, "hetswarm.model.arenas", MODULES)] == [line]
 
 
-@pytest.mark.parametrize("source", [
-    "try:\n    from typer._click.exceptions import ClickException\nexcept ImportError:\n    ClickException = None\n",
-    "try:\n    from hetswarm import io\nexcept ValueError:\n    pass\n",
-    "try:\n    x = int('1')\nexcept ValueError:\n    pass\n",
-])
+@pytest.mark.parametrize(
+    "source",
+    [
+        "try:\n    from typer._click.exceptions import ClickException\nexcept ImportError:\n    ClickException = None\n",
+        "try:\n    from hetswarm import io\nexcept ValueError:\n    pass\n",
+        "try:\n    x = int('1')\nexcept ValueError:\n    pass\n",
+    ],
+)
 def test_other_try_blocks_pass(source):
     assert import_guards(source, "hetswarm.model.arenas", MODULES) == []

@@ -2,14 +2,21 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import hetswarm as h
 from hetswarm.errors import UserError
 from hetswarm.experiments import paper
-from hetswarm.experiments.regulator import (best_ratio, derive_regulator, load_regulator, regulator_toml,
-                                            save_regulator, training_thresholds)
 from hetswarm.experiments.registry import RATIO_SHARES, split
+from hetswarm.experiments.regulator import (
+    best_ratio,
+    derive_regulator,
+    load_regulator,
+    regulator_toml,
+    save_regulator,
+    training_thresholds,
+)
 from hetswarm.seeds import generator, seed_sequence
 
 COUNTS = [split(20, s) for s in RATIO_SHARES]
@@ -54,16 +61,19 @@ def test_regulator_file_round_trips(tmp_path):
     assert "thresholds = [229.5" in regulator_toml(reg)
 
 
-@pytest.mark.parametrize("text, words", [
-    ("thresholds = [76.0, 229.0]\np_green = [1.0, 0.75, 0.5]\n", "decreasing"),
-    ("thresholds = [229.0, 76.0]\np_green = [1.0, 1.5, 0.5]\n", "[0, 1]"),
-    ("thresholds = [229.0, 76.0]\np_green = [1.0, 0.5]\n", "one P_green more"),
-    ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0\n", "period"),
-    ("thresholds = [229.0]\n", "p_green"),
-    ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0.25\n", "multiple of the control period"),
-    ("thresholds = [229.0\n", "TOML"),
-    ("thresholds = ['a']\np_green = [1.0, 0.5]\n", "numbers"),
-])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("thresholds = [76.0, 229.0]\np_green = [1.0, 0.75, 0.5]\n", "decreasing"),
+        ("thresholds = [229.0, 76.0]\np_green = [1.0, 1.5, 0.5]\n", "[0, 1]"),
+        ("thresholds = [229.0, 76.0]\np_green = [1.0, 0.5]\n", "one P_green more"),
+        ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0\n", "period"),
+        ("thresholds = [229.0]\n", "p_green"),
+        ("thresholds = [229.0]\np_green = [1.0, 0.5]\nperiod = 0.25\n", "multiple of the control period"),
+        ("thresholds = [229.0\n", "TOML"),
+        ("thresholds = ['a']\np_green = [1.0, 0.5]\n", "numbers"),
+    ],
+)
 def test_bad_regulator_files_are_user_errors(tmp_path, text, words):
     """§8.3: a regulator file with bad thresholds or probabilities is refused with a message."""
     path = tmp_path / "bad.toml"
@@ -88,7 +98,9 @@ def test_constant_regulator_equals_a_pure_swarm(swarm, p, counts):
     task = h.Task(n_robots=20, counts=counts, r_dist=0.5, duration=8.0)
     pure = h.run_batch(task, res, genome, seeds)
     reg = h.Regulator((200.0, 100.0), (p, p, p), 1.0)
-    adaptive = h.run_batch(h.Task(n_robots=20, counts=(10, 10), r_dist=0.5, duration=8.0), res, genome, seeds, regulator=reg)
+    adaptive = h.run_batch(
+        h.Task(n_robots=20, counts=(10, 10), r_dist=0.5, duration=8.0), res, genome, seeds, regulator=reg
+    )
     assert np.array_equal(pure.fitness, adaptive.fitness)
     assert np.array_equal(pure.order, adaptive.order)
 

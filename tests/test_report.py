@@ -6,9 +6,9 @@ import pytest
 
 import hetswarm as h
 from hetswarm.cli import main
+from hetswarm.commands.experiments import validate_and_draw
 from hetswarm.controller import SavedController
 from hetswarm.experiments.findings import FAILS, HOLDS, fixed_vs_adaptive_findings, ratio_findings, specialisation
-from hetswarm.commands.experiments import validate_and_draw
 from hetswarm.report.report import write_report
 from hetswarm.seeds import generator
 
@@ -28,8 +28,17 @@ def reported(tmp_path_factory):
 def test_report_has_every_section_and_numeric_tables(reported):
     """§8: every experiment's table is in the report, with numbers in its cells (no placeholders)."""
     _, md, _ = reported
-    for title in ("Re-test", "Ratio × distance", "Regulator derived", "Adaptive controller", "period sweep",
-                  "Scalability", "Robustness", "Aggregate", "Findings of the paper"):
+    for title in (
+        "Re-test",
+        "Ratio × distance",
+        "Regulator derived",
+        "Adaptive controller",
+        "period sweep",
+        "Scalability",
+        "Robustness",
+        "Aggregate",
+        "Findings of the paper",
+    ):
         assert title in md
     section = md.split("## Ratio × distance")[1].split("\n## ")[0]
     ratio_rows = [line for line in section.splitlines() if re.match(r"\| (0|0\.25|0\.5|0\.75|1|1\.25) \|", line)]
@@ -70,9 +79,18 @@ def _ratio_rows(best_share: dict) -> list[dict]:
         for c in ("20:0", "15:5", "10:10", "5:15", "0:20"):
             for rep in range(4):
                 f = (0.6 if c == best_share[r] else 0.3) * (1.5 - r) + 0.001 * rep
-                rows.append({"r_dist": r, "counts": c, "fitness": f, "repetition": rep,
-                             "order_g0": 0.3 + 0.01 * rep, "order_g1": 0.6 + 0.02 * rep,
-                             "fitness_g0": 0.5 + 0.01 * rep, "fitness_g1": 0.2 + 0.03 * rep})
+                rows.append(
+                    {
+                        "r_dist": r,
+                        "counts": c,
+                        "fitness": f,
+                        "repetition": rep,
+                        "order_g0": 0.3 + 0.01 * rep,
+                        "order_g1": 0.6 + 0.02 * rep,
+                        "fitness_g0": 0.5 + 0.01 * rep,
+                        "fitness_g1": 0.2 + 0.03 * rep,
+                    }
+                )
     return rows
 
 
@@ -93,14 +111,22 @@ def test_specialisation_finding_reads_group_order_and_light():
 
 def test_adaptive_findings_follow_the_t_tests():
     """§8.5–§8.7: 'adaptive beats fixed' holds only where the data say so."""
+
     def rows(gain):
         out = []
         for n in (10, 20, 50):
             for rep in range(10):
                 base = 0.3 + 0.01 * rep
                 out.append({"n_robots": n, "arena": "circle", "controller": "fixed", "regulator": "", "fitness": base})
-                out.append({"n_robots": n, "arena": "circle", "controller": "adaptive", "regulator": "paper",
-                            "fitness": base + gain})
+                out.append(
+                    {
+                        "n_robots": n,
+                        "arena": "circle",
+                        "controller": "adaptive",
+                        "regulator": "paper",
+                        "fitness": base + gain,
+                    }
+                )
         return out
 
     rob = [dict(r, n_robots=20, arena=a) for a in ("bimodal", "linear", "banana") for r in rows(0.0)[:20]]

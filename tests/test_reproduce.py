@@ -35,8 +35,12 @@ def test_unknown_scale_is_refused(tmp_path, capsys):
 def test_reproduce_smoke_end_to_end(tmp_path):
     """smoke: evolution, validation and report; tables hold numbers; the last line names the report."""
     out = tmp_path / "smoke"
-    done = subprocess.run([*HETSWARM, "reproduce", "--scale", "smoke", "--out", str(out), "--quiet"],
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [*HETSWARM, "reproduce", "--scale", "smoke", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
     last = done.stdout.strip().splitlines()[-1]
     assert last.endswith(f"report: {out / 'report.html'}")

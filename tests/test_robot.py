@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 import hetswarm as hs
 from hetswarm.model.robot import resolve_collisions, unicycle_step, wheel_commands
@@ -49,8 +50,9 @@ def test_unicycle_substep_is_the_closed_form_arc():
 
 def test_straight_line_below_1e_9_turn_rate():
     """§3: |ω| < 1e-9 moves in a straight line."""
-    new_pos, new_h = unicycle_step(np.array([[0.0, 0.0]]), np.array([math.pi / 2]), np.array([0.1]),
-                                   np.array([1e-10]), 0.05)
+    new_pos, new_h = unicycle_step(
+        np.array([[0.0, 0.0]]), np.array([math.pi / 2]), np.array([0.1]), np.array([1e-10]), 0.05
+    )
     assert new_pos[0] == pytest.approx([0.0, 0.005], abs=1e-15)
 
 

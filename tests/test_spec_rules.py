@@ -116,21 +116,33 @@ def test_spawn_centres_are_the_spec_formulas_of_the_generators_next_draws():
         assert p0.tolist() == [15.0 + 12.0 * r_dist * math.cos(alpha), 15.0 + 12.0 * r_dist * math.sin(alpha)]
         for name in ("linear", "bimodal"):
             u = generator(5, 2).random()
-            assert hs.arena(name).spawn_centre(generator(5, 2), r_dist).tolist() == [15.0 + 24.0 * r_dist * (u - 0.5), 27.0]
-    assert hs.arena("banana").spawn_centre(generator(5, 3), 0.7).tolist() == generator(5, 3).uniform(15.0, 27.0, 2).tolist()
+            assert hs.arena(name).spawn_centre(generator(5, 2), r_dist).tolist() == [
+                15.0 + 24.0 * r_dist * (u - 0.5),
+                27.0,
+            ]
+    assert (
+        hs.arena("banana").spawn_centre(generator(5, 3), 0.7).tolist()
+        == generator(5, 3).uniform(15.0, 27.0, 2).tolist()
+    )
     grid = np.zeros((10, 10))
     grid[2, 3] = 1.0
     user = hs.arena_from_array(grid, 20.0)  # source (7, 5), radius 0.4 · 20 m
     alpha = generator(5, 4).uniform(0.0, 2 * math.pi)
-    assert user.spawn_centre(generator(5, 4), 0.5).tolist() == [7.0 + 4.0 * math.cos(alpha), 5.0 + 4.0 * math.sin(alpha)]
+    assert user.spawn_centre(generator(5, 4), 0.5).tolist() == [
+        7.0 + 4.0 * math.cos(alpha),
+        5.0 + 4.0 * math.sin(alpha),
+    ]
 
 
 def test_a_seed_spawns_the_same_swarm_in_every_version():
     """§9: the same seed gives the same spawn, here and in any later version of the code: every number the
     project has published depends on it. A deliberate change to the draws must update these values."""
     pos, heads = spawn(hs.arena("circle"), 20, 1.0, generator(2026))
-    assert pos[[0, 7, 19]].tolist() == [[20.60164553896246, 25.725291230297238], [19.61428507714291, 26.048484553272445],
-                                        [18.961672891945614, 26.74064721701073]]
+    assert pos[[0, 7, 19]].tolist() == [
+        [20.60164553896246, 25.725291230297238],
+        [19.61428507714291, 26.048484553272445],
+        [18.961672891945614, 26.74064721701073],
+    ]
     assert heads[[0, 19]].tolist() == [2.516141428081863, -2.9798971862521735]
     pos, heads = spawn(hs.arena("banana"), 50, 1.0, generator(2026, 1))
     assert pos[[0, 49]].tolist() == [[25.147194754316217, 19.023587588491502], [22.119105876877924, 16.337380573368332]]
@@ -284,7 +296,13 @@ def test_robot_constants_are_the_papers_thymio():
     range 2.0 m, empty quadrant 2.01 m."""
     p = hs.RobotParams()
     assert (p.radius, p.axle, p.wheel_max, p.speed_offset, p.speed_scale, p.turn_scale) == (
-        0.055, 0.085, 0.14, 0.025, 0.1, 0.628)
+        0.055,
+        0.085,
+        0.14,
+        0.025,
+        0.1,
+        0.628,
+    )
     assert (p.control_dt, p.substeps, p.sense_range, p.empty_distance) == (0.1, 2, 2.0, 2.01)
     assert p.substep_dt == 0.05 and p.contact_distance == 0.11
 
@@ -356,8 +374,9 @@ def test_quadrant_edges_belong_to_the_interval_that_starts_there():
     """§4: front [−π/4, π/4), left [π/4, 3π/4), back [3π/4, π) ∪ [−π, −3π/4), right [−3π/4, −π/4)."""
     q = math.pi / 4
     up = np.nextafter
-    bearings = np.array([-q, up(-q, -9), q, up(q, -9), 3 * q, up(3 * q, -9), -math.pi, up(-3 * q, -9), -3 * q,
-                         0.0, up(math.pi, -9)])
+    bearings = np.array(
+        [-q, up(-q, -9), q, up(q, -9), 3 * q, up(3 * q, -9), -math.pi, up(-3 * q, -9), -3 * q, 0.0, up(math.pi, -9)]
+    )
     assert quadrant(bearings).tolist() == [0, 3, 1, 0, 2, 1, 2, 2, 3, 0, 2]
 
 
@@ -375,8 +394,9 @@ def test_sensed_inputs_are_scaled_as_the_spec_says():
     heads = np.array([0.0, 1.5, -2.0])
     s = hs.observe(pos, heads, "circle")
     light = hs.arena("circle").light(pos[:1])[0]
-    assert s[0].tolist() == pytest.approx([-0.5, 0.25, 1.01, 1.01, 1.5 / math.pi, -2.0 / math.pi, 0.0, 0.0,
-                                           light / 127.5 - 1.0], abs=1e-15)
+    assert s[0].tolist() == pytest.approx(
+        [-0.5, 0.25, 1.01, 1.01, 1.5 / math.pi, -2.0 / math.pi, 0.0, 0.0, light / 127.5 - 1.0], abs=1e-15
+    )
 
 
 def test_wrap_is_onto_minus_pi_to_pi_half_open():
@@ -564,9 +584,20 @@ def test_a_field_file_holding_pickled_objects_is_refused(tmp_path):
         hs.arena_from_file(tmp_path / "objects.npy", 2.0)
 
 
-@pytest.mark.parametrize("name, value", [("radius", 0.0), ("axle", -0.1), ("wheel_max", 0.0), ("control_dt", 0.0),
-                                         ("sense_range", 0.0), ("substeps", 0), ("substeps", 1.5),
-                                         ("speed_scale", float("inf")), ("turn_scale", float("nan"))])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("radius", 0.0),
+        ("axle", -0.1),
+        ("wheel_max", 0.0),
+        ("control_dt", 0.0),
+        ("sense_range", 0.0),
+        ("substeps", 0),
+        ("substeps", 1.5),
+        ("speed_scale", float("inf")),
+        ("turn_scale", float("nan")),
+    ],
+)
 def test_robot_parameters_must_be_finite_positive_where_physical(name, value):
     """§3: sizes, speeds limits, periods and ranges are > 0; substeps a positive integer; all finite."""
     with pytest.raises(hs.UserError, match=name):
@@ -589,11 +620,17 @@ def test_reservoirs_need_at_least_one_group_and_one_hidden_unit():
     assert hs.draw_reservoirs(generator(1), 3).genome_length == 54
 
 
-@pytest.mark.parametrize("w1, w2, word", [
-    (np.zeros((1, 9, 8)), np.zeros((1, 9, 9)), "w1"), (np.zeros((9, 9)), np.zeros((1, 9, 9)), "w1"),
-    (np.zeros((1, 9, 9)), np.zeros((1, 9, 8)), "w2"), (np.zeros((1, 9, 9)), np.zeros((2, 9, 9)), "w2"),
-    (np.full((1, 9, 9), np.nan), np.zeros((1, 9, 9)), "w1"), (np.zeros((1, 9, 9)), np.full((1, 9, 9), np.inf), "w2"),
-])
+@pytest.mark.parametrize(
+    "w1, w2, word",
+    [
+        (np.zeros((1, 9, 8)), np.zeros((1, 9, 9)), "w1"),
+        (np.zeros((9, 9)), np.zeros((1, 9, 9)), "w1"),
+        (np.zeros((1, 9, 9)), np.zeros((1, 9, 8)), "w2"),
+        (np.zeros((1, 9, 9)), np.zeros((2, 9, 9)), "w2"),
+        (np.full((1, 9, 9), np.nan), np.zeros((1, 9, 9)), "w1"),
+        (np.zeros((1, 9, 9)), np.full((1, 9, 9), np.inf), "w2"),
+    ],
+)
 def test_reservoirs_of_the_wrong_shape_or_not_finite_are_refused(w1, w2, word):
     """§5: w1 (K, H, 9), w2 (K, H, H), finite."""
     with pytest.raises(hs.UserError, match=word):
@@ -623,11 +660,17 @@ def test_600_s_is_6000_control_periods_and_durations_must_be_whole_periods():
             hs.Task(duration=bad)
 
 
-@pytest.mark.parametrize("kwargs, word", [
-    (dict(n_robots=0, counts=(0,)), "positive"), (dict(n_robots=2.5, counts=(2,)), "positive"),
-    (dict(n_robots=2, counts=()), "at least one"), (dict(n_robots=2, counts=(3, -1)), "≥ 0"),
-    (dict(n_robots=2, counts=(1, 2)), "sum"), (dict(r_dist=float("nan")), "r_dist"),
-])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        (dict(n_robots=0, counts=(0,)), "positive"),
+        (dict(n_robots=2.5, counts=(2,)), "positive"),
+        (dict(n_robots=2, counts=()), "at least one"),
+        (dict(n_robots=2, counts=(3, -1)), "≥ 0"),
+        (dict(n_robots=2, counts=(1, 2)), "sum"),
+        (dict(r_dist=float("nan")), "r_dist"),
+    ],
+)
 def test_a_task_needs_a_positive_swarm_split_into_non_negative_groups(kwargs, word):
     """§5, §6: N ≥ 1 robots, K ≥ 1 groups whose counts (each ≥ 0) add up to N; r_dist ≥ 0."""
     with pytest.raises(hs.UserError, match=word):
@@ -645,7 +688,14 @@ def test_a_task_names_its_arena_and_lists_each_robots_group():
 def test_the_papers_task_is_20_robots_10_10_at_r_dist_1():
     """§5, §6: N = 20, counts 10:10, r_dist 1.0, 600 s in `circle`; r_dist 0 is valid, below it not."""
     t = hs.Task()
-    assert (t.arena_name, t.n_robots, t.counts, t.r_dist, t.duration, t.n_groups) == ("circle", 20, (10, 10), 1.0, 600.0, 2)
+    assert (t.arena_name, t.n_robots, t.counts, t.r_dist, t.duration, t.n_groups) == (
+        "circle",
+        20,
+        (10, 10),
+        1.0,
+        600.0,
+        2,
+    )
     assert hs.Task(r_dist=0.0).r_dist == 0.0
     with pytest.raises(hs.UserError, match="r_dist"):
         hs.Task(r_dist=-1e-12)
@@ -666,9 +716,15 @@ def test_regulator_thresholds_must_decrease_strictly_and_p_green_lie_in_0_1():
     """§8.3: thresholds cut the light range in decreasing order, one more P_green than thresholds, each in [0, 1]."""
     assert hs.Regulator((200.0, 100.0), (0.0, 1.0, 0.5)).p_green == (0.0, 1.0, 0.5)
     assert hs.Regulator((), (0.3,)).probability([0.0, 255.0]).tolist() == [0.3, 0.3]
-    for thresholds, p_green in (((100.0, 100.0), (1.0, 0.5, 0.0)), ((100.0, 200.0), (1.0, 0.5, 0.0)),
-                                ((100.0,), (1.0, 0.5, 0.0)), ((100.0,), (1.0,)), ((100.0,), (1.0, 1.0000001)),
-                                ((100.0,), (-1e-9, 0.5)), ((float("nan"),), (1.0, 0.5))):
+    for thresholds, p_green in (
+        ((100.0, 100.0), (1.0, 0.5, 0.0)),
+        ((100.0, 200.0), (1.0, 0.5, 0.0)),
+        ((100.0,), (1.0, 0.5, 0.0)),
+        ((100.0,), (1.0,)),
+        ((100.0,), (1.0, 1.0000001)),
+        ((100.0,), (-1e-9, 0.5)),
+        ((float("nan"),), (1.0, 0.5)),
+    ):
         with pytest.raises(hs.UserError):
             hs.Regulator(thresholds, p_green)
 
@@ -736,6 +792,7 @@ def test_a_robot_going_straight_raises_no_floating_point_warning():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        new, _ = unicycle_step(np.array([[1.0, 2.0], [0.0, 0.0]]), np.array([0.0, 1.0]), np.array([0.1, 0.1]),
-                               np.array([0.0, 0.5]), 0.05)
+        new, _ = unicycle_step(
+            np.array([[1.0, 2.0], [0.0, 0.0]]), np.array([0.0, 1.0]), np.array([0.1, 0.1]), np.array([0.0, 0.5]), 0.05
+        )
     assert new[0].tolist() == [1.005, 2.0]

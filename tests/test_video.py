@@ -8,14 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
-from test_viewer_traces import trace_of
 
 import hetswarm as hs
+from conftest import run_cli
 from hetswarm.report.frames import episode_view, frame_at
 from hetswarm.report.snapshots import plot_snapshots, render_still
 from hetswarm.report.video import frame_times, write_video
-
-from conftest import run_cli
+from test_viewer_traces import trace_of
 
 
 @pytest.mark.parametrize("ext", ["mp4", "gif"])
@@ -73,16 +72,26 @@ def test_edge_traces_render_stills_snapshots_and_videos(tmp_path, kind):
     still = render_still(trace, tmp_path / "still.png", time=1.0)
     assert Image.open(still).size[0] > 100
     plot_snapshots(trace, [0.0, 1.0, 2.0], tmp_path / "strip")
-    frames = iio.imread(write_video(trace, tmp_path / "v.mp4", fps=5, speed=2.0, size=96, progress=False),
-                        index=None)
+    frames = iio.imread(write_video(trace, tmp_path / "v.mp4", fps=5, speed=2.0, size=96, progress=False), index=None)
     assert frames.shape[1:3] == (96, 96)
 
 
 def test_video_command_with_progress_bar(capsys, tmp_path):
     """`hetswarm video TRACE.npz -o run.gif --fps --speed --size` writes the video and says where."""
     hs.save_trace(tmp_path / "t.npz", trace_of("one"))
-    code, out, err = run_cli(capsys, "video", str(tmp_path / "t.npz"), "-o", str(tmp_path / "run.gif"),
-                             "--fps", "5", "--speed", "2", "--size", "64")
+    code, out, err = run_cli(
+        capsys,
+        "video",
+        str(tmp_path / "t.npz"),
+        "-o",
+        str(tmp_path / "run.gif"),
+        "--fps",
+        "5",
+        "--speed",
+        "2",
+        "--size",
+        "64",
+    )
     assert code == 0 and "video written to" in out
     assert "━" in err or "100%" in err or "6/6" in err  # rich progress bar on stderr
     assert iio.imread(tmp_path / "run.gif", index=None).shape[:3] == (6, 64, 64)

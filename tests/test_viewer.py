@@ -10,14 +10,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_viewer_traces import long_trace, trace_of
 
 import hetswarm as hs
+from conftest import run_cli
 from hetswarm.report.frames import episode_view, view_bounds
 from hetswarm.report.style import GROUP_COLOURS
 from hetswarm.report.viewer import replay_data, write_replay
-
-from conftest import run_cli
+from test_viewer_traces import long_trace, trace_of
 
 
 def embedded(path) -> dict:
@@ -61,9 +60,13 @@ def test_any_position_decodes_within_half_a_quantum(points):
     to within half a step of the bounding box / 65535."""
     trace = trace_of("one")
     xy = np.array(points, dtype=np.float32).reshape(1, -1, 1, 2)
-    trace.update(positions=xy, headings=np.zeros(xy.shape[:3], np.float32),
-                 network=np.zeros(xy.shape[:3], np.int8), light=np.zeros(xy.shape[:3], np.float32),
-                 time=(np.arange(xy.shape[1]) * 0.1).astype(np.float32))
+    trace.update(
+        positions=xy,
+        headings=np.zeros(xy.shape[:3], np.float32),
+        network=np.zeros(xy.shape[:3], np.int8),
+        light=np.zeros(xy.shape[:3], np.float32),
+        time=(np.arange(xy.shape[1]) * 0.1).astype(np.float32),
+    )
     data = replay_data(episode_view(trace), "t")
     x0, x1, y0, y1 = data["bounds"]
     q = decode(data["positions"], "<u2").reshape(-1, 2).astype(float)

@@ -10,18 +10,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_viewer_traces import trace_of
 
 from hetswarm.report.style import GROUP_COLOURS
 from hetswarm.report.viewer import write_replay
+from test_viewer_traces import trace_of
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python is not installed")
 if not Path(CHROMIUM).is_file():
     pytest.skip("Debian's chromium is not installed (apt-get install chromium)", allow_module_level=True)
 
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", "--disable-quic"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
 
 # the arena canvas as a PNG data URL (much faster to pass back than its pixel array)
@@ -29,7 +36,7 @@ CANVAS_PNG = "document.getElementById('arena').toDataURL('image/png')"
 
 
 def rgb(hex_colour: str) -> np.ndarray:
-    return np.array([int(hex_colour[i:i + 2], 16) for i in (1, 3, 5)])
+    return np.array([int(hex_colour[i : i + 2], 16) for i in (1, 3, 5)])
 
 
 @pytest.fixture(scope="module")
@@ -136,14 +143,16 @@ def test_scrub_to_end_draws_robots_at_the_last_positions(pair):
     assert page.evaluate("window.hetswarmViewer.frame") == trace["positions"].shape[1] - 1
     drawn = np.array(page.evaluate("window.hetswarmViewer.robotsOnCanvas()"))
     last = trace["positions"][1, -1]
-    expected = np.array([page.evaluate("([x, y]) => window.hetswarmViewer.worldToCanvas(x, y)",
-                                       [float(x), float(y)]) for x, y in last])
+    expected = np.array(
+        [page.evaluate("([x, y]) => window.hetswarmViewer.worldToCanvas(x, y)", [float(x), float(y)]) for x, y in last]
+    )
     assert np.abs(drawn - expected).max() < 0.5
     # and the pixel under each robot's centre has its group's colour (robots may overlap a little)
     pixels = canvas_pixels(page)
     groups = trace["groups"]
-    hits = [np.abs(pixels[int(py), int(px)] - rgb(GROUP_COLOURS[groups[i]])).max() <= 40
-            for i, (px, py) in enumerate(drawn)]
+    hits = [
+        np.abs(pixels[int(py), int(px)] - rgb(GROUP_COLOURS[groups[i]])).max() <= 40 for i, (px, py) in enumerate(drawn)
+    ]
     assert np.mean(hits) >= 0.75, hits
     ARTIFACTS.mkdir(exist_ok=True)
     shot = ARTIFACTS / "viewer.png"
@@ -159,8 +168,10 @@ def test_between_frames_robots_are_drawn_between_their_positions(pair):
     page.evaluate("(t) => window.hetswarmViewer.seekTime(t)", t10 + 0.25 * (t11 - t10))
     drawn = np.array(page.evaluate("window.hetswarmViewer.robotsOnCanvas()"))
     a, b = trace["positions"][1, 10], trace["positions"][1, 11]
-    to_canvas = lambda p: page.evaluate("([x, y]) => window.hetswarmViewer.worldToCanvas(x, y)",  # noqa: E731
-                                        [float(p[0]), float(p[1])])
+
+    def to_canvas(p):
+        return page.evaluate("([x, y]) => window.hetswarmViewer.worldToCanvas(x, y)", [float(p[0]), float(p[1])])
+
     expected = np.array([to_canvas(p) for p in a + 0.25 * (b - a)])
     assert np.abs(drawn - expected).max() < 0.5
     assert page.evaluate("window.hetswarmViewer.frame") == 10
@@ -194,14 +205,17 @@ def test_edge_traces_render_without_errors(browser, tmp_path, kind):
     n_frames, n_robots = trace["positions"].shape[1:3]
     page.keyboard.press("End")
     drawn = np.array(page.evaluate("window.hetswarmViewer.robotsOnCanvas()"))
-    width, height = page.evaluate("[document.getElementById('arena').clientWidth, "
-                                  "document.getElementById('arena').clientHeight]")
+    width, height = page.evaluate(
+        "[document.getElementById('arena').clientWidth, document.getElementById('arena').clientHeight]"
+    )
     assert drawn.shape == (n_robots, 2)
     assert (drawn >= 0).all() and (drawn[:, 0] <= width).all() and (drawn[:, 1] <= height).all()
     pixels = canvas_pixels(page)
     colours = trace["network"][0, -1]
-    hits = [np.abs(pixels[int(py), int(px)] - rgb(GROUP_COLOURS[colours[i]])).max() <= 40
-            for i, (px, py) in enumerate(drawn)]
+    hits = [
+        np.abs(pixels[int(py), int(px)] - rgb(GROUP_COLOURS[colours[i]])).max() <= 40
+        for i, (px, py) in enumerate(drawn)
+    ]
     assert np.mean(hits) >= 0.75, (kind, hits)
     page.keyboard.press("Home")
     page.keyboard.press("Space")

@@ -10,7 +10,7 @@ import hetswarm as hs
 from hetswarm.seeds import generator
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _cached(kind: str) -> dict:
     if kind == "pair":  # 2 episodes, 8 robots 4:4, 4 s
         task = hs.Task(duration=4.0, n_robots=8, counts=(4, 4), r_dist=0.5)
@@ -20,8 +20,9 @@ def _cached(kind: str) -> dict:
         task = hs.Task(duration=4.0, n_robots=10, counts=(5, 5), r_dist=0.5)
         res = hs.draw_reservoirs(generator(6, 0), 2)
         reg = hs.regulator_preset("paper").with_period(1.0)
-        return hs.run_batch(task, res, generator(6, 1).uniform(-1, 1, res.genome_length), [3], regulator=reg,
-                            trace=True, trace_every=2).trace
+        return hs.run_batch(
+            task, res, generator(6, 1).uniform(-1, 1, res.genome_length), [3], regulator=reg, trace=True, trace_every=2
+        ).trace
     if kind == "one":  # a single robot, K = 1
         task = hs.Task(duration=2.0, n_robots=1, counts=(1,))
         res = hs.draw_reservoirs(generator(7, 0), 1)
@@ -58,12 +59,19 @@ def long_trace(seconds: float = 600.0, n_robots: int = 50, seed: int = 0) -> dic
         "light": rng.uniform(0, 255, (1, frames, n_robots)).astype(np.float32),
         "time": (np.arange(frames) * 0.1).astype(np.float32),
         "groups": np.repeat([0, 1], [n_robots // 2, n_robots - n_robots // 2]).astype(np.int8),
-        "counts": np.array([n_robots // 2, n_robots - n_robots // 2]), "adaptive": np.asarray(True),
+        "counts": np.array([n_robots // 2, n_robots - n_robots // 2]),
+        "adaptive": np.asarray(True),
         "swarm_light": rng.uniform(0, 255, (1, t)).astype(np.float32),
         "group_light": rng.uniform(0, 255, (1, t, 2)).astype(np.float32),
         "order": rng.uniform(0, 1, (1, t)).astype(np.float32),
         "group_order": rng.uniform(0, 1, (1, t, 2)).astype(np.float32),
         "metric_time": (np.arange(1, t + 1) * 0.1).astype(np.float32),
-        "fitness": np.array([0.4]), "field": base["field"], "cell": base["cell"], "source": base["source"],
-        "arena": base["arena"], "dt": base["dt"], "sense_range": base["sense_range"], "radius": base["radius"],
+        "fitness": np.array([0.4]),
+        "field": base["field"],
+        "cell": base["cell"],
+        "source": base["source"],
+        "arena": base["arena"],
+        "dt": base["dt"],
+        "sense_range": base["sense_range"],
+        "radius": base["radius"],
     }
