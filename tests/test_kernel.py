@@ -45,7 +45,7 @@ def test_kernel_and_reference_agree_for_200_control_periods(counts):
 def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     """§3: positions after 200 control periods within 1e-9 (float64 end state, not the float32 trace)."""
     from hetswarm.model.reference import run_episode
-    from hetswarm.sim.kernel import Means, State, Switching, Trace, World, kernel_for, robot_vector
+    from hetswarm.sim.kernel import Means, Switching, Trace, World, kernel_for, robot_vector, spawned_state
 
     task = hs.Task(duration=20.0)
     res = hs.draw_reservoirs(generator(2), 2)
@@ -54,15 +54,7 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
     ref = run_episode(task, res, genome, pos0[0], head0[0], trace_every=200)
     end_ref = ref["frames"][-1]
     # the kernel's float64 state at the end: its state arrays, advanced in two chunks
-    st = State(
-        pos0[:, :, 0].copy(),
-        pos0[:, :, 1].copy(),
-        head0.copy(),
-        task.groups.astype(np.int64)[None].copy(),
-        np.zeros((1, 2)),
-        np.zeros((1, 2, 2)),
-        np.zeros((1, 2), np.int64),
-    )
+    st = spawned_state(pos0, head0, task.groups, 2)
     st_x, st_y, st_h = st.x, st.y, st.h
     out = Means(np.empty(1), np.empty(1), np.empty((1, 2)), np.empty((1, 2)))
     no_trace = Trace(

@@ -24,7 +24,6 @@ from hetswarm.seeds import generator
 from hetswarm.sim.batch import simulate_states
 from hetswarm.sim.kernel import (
     Means,
-    State,
     Switching,
     Trace,
     World,
@@ -33,6 +32,7 @@ from hetswarm.sim.kernel import (
     _quadrant,
     kernel_for,
     robot_vector,
+    spawned_state,
 )
 from hetswarm.sim.kernel import sense as kernel_sense
 
@@ -335,15 +335,7 @@ def _crowd(n_episodes, n_robots, seed):
 def _kernel_state(task, res, genomes, pos0, head0, chunks):
     """The kernel's float64 end state and metrics, advanced over `chunks` (t0, t1) pairs."""
     e, n, k = pos0.shape[0], task.n_robots, res.n_groups
-    st = State(
-        pos0[:, :, 0].copy(),
-        pos0[:, :, 1].copy(),
-        head0.copy(),
-        np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
-        np.zeros((e, 2)),
-        np.zeros((e, k, 2)),
-        np.zeros((e, k), dtype=np.int64),
-    )
+    st = spawned_state(pos0, head0, task.groups, k)
     out = Means(np.full(e, -1.0), np.full(e, -1.0), np.full((e, k), -1.0), np.full((e, k), -1.0))
     no_trace = Trace(
         0,

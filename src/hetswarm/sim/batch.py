@@ -17,7 +17,7 @@ from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
-from hetswarm.sim.kernel import Means, State, Switching, Trace, World, kernel_for, robot_vector
+from hetswarm.sim.kernel import Means, Switching, Trace, World, kernel_for, robot_vector, spawned_state
 
 ENGINES = ("kernel", "reference")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
@@ -196,15 +196,7 @@ def simulate_states(
         networks.hidden,
     )
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
-    st = State(
-        pos0[:, :, 0].copy(),
-        pos0[:, :, 1].copy(),
-        head0.copy(),
-        np.repeat(task.groups.astype(np.int64)[None], e, axis=0),
-        np.zeros((e, 2)),
-        np.zeros((e, k, 2)),
-        np.zeros((e, k), dtype=np.int64),
-    )
+    st = spawned_state(pos0, head0, task.groups, k)
     ctrl, kernel = networks.kernel_arrays(weights), kernel_for(networks.spec)
     chunk = chunk_steps(e, n, steps)
     for t0 in range(0, steps, chunk):

@@ -42,6 +42,21 @@ Trace = namedtuple("Trace", "every pos head network light lt phi")
 Means = namedtuple("Means", "light order group_light group_order")
 
 
+def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_groups: int) -> State:
+    """The `State` of E episodes at their spawn: positions (E, N, 2), headings (E, N), each robot
+    expressing its own group's network (§5), running sums at zero."""
+    e = pos0.shape[0]
+    return State(
+        pos0[:, :, 0].copy(),
+        pos0[:, :, 1].copy(),
+        np.array(head0, dtype=np.float64),
+        np.repeat(np.asarray(groups, dtype=np.int64)[None], e, axis=0),
+        np.zeros((e, 2)),
+        np.zeros((e, n_groups, 2)),
+        np.zeros((e, n_groups), dtype=np.int64),
+    )
+
+
 def robot_vector(params) -> np.ndarray:
     return np.array(
         [
