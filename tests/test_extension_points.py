@@ -7,6 +7,7 @@ new kind or fitness is tested without new test code (the style of evosax's regis
 import json
 import math
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -370,6 +371,9 @@ def test_mlp_with_flocking_evolves_validates_and_is_named(capsys, tmp_path, monk
 
 # ---- the kernel of each kind, and its cache -------------------------------------------------
 
+# benchmarks/mutation.py runs the model's tests as plain Python (NUMBA_DISABLE_JIT=1): no cache then
+compiled = pytest.mark.skipif(numba.config.DISABLE_JIT, reason="numba's JIT is off: nothing is compiled or cached")
+
 CACHE_PROBE = """
 import numpy as np, hetswarm as hs
 from hetswarm.sim.kernel import kernel_for
@@ -381,6 +385,7 @@ for kind in hs.KINDS:
 
 
 @pytest.mark.slow
+@compiled
 def test_every_packaged_kinds_kernel_is_loaded_from_the_cache_by_the_next_process(tmp_path):
     """A fresh process loads each kind's compiled kernel instead of compiling it again (≈ 8 s each)."""
     import os
@@ -413,6 +418,7 @@ def test_the_kernel_cache_is_stamped_with_every_source_compiled_into_it(tmp_path
     assert kernel._sources_stamp() != before
 
 
+@compiled
 def test_a_kind_outside_the_package_runs_an_uncached_kernel(linear_kind):
     """Its source is not in the stamp, so its kernel is compiled per process, never cached."""
     from hetswarm.sim.kernel import kernel_for
