@@ -77,6 +77,14 @@ def test_every_kind_outputs_stay_in_minus_1_1_and_depend_on_the_genome(kind):
     assert np.array_equal(y[:3], z[:3]) and not np.allclose(y[3:], z[3:])
 
 
+def test_a_registered_kind_cannot_be_changed_in_place():
+    """The registry holds frozen kinds: a plugin replaces a kind by registering a new name, not by editing one."""
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        KINDS["reservoir"].act = KINDS["mlp"].act
+
+
 def test_reservoir_is_the_papers_18_genes_and_mlp_evolves_all_180():
     """§5 and issue 9: 2·9 genes per group for reservoirs, 9·9 + 9·9 + 2·9 = 180 for mlp."""
     assert draw_networks("reservoir", generator(1), 2).genome_length == 36

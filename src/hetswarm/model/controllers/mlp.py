@@ -27,13 +27,13 @@ def draw(rng: np.random.Generator, k: int, hidden: int) -> dict[str, np.ndarray]
 
 
 def split(weights: np.ndarray, hidden: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """weights (..., genes) → W_1 (..., H, 9), W_2 (..., H, H), W_out (..., 2, H)."""
-    lead = weights.shape[:-1]
+    """weights (M, genes), one row per network → W_1 (M, H, 9), W_2 (M, H, H), W_out (M, 2, H)."""
+    m = weights.shape[0]
     a, b = hidden * N_INPUTS, hidden * N_INPUTS + hidden * hidden
     return (
-        weights[..., :a].reshape(*lead, hidden, N_INPUTS),
-        weights[..., a:b].reshape(*lead, hidden, hidden),
-        weights[..., b:].reshape(*lead, N_OUTPUTS, hidden),
+        weights[:, :a].reshape(m, hidden, N_INPUTS),
+        weights[:, a:b].reshape(m, hidden, hidden),
+        weights[:, b:].reshape(m, N_OUTPUTS, hidden),
     )
 
 
@@ -45,7 +45,8 @@ def forward(
 
 def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
     """(W_1ᵀ (E·K, 9, H), W_2ᵀ (E·K, H, H), W_out (E·K, 2, H)): episode e's group k is row e·K + k."""
-    w1, w2, w_out = split(weights.reshape(weights.shape[0] * weights.shape[1], -1), hidden)
+    e, k, genes_ = weights.shape
+    w1, w2, w_out = split(weights.reshape(e * k, genes_), hidden)
     return (
         np.ascontiguousarray(w1.transpose(0, 2, 1)),
         np.ascontiguousarray(w2.transpose(0, 2, 1)),
