@@ -232,6 +232,8 @@ def test_simulate_runs_every_kind_and_fitness_and_says_which(capsys, tmp_path, m
     data = json.loads(out)
     assert code == 0 and data["controller"] == "mlp" and data["fitness_name"] == "flocking"
     assert data["fitness"] == data["order"]
+    code, out, err = run_cli(capsys, "simulate", "--fitness", "flocking", "--duration", "2")
+    assert code == 0 and out.startswith("fitness: flocking\n")
 
 
 # ---- one Task ------------------------------------------------------------------------------

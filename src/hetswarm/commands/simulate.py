@@ -54,8 +54,9 @@ def load_genome(path: Path) -> np.ndarray:
     return genome
 
 
-def _summary(result, counts) -> str:
-    lines = []
+def _summary(result, task) -> str:
+    lines = [] if task.fitness == "light" else [f"fitness: {task.fitness}"]
+    counts = task.counts
     fit = result.fitness
     sd = f" ± {fit.std(ddof=1):.4f}" if len(fit) > 1 else ""
     lines.append(f"fitness  {fit.mean():.4f}{sd}  (n = {len(fit)})")
@@ -186,7 +187,7 @@ def simulate(
             )
         )
     else:
-        typer.echo(_summary(result, task.counts))
+        typer.echo(_summary(result, task))
         if trace is not None:
             typer.echo(f"trace written to {trace}")
             typer.echo(f"replay written to {replay}")

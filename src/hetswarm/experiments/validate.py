@@ -233,7 +233,7 @@ class Validation:
         self._write_manifest()
         t = self.training
         self.echo(
-            f"validating a {t.controller} controller ({self.ctrl.networks.n_groups} groups × {self.ctrl.networks.hidden} "
+            f"validating the {t.controller} controller ({self.ctrl.networks.n_groups} groups × {self.ctrl.networks.hidden} "
             f"hidden units) on fitness {t.fitness!r}, {self.reps} repetitions per condition, seed {self.seed}"
         )
         if added:
