@@ -4,8 +4,10 @@ Every registered controller kind and fitness function goes through the same chec
 new kind or fitness is tested without new test code (the style of evosax's registry fixture).
 """
 
+import dataclasses
 import json
 import math
+import types
 
 import numba
 import numpy as np
@@ -478,3 +480,29 @@ def test_a_runs_networks_cannot_be_changed_after_they_are_drawn():
 def test_misuses_of_the_api_are_one_clear_error(make, message):
     with pytest.raises(hs.UserError, match=message):
         make()
+
+
+def test_a_kinds_kernel_is_built_once_and_again_for_a_new_kind_of_the_same_name(linear_kind):
+    """kernel_for keeps one kernel per kind; a kind registered anew under the name gets its own."""
+    from hetswarm.sim.kernel import kernel_for
+
+    first = kernel_for(linear_kind)
+    assert kernel_for(linear_kind) is first
+    python = getattr(_linear_act, "py_func", _linear_act)  # (a plain function when numba's JIT is off)
+    other = types.FunctionType(python.__code__, python.__globals__, "other_act")
+    again = dataclasses.replace(linear_kind, act=njit(cache=False)(other))
+    assert kernel_for(again) is not first
+
+
+def test_the_state_at_the_spawn_has_one_row_per_episode_whatever_n_and_k():
+    """The kernel's State (§5, §6): positions, headings, each robot's own group, zero sums; E ≠ N ≠ K."""
+    from hetswarm.sim.kernel import spawned_state
+
+    pos0, head0 = generator(1).uniform(0, 30, (5, 3, 2)), generator(2).uniform(-3, 3, (5, 3))
+    st = spawned_state(pos0, head0, np.array([0, 1, 1]), 2)
+    assert np.array_equal(st.x, pos0[:, :, 0]) and np.array_equal(st.y, pos0[:, :, 1]) and np.array_equal(st.h, head0)
+    assert st.network.tolist() == [[0, 1, 1]] * 5
+    assert st.acc.shape == (5, 2) and st.g_acc.shape == (5, 2, 2) and st.g_steps.shape == (5, 2)
+    assert not (st.acc.any() or st.g_acc.any() or st.g_steps.any())
+    pos0[0, 0, 0] = -1.0
+    assert st.x[0, 0] != -1.0  # the state is the kernel's own copy
