@@ -11,7 +11,7 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.io import load_npz, read_json, save_npz, write_json
-from hetswarm.model.controllers import HIDDEN, N_INPUTS, Networks, controller_kind
+from hetswarm.model.controllers import HIDDEN, N_INPUTS, Networks, Reservoirs, controller_kind
 from hetswarm.model.task import Task
 
 MAX_WEIGHTS = limits.MAX_GROUPS * limits.MAX_HIDDEN * (limits.MAX_HIDDEN + N_INPUTS + 2)
@@ -23,34 +23,20 @@ def save_networks(path, networks: Networks) -> None:
 
 
 def load_networks(path, kind: str = "reservoir", n_groups: int | None = None, hidden: int | None = None) -> Networks:
-    """Networks of `kind` from the fixed arrays in an .npz, checked before they are converted (§5).
+    """Networks of `kind` from the fixed arrays in an .npz, each checked before it is converted (§5).
 
-    K and H are read from the reservoirs' shapes when not given (w1 is (K, H, 9)).
+    For reservoirs, K and H are read from w1's shape when not given (w1 is (K, H, 9)).
     """
-    spec = controller_kind(kind)
+    controller_kind(kind)  # an unknown kind: the valid ones listed
     data = load_npz(path)
     where = str(Path(path))
-    if kind == "reservoir" and (n_groups is None or hidden is None):
-        w1 = data.get("w1")
-        if w1 is None or "w2" not in data:
-            raise UserError(f"{where!r} needs the reservoir arrays w1 and w2")
-        if w1.ndim != 3 or w1.shape[0] > limits.MAX_GROUPS or w1.shape[1] > limits.MAX_HIDDEN:
-            raise UserError(
-                f"reservoir w1 in {where!r} must have shape (K, H, {N_INPUTS}) with K ≤ {limits.MAX_GROUPS} "
-                f"and H ≤ {limits.MAX_HIDDEN}, got {w1.shape}"
-            )
-        n_groups, hidden = w1.shape[0], w1.shape[1]
-    n_groups = 2 if n_groups is None else n_groups
-    hidden = HIDDEN if hidden is None else hidden
-    missing = [name for name in spec.fixed(n_groups, hidden) if name not in data]
-    if missing:
-        raise UserError(f"{where!r} lacks the {kind} array{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
-    fixed = {
-        name: limits.float_array(f"{kind} array {name} in {where!r}", data[name], MAX_WEIGHTS)
-        for name in spec.fixed(n_groups, hidden)
-    }
     try:
-        return Networks(kind, n_groups, hidden, fixed)
+        fixed = {name: limits.float_array(f"{kind} array {name}", value, MAX_WEIGHTS) for name, value in data.items()}
+        if kind == "reservoir" and (n_groups is None or hidden is None):
+            return Reservoirs(fixed.get("w1", np.zeros(0)), fixed.get("w2", np.zeros(0)))
+        n_groups = 2 if n_groups is None else n_groups
+        hidden = HIDDEN if hidden is None else hidden
+        return Networks(kind, n_groups, hidden, fixed)  # missing, extra or misshapen arrays: one UserError
     except UserError as exc:
         raise UserError(f"{where!r}: {exc}") from None
 
@@ -125,12 +111,8 @@ def _networks(data: dict) -> Networks:
         res = data["reservoirs"]
         if not isinstance(res, dict) or "w1" not in res or "w2" not in res:
             raise UserError("'reservoirs' needs 'w1' and 'w2'")
-        w1 = limits.float_array("reservoir w1", res["w1"], MAX_WEIGHTS)
-        if w1.ndim != 3:
-            raise UserError(f"reservoir w1 must have shape (K, H, {N_INPUTS}), got {w1.shape}")
-        res = {"kind": "reservoir", "n_groups": w1.shape[0], "hidden": w1.shape[1], "fixed": res}
-    else:
-        res = data["networks"]
+        return Reservoirs(*(limits.float_array(f"reservoir {name}", res[name], MAX_WEIGHTS) for name in ("w1", "w2")))
+    res = data["networks"]
     if not isinstance(res, dict) or not isinstance(res.get("fixed"), dict):
         raise UserError(
             f"'networks' must be an object with 'kind', 'n_groups', 'hidden' and 'fixed', got {limits.shown(res)}"

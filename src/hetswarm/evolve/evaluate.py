@@ -36,10 +36,15 @@ def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarr
     ).astype(np.int64)
 
 
-def episode_fitness(task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
+def batch_fitness(task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
     """Fitness (E,) of one episode per row of `genomes` (E, L), seeded by seed_sequence(seed, *keys[e])."""
     seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
-    return run_batch(Task.from_dict(task), Networks.from_dict(networks), genomes, seeds).fitness
+    return run_batch(task, networks, genomes, seeds).fitness
+
+
+def episode_fitness(task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
+    """`batch_fitness` from the task's and the networks' `to_dict` forms: what a Dask worker runs."""
+    return batch_fitness(Task.from_dict(task), Networks.from_dict(networks), genomes, seed, keys)
 
 
 class LocalEvaluator:
@@ -50,8 +55,7 @@ class LocalEvaluator:
     def evaluate(
         self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str
     ) -> np.ndarray:
-        seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
-        return run_batch(task, networks, genomes, seeds).fitness
+        return batch_fitness(task, networks, genomes, seed, keys)
 
     def close(self) -> None:
         pass

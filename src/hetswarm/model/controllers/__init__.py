@@ -72,12 +72,11 @@ class Networks:
             raise UserError(f"{self.kind} networks need the fixed arrays {need}; got {', '.join(self.fixed) or 'none'}")
         arrays = {}
         for name, shape in shapes.items():
-            value = np.asarray(self.fixed[name], dtype=np.float64)
+            value = np.array(self.fixed[name], dtype=np.float64)  # our own copy, frozen below
             if value.shape != shape:
                 raise UserError(f"{self.kind} array {name} must have shape {shape}, got {value.shape}")
             if not np.all(np.isfinite(value)):
                 raise UserError(f"{self.kind} array {name} contains NaN or infinite values")
-            value = value.copy() if value is self.fixed[name] else value
             value.setflags(write=False)  # a run's networks never change after they are drawn (§5)
             arrays[name] = value
         object.__setattr__(self, "fixed", MappingProxyType(arrays))
