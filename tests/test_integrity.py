@@ -248,6 +248,7 @@ def _row(**over) -> dict:
         "repetition": 0,
         "episode_seed": "1-2-3",
         "fitness_name": "light",
+        "model": "paper",
         "fitness": 0.5,
         "fitness_g0": 0.5,
         "fitness_g1": float("nan"),
@@ -286,7 +287,7 @@ def test_a_row_with_a_missing_cell_is_refused(tmp_path):
     path = tmp_path / "episodes.csv"
     text = rows_text([_row()]).splitlines()
     path.write_text(text[0] + "\n" + text[1].rsplit(",", 1)[0] + "\n")
-    with pytest.raises(UserError, match="line 2 has 18 cells, not 19"):
+    with pytest.raises(UserError, match="line 2 has 19 cells, not 20"):
         read_rows(path)
 
 

@@ -22,11 +22,21 @@ def crowded_states(n_episodes, n_robots, seed):
     return pos, head
 
 
-@pytest.mark.parametrize("counts", [(10, 10), (20,), (4, 0, 16)])
-def test_kernel_and_reference_agree_for_200_control_periods(counts):
-    """§3–§6: same trajectories (positions within 1e-9) and fitness, with collisions and robots outside."""
-    task = hs.Task(n_robots=20, counts=counts, duration=20.0)
-    res = hs.draw_reservoirs(generator(1, len(counts)), len(counts))
+@pytest.mark.parametrize(
+    "counts, model",
+    [
+        ((10, 10), "paper"),
+        ((20,), "paper"),
+        ((4, 0, 16), "paper"),
+        ((10, 10), "released"),
+        ((4, 0, 16), "paper+wheels+empty_quadrant+light_cell"),
+    ],
+)
+def test_kernel_and_reference_agree_for_200_control_periods(counts, model):
+    """§3–§6: same trajectories (positions within 1e-9) and fitness, with collisions and robots
+    outside, under the paper's model and the released code's aspects (§11, docs/fidelity.md)."""
+    task = hs.Task(n_robots=20, counts=counts, duration=20.0).with_model(model)
+    res = hs.draw_networks(task.controller, generator(1, len(counts)), len(counts))
     genomes = random_genomes(res, 3)
     pos0, head0 = crowded_states(3, 20, 4)
     ker = simulate_states(task, res, genomes, pos0, head0, trace=True)
@@ -66,7 +76,7 @@ def test_kernel_and_reference_positions_agree_to_1e_9_in_float64():
         np.zeros((0, 0, 3)),
         np.zeros((0, 0, 3)),
     )
-    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
+    world = World(task.field.grid, task.field.cell, False, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((1, 0, 20)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(res.weights(genome)[None].copy())
     for t0, t1 in ((0, 77), (77, task.n_steps)):

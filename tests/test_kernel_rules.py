@@ -43,11 +43,11 @@ def test_kernel_cell_lookup_is_floor_rows_are_y_and_outside_is_0():
     cell = 0.04
     inside = [(0.0, 0.0), (0.04, 0.0), (0.0399, 0.08), (29.999, 29.999), (0.5, 20.0), (20.0, 0.5)]
     expected = [grid[0, 0], grid[0, 1], grid[2, 0], grid[749, 749], grid[500, 12], grid[12, 500]]
-    assert [_light(grid, cell, x, y) for x, y in inside] == expected
+    assert [_light(grid, cell, False, x, y) for x, y in inside] == expected
     outside = [(-1e-12, 5.0), (5.0, -1e-12), (30.0, 5.0), (5.0, 30.0), (-5.0, -5.0), (40.0, 40.0)]
-    assert [_light(grid, cell, x, y) for x, y in outside] == [0.0] * 6
+    assert [_light(grid, cell, False, x, y) for x, y in outside] == [0.0] * 6
     wide = np.ones((2, 3))  # a non-square grid: columns bound x, rows bound y
-    assert [_light(wide, 1.0, x, y) for x, y in ((2.5, 1.5), (1.5, 2.5), (3.0, 0.5))] == [1.0, 0.0, 0.0]
+    assert [_light(wide, 1.0, False, x, y) for x, y in ((2.5, 1.5), (1.5, 2.5), (3.0, 0.5))] == [1.0, 0.0, 0.0]
 
 
 _DIAGONALS = [
@@ -82,10 +82,17 @@ def test_kernel_quadrant_of_each_edge_ray_is_the_interval_that_starts_there(fx, 
 @settings(max_examples=300, deadline=None)
 @given(fx=st.floats(-5, 5, allow_nan=False), fy=st.floats(-5, 5, allow_nan=False))
 def test_kernel_quadrant_agrees_with_the_bearing_of_the_reference(fx, fy):
-    """§4: the kernel's branch-free quadrant is the quadrant of β = atan2(fy, fx) wrapped to [−π, π)."""
+    """§4: the kernel's branch-free quadrant is the quadrant of β = atan2(fy, fx) wrapped to [−π, π).
+
+    Within a few ulps of an edge, atan2 can round a bearing onto the edge ((−5, −4.999999999999999)
+    gives −3π/4 exactly, though it lies just past it): there the kernel's exact comparison and the
+    reference's rounded angle may differ, so those bearings are left to the edge-ray test above.
+    """
     assume(fx != 0.0 or fy != 0.0)  # the kernel handles coincident robots before it asks
     beta = math.atan2(fy, fx)
     beta = -math.pi if beta == math.pi else beta
+    edges = (-3 * math.pi / 4, -math.pi / 4, math.pi / 4, 3 * math.pi / 4)
+    assume(all(abs(beta - e) > 8 * math.ulp(e) for e in edges) or (abs(fx) == abs(fy)))
     assert _quadrant(fx, fy) == int(quadrant(np.array(beta)))
 
 
@@ -346,7 +353,7 @@ def _kernel_state(task, res, genomes, pos0, head0, chunks):
         np.zeros((0, 0, k + 1)),
         np.zeros((0, 0, k + 1)),
     )
-    world = World(task.field.grid, task.field.cell, robot_vector(task.robot), task.n_steps, res.hidden)
+    world = World(task.field.grid, task.field.cell, False, robot_vector(task.robot), task.n_steps, res.hidden)
     off = Switching(np.zeros(0), np.ones(1), 0, np.zeros((e, 0, n)))
     kernel, ctrl = kernel_for(res.spec), res.kernel_arrays(np.stack([res.weights(g) for g in genomes]))
     for t0, t1 in chunks:

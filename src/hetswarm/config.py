@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.model.controllers import controller_kind
+from hetswarm.model.fidelity import Model
 from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.task import Task, even_counts
@@ -72,6 +73,18 @@ class ControllerConfig(_Section):
         return name
 
 
+class ModelConfig(_Section):
+    """Which aspects follow the authors' released code instead of the paper (docs/fidelity.md):
+    `name` = paper (default), released, paper+network+spawn, released-network, …"""
+
+    name: str = "paper"
+
+    @field_validator("name")
+    @classmethod
+    def _known_model(cls, name: str) -> str:
+        return Model.parse(name).name  # unknown names and aspects: the valid ones listed
+
+
 MAX_SIGMA0 = 1e3  # CMA-ES step size; weights this far apart already saturate every tanh (§5)
 MAX_BOUND = 1e6  # |box bound| on a genome coordinate
 
@@ -111,6 +124,7 @@ class ExperimentConfig(_Section):
     robot: RobotConfig = Field(default_factory=RobotConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
     optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
+    model: ModelConfig = Field(default_factory=ModelConfig)
 
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentConfig:
@@ -136,8 +150,8 @@ class ExperimentConfig(_Section):
             f"{self.genome_length:,} numbers)",
             history,
         )
-        fixed = sum(math.prod(shape) for shape in controller_kind(self.controller.kind).fixed(k, h).values())
-        limits.check_memory(f"the fixed arrays of {k} {self.controller.kind} networks of {h} units", 8.0 * fixed)
+        fixed = sum(math.prod(shape) for shape in controller_kind(self.controller_kind).fixed(k, h).values())
+        limits.check_memory(f"the fixed arrays of {k} {self.controller_kind} networks of {h} units", 8.0 * fixed)
         limits.check_memory(
             f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
             3 * 8.0 * self.genome_length**2,
@@ -147,11 +161,17 @@ class ExperimentConfig(_Section):
     @cached_property
     def _task(self) -> Task:
         t = self.task
+        model = Model.parse(self.model.name)
+        given = {name: getattr(self.robot, name) for name in self.robot.model_fields_set}
+        kind = self.controller.kind if "kind" in self.controller.model_fields_set else None
+        conflicts = model.conflicts(given, kind)
+        if conflicts:  # a setting the model decides, given otherwise: say so rather than pick one
+            raise ValueError(f"{conflicts[0]}; leave it out or choose another [model] name")
         try:
             robot = RobotParams(**self.robot.model_dump())
         except UserError as exc:
             raise ValueError(f"robot: {exc}") from None
-        return Task(
+        task = Task(
             arena=t.arena,
             n_robots=t.n_robots,
             counts=tuple(t.counts),
@@ -161,27 +181,48 @@ class ExperimentConfig(_Section):
             fitness=t.fitness,
             controller=self.controller.kind,
         )
+        return task.with_model(model) if model.released else task
 
     def to_task(self) -> Task:
-        """The training task: [task], [robot] and the controller's kind as the one `Task`."""
+        """The training task: [task], [robot], the controller's kind and the [model] as the one `Task`."""
         return self._task
+
+    @property
+    def controller_kind(self) -> str:
+        """The controller kind the runs evolve: [controller] kind, or `released` under the released network."""
+        return self.to_task().controller
 
     @property
     def genome_length(self) -> int:
         """Genome length of the configured networks (the kind's genes per group × K)."""
-        return controller_kind(self.controller.kind).genes(self.controller.hidden) * self.controller.n_groups
+        return controller_kind(self.controller_kind).genes(self.controller.hidden) * self.controller.n_groups
 
     @property
     def episodes_per_generation(self) -> int:
         return self.optimiser.popsize * self.optimiser.reps
 
+    def settings(self) -> dict:
+        """Every setting as plain values, with the robot constants and controller kind the task has
+        (a [model] aspect sets them): what config.toml holds, so that reading it back gives this task."""
+        data = self.model_dump()
+        task = self.to_task()
+        data["robot"] = dataclasses.asdict(task.robot)
+        data["controller"]["kind"] = task.controller
+        return data
+
     def to_toml(self) -> str:
         import tomli_w
 
-        return tomli_w.dumps(self.model_dump())
+        return tomli_w.dumps(self.settings())
 
 
-SECTIONS = {"task": TaskConfig, "robot": RobotConfig, "controller": ControllerConfig, "optimiser": OptimiserConfig}
+SECTIONS = {
+    "task": TaskConfig,
+    "robot": RobotConfig,
+    "controller": ControllerConfig,
+    "optimiser": OptimiserConfig,
+    "model": ModelConfig,
+}
 TOP_LEVEL = ("name", "seed", "runs")
 
 
@@ -291,5 +332,5 @@ def differences(old: ExperimentConfig, new: ExperimentConfig) -> list[str]:
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
         return out
 
-    a, b = flat(old.model_dump()), flat(new.model_dump())
+    a, b = flat(old.settings()), flat(new.settings())
     return [f"{k}: {a.get(k)!r} → {b.get(k)!r}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]

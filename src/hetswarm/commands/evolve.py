@@ -38,6 +38,9 @@ def evolve(
     seed: int | None = typer.Option(None, help="Experiment seed."),
     controller: str | None = typer.Option(None, help="Controller kind ([controller] kind): reservoir, mlp, …"),
     fitness: str | None = typer.Option(None, help="Fitness function ([task] fitness): light, flocking, …"),
+    model: str | None = typer.Option(
+        None, help="Model ([model] name): paper, released, or paper+ASPECT+… (docs/fidelity.md)."
+    ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
     dask: str | None = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
     dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
@@ -61,6 +64,7 @@ def evolve(
         "seed": seed,
         "controller.kind": controller,
         "task.fitness": fitness,
+        "model.name": model,
     }
     if groups is not None:
         overrides.update(_groups(groups))

@@ -78,10 +78,15 @@ def validate(
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Output directory (default RUNS_DIR/validation)."),
     duration: float | None = typer.Option(None, help="Episode length in seconds (default: the training task's)."),
-    regulator: str = typer.Option(
-        "derived",
-        help="Regulator of the adaptive controller: derived (from the ratio "
-        "results), paper, or a regulator .toml file.",
+    regulator: str | None = typer.Option(
+        None,
+        help="Regulator of the adaptive controller: derived (from the ratio results; the default), "
+        "paper, released (the default under the released regulator aspect), or a regulator .toml file.",
+    ),
+    model: str | None = typer.Option(
+        None,
+        help="Model to validate under (docs/fidelity.md): default the one the controller was evolved under; "
+        "any aspect but the network may change.",
     ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Only the last line."),
 ) -> None:
@@ -101,6 +106,7 @@ def validate(
         only=only,
         duration=duration,
         regulator=regulator,
+        model=model,
         echo=(lambda _: None) if quiet else typer.echo,
     )
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
@@ -123,6 +129,7 @@ def reproduce(
     scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 5 min) or paper (SPEC's values everywhere)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
     seed: int = typer.Option(0, help="Validation seed."),
+    model: str = typer.Option("paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
@@ -137,7 +144,7 @@ def reproduce(
 
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
-    config = load_config(scale)
+    config = load_config(scale, {"model.name": model})
     vscale = validation_scale(scale)
     # issue 8: every setting of every stage is checked before the evolution stage writes anything
     training, label, reg = check_settings(

@@ -14,6 +14,7 @@ from hetswarm.controller import MAX_WEIGHTS, load_networks
 from hetswarm.errors import UserError
 from hetswarm.io import ensure_dir, read_json, writable_dir
 from hetswarm.model.controllers import HIDDEN, KINDS, draw_networks
+from hetswarm.model.fidelity import Model
 from hetswarm.model.fitness import FITNESS
 from hetswarm.model.task import Task, even_counts, parse_counts
 from hetswarm.seeds import generator, seed_sequence
@@ -56,6 +57,8 @@ def load_genome(path: Path) -> np.ndarray:
 
 def _summary(result, task) -> str:
     lines = [] if task.fitness == "light" else [f"fitness: {task.fitness}"]
+    if task.model != "paper":
+        lines.append(f"model: {task.model}")
     counts = task.counts
     fit = result.fitness
     sd = f" ± {fit.std(ddof=1):.4f}" if len(fit) > 1 else ""
@@ -88,9 +91,14 @@ def simulate(
     reservoirs: Path | None = typer.Option(
         None, help="The networks' fixed arrays (.npz; the reservoirs w1, w2); drawn from --seed if omitted."
     ),
-    controller: str = typer.Option("reservoir", help=f"Controller kind: {', '.join(KINDS)}."),
+    controller: str | None = typer.Option(
+        None, help=f"Controller kind: {', '.join(KINDS)} (default reservoir, or the model's network)."
+    ),
     hidden: int = typer.Option(HIDDEN, help="Hidden units per layer of each network."),
     fitness: str = typer.Option("light", help=f"Fitness function: {', '.join(FITNESS)}."),
+    model: str = typer.Option(
+        "paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md: network, wheels, …)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
     trace: Path | None = typer.Option(None, help="Save the trace of every episode to this .npz file."),
     trace_every: int = typer.Option(1, help="Record one trace frame every this many control periods."),
@@ -108,6 +116,10 @@ def simulate(
     max_mb = limits.check_max_mb(max_mb)
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
+    chosen = Model.parse(model)
+    conflicts = chosen.conflicts({}, controller)
+    if conflicts:
+        raise UserError(f"{conflicts[0]}; leave --controller out or choose another --model")
     task = Task(
         arena=arena,
         n_robots=robots,
@@ -115,8 +127,9 @@ def simulate(
         r_dist=r_dist,
         duration=duration,
         fitness=fitness,
-        controller=controller,
-    )
+        controller=controller or "reservoir",
+    ).with_model(chosen)
+    controller = task.controller
     limits.check_count("--hidden", hidden, 1, limits.MAX_HIDDEN)
     # before the reservoirs, the genome and 10⁶ episode seeds are built (run_batch checks it again)
     limits.check_memory(
@@ -183,6 +196,7 @@ def simulate(
                     "seed": seed,
                     "fitness_name": task.fitness,
                     "controller": task.controller,
+                    "model": task.model,
                 }
             )
         )

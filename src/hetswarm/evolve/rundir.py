@@ -180,7 +180,7 @@ def checkpoint(run_dir: Path, config: ExperimentConfig, networks: Networks, hist
 def run_networks(config: ExperimentConfig, run: int) -> Networks:
     """The run's networks, their fixed arrays drawn from the run's seed (§5, §9)."""
     ctrl = config.controller
-    return draw_networks(ctrl.kind, generator(config.seed, run, RESERVOIR_KEY), ctrl.n_groups, ctrl.hidden)
+    return draw_networks(config.controller_kind, generator(config.seed, run, RESERVOIR_KEY), ctrl.n_groups, ctrl.hidden)
 
 
 def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Networks, History]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import math
 from pathlib import Path
 
@@ -28,6 +29,7 @@ COLUMNS = (
     "repetition",
     "episode_seed",
     "fitness_name",
+    "model",
     "fitness",
     "fitness_g0",
     "fitness_g1",
@@ -41,12 +43,13 @@ UNIT = ("fitness", "order")  # §6: always defined, in [0, 1]
 GROUP_UNIT = ("fitness_g0", "fitness_g1", "order_g0", "order_g1")  # in [0, 1], NaN for an empty group
 MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
 BOUNDED_FITNESS = ("light", "flocking")  # built-in fitness in [0, 1]; a plugin's may have any range
-COLUMNS_BEFORE_FITNESS_NAME = tuple(c for c in COLUMNS if c != "fitness_name")
+# columns newer than the first tables, and the value an older table means by leaving them out
+ADDED_COLUMNS = {"fitness_name": "light", "model": "paper"}
 
 
-def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "light") -> list[dict]:
+def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "light", model: str = "paper") -> list[dict]:
     """The rows of one condition's batch: every condition column, the seed, and the §6 metrics
-    (`fitness` by the task's fitness function, named in `fitness_name`)."""
+    (`fitness` by the task's fitness function, named in `fitness_name`; `model` the model that ran)."""
     rows = []
     for rep, seed in enumerate(seeds):
         rows.append(
@@ -64,6 +67,7 @@ def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "ligh
                 "repetition": rep,
                 "episode_seed": seed_label(seed),
                 "fitness_name": fitness_name,
+                "model": model,
                 "fitness": result.fitness[rep],
                 "fitness_g0": result.group_fitness[rep, 0],
                 "fitness_g1": result.group_fitness[rep, 1],
@@ -73,6 +77,21 @@ def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "ligh
             }
         )
     return rows
+
+
+def _with_added_columns(lines: list[list[str]]) -> list[list[str]]:
+    """The lines of a table written before some ADDED_COLUMNS existed, with those columns filled in."""
+    if not lines or tuple(lines[0]) == COLUMNS:
+        return lines
+    for n in range(1, len(ADDED_COLUMNS) + 1):
+        for missing in itertools.combinations(ADDED_COLUMNS, n):
+            if tuple(lines[0]) == tuple(c for c in COLUMNS if c not in missing):
+                out = [list(COLUMNS)]
+                for cells in lines[1:]:
+                    it = iter(cells)
+                    out.append([ADDED_COLUMNS[c] if c in missing else next(it, "") for c in COLUMNS])
+                return out
+    return lines
 
 
 def _cell(value) -> str:
@@ -113,9 +132,7 @@ def read_rows(path) -> list[dict]:
         lines = list(reader)
     except csv.Error as exc:
         raise UserError(f"{str(path)!r} is damaged: {exc}") from None
-    if lines and tuple(lines[0]) == COLUMNS_BEFORE_FITNESS_NAME:  # tables written before fitness by name
-        at = COLUMNS.index("fitness_name")
-        lines = [list(COLUMNS)] + [cells[:at] + ["light"] + cells[at:] for cells in lines[1:]]
+    lines = _with_added_columns(lines)
     if not lines or tuple(lines[0]) != COLUMNS:
         raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {lines[0] if lines else None})")
     rows = []

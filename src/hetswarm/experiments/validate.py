@@ -34,16 +34,41 @@ from hetswarm.experiments.regulator import (
 )
 from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, markdown_table, read_rows, rows_text
 from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
+from hetswarm.model.fidelity import Model
 from hetswarm.model.regulator import Regulator, regulator_preset
+from hetswarm.model.spawn import MAX_EXPECTED_REDRAWS, expected_redraws
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
 MANIFEST = "manifest.json"
-SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator")
+SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model")
 UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
 
 
-def check_settings(task: Task, out_dir, *, reps=60, seed=0, duration=None, regulator: str = "derived"):
+def validation_task(task: Task, model: str | None = None) -> Task:
+    """The controller's training task under the validation's model: the one it was evolved under by
+    default. Any aspect may change except the network, which gives the genome its meaning."""
+    if model is None:
+        return task
+    new = Model.parse(model)
+    if ("network" in new) != ("network" in task.fidelity):
+        raise UserError(
+            f"this controller was evolved with the {task.fidelity.follows('network')} network (model {task.model}); "
+            f"model {new.name} has the {new.follows('network')} one, under which its genome means something else: "
+            "keep the network aspect as it was"
+        )
+    return task.with_model(new)
+
+
+def default_regulator(task: Task) -> str:
+    """`--regulator` when none is given: the regulator derived from the ratio table (§8.3), or the
+    released code's fixed one when the model's regulator aspect follows the released code."""
+    return "released" if "regulator" in task.fidelity else "derived"
+
+
+def check_settings(
+    task: Task, out_dir, *, reps=60, seed=0, duration=None, regulator: str | None = None, model: str | None = None
+):
     """Every validation setting checked, nothing written: (training, main label, main regulator).
 
     `reproduce` calls it before its evolution stage (issue 8), `Validation` before its first write.
@@ -54,9 +79,10 @@ def check_settings(task: Task, out_dir, *, reps=60, seed=0, duration=None, regul
         raise UserError(
             f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}"
         )
+    task = validation_task(task, model)
     # the training task with the validation's episode length: a bad duration fails here, before anything is written
     training = task if duration is None else task.replace(duration=duration)
-    label, reg = resolve_regulator(regulator)
+    label, reg = resolve_regulator(regulator if regulator is not None else default_regulator(training))
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise UserError(f"output {str(out)!r} exists and is not a directory")
@@ -77,6 +103,7 @@ def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, r
         "reps": int(reps),
         "duration": training.duration,
         "regulator": {"label": label, **(_reg_dict(reg) if reg else {})},
+        "model": training.model,
     }
     diff = [k for k in mine if not isinstance(old, dict) or old.get(k) != mine[k]]
     if diff and result_files(out):
@@ -130,7 +157,8 @@ class Validation:
         reps: int = 60,
         seed: int = 0,
         duration: float | None = None,
-        regulator: str = "derived",
+        regulator: str | None = None,
+        model: str | None = None,
         echo: Callable[[str], None] = print,
     ):
         if ctrl.networks.n_groups != 2:
@@ -138,7 +166,7 @@ class Validation:
                 f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups"
             )
         self.training, self.main_label, self.main_reg = check_settings(
-            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator
+            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model
         )
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
         self.settings = {
@@ -147,6 +175,7 @@ class Validation:
             "reps": self.reps,
             "duration": self.training.duration,
             "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
+            "model": self.training.model,
         }
         self._check_manifest()
 
@@ -215,12 +244,16 @@ class Validation:
                 f"{exp} needs the derived regulator: run the ratios and regulator experiments first, "
                 "or pass --regulator paper (or a regulator .toml file)"
             )
+        released = "regulator" in self.training.fidelity
         regs = {self.main_label: main}
         if exp != "periods":  # the sweep uses the main regulator only
             derived = self.derived()
             if derived is not None:
                 regs.setdefault("derived", derived)
-            regs.setdefault("paper", regulator_preset("paper"))
+            preset = "released" if released else "paper"  # the fixed regulator of the model's source
+            regs.setdefault(preset, regulator_preset(preset))
+        if released:  # the released code re-draws at every control period, whatever the regulator
+            regs = {label: reg.with_period(self.training.robot.control_dt) for label, reg in regs.items()}
         return regs
 
     # ---- running -------------------------------------------------------------------------
@@ -234,7 +267,8 @@ class Validation:
         t = self.training
         self.echo(
             f"validating the {t.controller} controller ({self.ctrl.networks.n_groups} groups × {self.ctrl.networks.hidden} "
-            f"hidden units) on fitness {t.fitness!r}, {self.reps} repetitions per condition, seed {self.seed}"
+            f"hidden units) on fitness {t.fitness!r}, model {t.model}, {self.reps} repetitions per condition, "
+            f"seed {self.seed}"
         )
         if added:
             self.echo(f"also running {', '.join(added)}: needed by the experiments asked for and not done yet")
@@ -249,9 +283,23 @@ class Validation:
         return self.out
 
     def _task(self, cond: Condition) -> Task:
-        """The training task (robot, fitness, controller, duration) in the condition's setting."""
-        arena = self.training.arena if cond.arena == self.training.arena_name else cond.arena
-        return self.training.replace(arena=arena, n_robots=cond.n_robots, counts=cond.counts, r_dist=cond.r_dist)
+        """The training task (robot, fitness, controller, model, duration) in the condition's setting.
+
+        Under the released spawn, a swarm it cannot place (N = 50 of §8.5: ≈ 1e13 whole-set redraws)
+        is placed the paper's way; the episode rows record the model that ran.
+        """
+        t = self.training
+        arena = t.arena if cond.arena == t.arena_name else cond.arena
+        if t.fidelity.whole_set_spawn and expected_redraws(cond.n_robots) > MAX_EXPECTED_REDRAWS:
+            t = t.with_model(t.fidelity.switched("spawn", to="paper"))
+        return t.replace(arena=arena, n_robots=cond.n_robots, counts=cond.counts, r_dist=cond.r_dist)
+
+    def _note_spawn(self, task: Task, cond: Condition) -> None:
+        if task.model != self.training.model:
+            self.echo(
+                f"  note: {cond.name} places its {cond.n_robots} robots the paper's way (model {task.model}): "
+                f"the released whole-set spawn would need ≈ {expected_redraws(cond.n_robots):.0e} redraws"
+            )
 
     def _run_conditions(self, exp: str) -> None:
         from hetswarm.sim.batch import run_batch
@@ -271,8 +319,10 @@ class Validation:
                 continue
             start = time.perf_counter()
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
-            result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
-            done += episode_rows(cond, self.training.duration, seeds, result, self.training.fitness)
+            task = self._task(cond)
+            self._note_spawn(task, cond)
+            result = run_batch(task, self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
+            done += episode_rows(cond, task.duration, seeds, result, task.fitness, task.model)
             self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
             self.echo(
                 f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
@@ -306,9 +356,10 @@ class Validation:
         trace_path = self.path(exp, "trace.npz")
         rows = finished(read_rows(self.path(exp)), cond, seeds)
         if rows is None or not trace_path.is_file():
-            result = run_batch(self._task(cond), self.ctrl.networks, self.ctrl.genome, seeds, trace=True)
+            task = self._task(cond)
+            result = run_batch(task, self.ctrl.networks, self.ctrl.genome, seeds, trace=True)
             self.write(f"{exp}/trace.npz", npz_bytes(**result.trace))  # as sim.batch.save_trace writes it
-            rows = episode_rows(cond, self.training.duration, seeds, result, self.training.fitness)
+            rows = episode_rows(cond, task.duration, seeds, result, task.fitness, task.model)
             self._write_rows(exp, rows)
             self.echo(f"  trace {trace_path}")
         else:
@@ -382,7 +433,8 @@ def run_validation(
     seed: int = 0,
     only: str | None = None,
     duration: float | None = None,
-    regulator: str = "derived",
+    regulator: str | None = None,
+    model: str | None = None,
     echo=print,
 ) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
@@ -391,4 +443,6 @@ def run_validation(
     (hetswarm.commands.experiments.draw_validation).
     """
     parse_only(only)  # unknown names fail before anything is written
-    return Validation(ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, echo=echo).run(only)
+    return Validation(
+        ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model, echo=echo
+    ).run(only)

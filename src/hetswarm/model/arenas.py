@@ -49,12 +49,23 @@ class Arena:
         k = np.argmin(np.hypot(xs - mid[0], ys - mid[1]))  # argmin: first (row-major) on ties
         return np.array([xs[k], ys[k]])
 
-    def light(self, points) -> np.ndarray:
-        """G at each point of an (M, 2) array of positions; 0 outside the arena (§1)."""
+    def light(self, points, ceil: bool = False) -> np.ndarray:
+        """G at each point of an (M, 2) array of positions; 0 outside the arena (§1).
+
+        `ceil`: the released code's lookup (`light_cell`, utils/Sensors.py grad_sensor): cell index
+        ceil(x / cell) per axis, and an index outside the grid replaced by 0, so that a point
+        outside reads the grid's first row or column, not 0.
+        """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        rows, cols = self.grid.shape
+        if ceil:
+            c = np.ceil(p[:, 0] / self.cell)
+            r = np.ceil(p[:, 1] / self.cell)
+            c = np.where((c >= 0) & (c < cols), c, 0).astype(np.int64)
+            r = np.where((r >= 0) & (r < rows), r, 0).astype(np.int64)
+            return self.grid[r, c].astype(np.float64)
         c = np.floor(p[:, 0] / self.cell)  # §1: floor, not ceil (§11)
         r = np.floor(p[:, 1] / self.cell)
-        rows, cols = self.grid.shape
         inside = (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
         out = np.zeros(len(p))
         out[inside] = self.grid[r[inside].astype(np.int64), c[inside].astype(np.int64)]

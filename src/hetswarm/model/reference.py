@@ -33,13 +33,13 @@ def run_episode(
 
     `regulator_draws` (updates, N) are the U[0, 1) numbers of the adaptive controller (§8.4).
     """
-    arena, params = task.field, task.robot
+    arena, params, ceil = task.field, task.robot, task.fidelity.light_ceil
     weights = networks.weights(genome)
     k = networks.n_groups
     pos, head = positions.astype(np.float64).copy(), headings.astype(np.float64).copy()
     network = task.groups.copy()
     period = regulator.period_steps(params.control_dt) if regulator is not None else 0
-    light = arena.light(pos)
+    light = arena.light(pos, ceil)
     steps = task.n_steps
     l_t, l_t_group = np.empty(steps), np.empty((steps, k))
     phi_t, phi_t_group = np.empty(steps), np.empty((steps, k))
@@ -51,13 +51,13 @@ def run_episode(
         if regulator is not None and t % period == 0:
             # §8.4: each robot independently expresses group 0's network with P_green(ℓ)
             network = np.where(regulator_draws[t // period] < regulator.probability(light), 0, 1)
-        inputs = observe(pos, head, arena, params)  # §4: sensed at the start of the period
+        inputs = observe(pos, head, arena, params, ceil)  # §4: sensed at the start of the period
         u, omega = wheel_commands(networks.forward(weights, inputs, network), params)
         for _ in range(params.substeps):  # §3: exact arcs, then one collision pass
             pos, head = unicycle_step(pos, head, u, omega, params.substep_dt)
             resolve_collisions(pos, params.contact_distance)
         # §6: metrics on the state after the move
-        light = arena.light(pos)
+        light = arena.light(pos, ceil)
         phi = order_per_robot(head, neighbours(pos, params.sense_range))
         l_t[t], l_t_group[t] = light.mean(), group_means(light, network, k)
         phi_t[t], phi_t_group[t] = phi.mean(), group_means(phi, network, k)

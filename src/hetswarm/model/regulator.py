@@ -9,6 +9,7 @@ import numpy as np
 
 from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.model.fidelity import RELEASED_P_GREEN, RELEASED_THRESHOLDS
 
 LIGHT_MAX = 255.0  # §1: G ∈ [0, 255]; a threshold outside it would cut no band
 
@@ -70,6 +71,11 @@ class Regulator:
 PRESETS = {
     # §8.3: the paper's own regulator
     "paper": Regulator(thresholds=(229.0, 76.0), p_green=(1.0, 0.75, 0.5), period=5.0),
+    # the authors' released code (utils/Controllers.py, adaptiveNNController): five bands, and a
+    # refractory counter that never blocks, so every robot re-draws at every control period. The
+    # released bands include their lower threshold (light ≥ t), ours exclude it: they differ only
+    # for a light exactly equal to a threshold, which no cell of the built-in fields holds.
+    "released": Regulator(thresholds=RELEASED_THRESHOLDS, p_green=RELEASED_P_GREEN, period=0.1),
 }
 
 

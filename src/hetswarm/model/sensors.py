@@ -69,9 +69,12 @@ def scale_inputs(d_q: np.ndarray, theta_q: np.ndarray, light: np.ndarray) -> np.
     return np.concatenate([d_q - 1.0, theta_q / math.pi, (light / 127.5 - 1.0)[:, None]], axis=1)
 
 
-def observe(positions, headings, arena: Arena | str, params: RobotParams = RobotParams()) -> np.ndarray:
-    """The (N, 9) scaled inputs of §4 for one swarm at positions (N, 2), headings (N,)."""
+def observe(
+    positions, headings, arena: Arena | str, params: RobotParams = RobotParams(), light_ceil: bool = False
+) -> np.ndarray:
+    """The (N, 9) scaled inputs of §4 for one swarm at positions (N, 2), headings (N,);
+    `light_ceil`: the released code's light lookup (`Arena.light`)."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     headings = np.asarray(headings, dtype=np.float64).reshape(-1)
     d_q, theta_q = quadrant_readings(positions, headings, params)
-    return scale_inputs(d_q, theta_q, get_arena(arena).light(positions))
+    return scale_inputs(d_q, theta_q, get_arena(arena).light(positions, light_ceil))

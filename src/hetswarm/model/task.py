@@ -1,5 +1,6 @@
 """What an episode is about, described once (SPEC §2–§6): arena, swarm, spawn, duration, robot,
-fitness and controller kind. The config, the evaluators, the run directory and the validation
+fitness, controller kind and model (the paper's or the released code's, aspect by aspect).
+The config, the evaluators, the run directory and the validation
 experiments all pass this one `Task` (or its `to_dict` form, in TOML and JSON files)."""
 
 from __future__ import annotations
@@ -15,8 +16,10 @@ from hetswarm.errors import UserError
 from hetswarm.model.arenas import Arena
 from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.controllers import controller_kind
+from hetswarm.model.fidelity import NETWORK_KINDS, ROBOT_VALUES, Model
 from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
+from hetswarm.model.spawn import check_whole_set
 
 
 def parse_counts(text: str) -> tuple[int, ...]:
@@ -51,7 +54,9 @@ class Task:
     """One episode's setting; `counts` are the robots per sub-group, in index order (§5).
 
     `fitness` names a function of `hetswarm.model.fitness.FITNESS`, `controller` a kind of
-    `hetswarm.model.controllers.KINDS`; `robot` holds the constants of §3–§4.
+    `hetswarm.model.controllers.KINDS`; `robot` holds the constants of §3–§4; `model` names the
+    aspects that follow the authors' released code (`hetswarm.model.fidelity`), whose settings
+    (robot constants, controller kind) the task must then hold: `with_model` sets them.
     """
 
     arena: str | Arena = "circle"
@@ -62,6 +67,7 @@ class Task:
     robot: RobotParams = field(default_factory=RobotParams)
     fitness: str = "light"
     controller: str = "reservoir"
+    model: str = "paper"
 
     def __post_init__(self):
         if not isinstance(self.robot, RobotParams):
@@ -114,10 +120,47 @@ class Task:
             )
         object.__setattr__(self, "r_dist", float(self.r_dist))
         object.__setattr__(self, "duration", float(self.duration))
+        model = Model.parse(self.model)
+        object.__setattr__(self, "model", model.name)
+        for aspect, (name, _, value) in ROBOT_VALUES.items():
+            if aspect in model and getattr(self.robot, name) != value:
+                raise UserError(
+                    f"model {model.name} has robot {name} = {value:g} ({aspect}), but the task's is "
+                    f"{getattr(self.robot, name)!r}; Task.with_model sets it"
+                )
+        if "network" in model and self.controller != NETWORK_KINDS[1]:
+            raise UserError(
+                f"model {model.name} uses the released network (controller kind 'released'), "
+                f"but the task's controller is {self.controller!r}"
+            )
+        if model.whole_set_spawn:
+            check_whole_set(self.n_robots)  # a hopeless whole-set spawn fails here, not in a hang
 
     def replace(self, **changes) -> Task:
         """This task with some settings changed (and checked again)."""
         return dataclasses.replace(self, **changes)
+
+    @property
+    def fidelity(self) -> Model:
+        """The task's model as a `Model` (which aspects follow the released code)."""
+        return Model.parse(self.model)
+
+    def with_model(self, model: str | Model) -> Task:
+        """This task under another model: each aspect switched to released takes the released code's
+        setting, each switched back to paper the paper's; aspects the two models share keep the
+        task's own (a custom robot constant stays)."""
+        new, old = Model.parse(model), self.fidelity
+        robot, controller = {}, self.controller
+        for aspect, (name, paper_value, released_value) in ROBOT_VALUES.items():
+            if aspect in new:
+                robot[name] = released_value
+            elif aspect in old:
+                robot[name] = paper_value
+        if "network" in new:
+            controller = NETWORK_KINDS[1]
+        elif "network" in old:
+            controller = NETWORK_KINDS[0]
+        return self.replace(robot=dataclasses.replace(self.robot, **robot), controller=controller, model=new.name)
 
     def to_dict(self) -> dict:
         """Plain JSON/TOML values; `Task.from_dict(task.to_dict()) == task` for named arenas."""
@@ -129,13 +172,14 @@ class Task:
             "duration": self.duration,
             "fitness": self.fitness,
             "controller": self.controller,
+            "model": self.model,
             "robot": dataclasses.asdict(self.robot),
         }
 
     @classmethod
     def from_dict(cls, data: dict) -> Task:
         """A Task from `to_dict`'s form; missing keys take the defaults (files older than `fitness`,
-        `controller` and `robot` lack them), an unknown key or a wrong type is one UserError."""
+        `controller`, `robot` and `model` lack them), an unknown key or a wrong type is one UserError."""
         if not isinstance(data, dict):
             raise UserError(f"a task must be a table of settings, got {limits.shown(data)}")
         unknown = sorted(set(data) - set(TASK_TYPES))
@@ -191,5 +235,6 @@ TASK_TYPES = {
     "duration": _NUMBER,
     "fitness": (str,),
     "controller": (str,),
+    "model": (str,),
     "robot": (dict,),
 }

@@ -170,6 +170,7 @@ def _configuration(runs_dir: Path, val: Path) -> str:
             f"r_dist {t.get('r_dist')}, episodes of {t.get('duration')} s in validation\n"
             f"- Controller kind `{t.get('controller', 'reservoir')}`, fitness `{t.get('fitness', 'light')}` "
             f"(hetswarm.model.controllers, hetswarm.model.fitness)\n"
+            f"- Model `{manifest.get('model', t.get('model', 'paper'))}`: {_model_words(manifest.get('model', t.get('model', 'paper')))}\n"
             f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
             f"main regulator `{manifest.get('regulator', {}).get('label')}`\n"
         )
@@ -191,6 +192,20 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
+
+
+def _model_words(name) -> str:
+    """Which aspects follow the authors' released code (docs/fidelity.md), in words."""
+    from hetswarm.model.fidelity import ASPECTS, Model
+
+    try:
+        model = Model.parse(name)
+    except UserError:
+        raise UserError(f"the validation's model {name!r} is not a model name hetswarm writes") from None
+    if not model.released:
+        return "the paper's text in every aspect (docs/fidelity.md)"
+    released = [a for a in ASPECTS if a in model]
+    return f"the authors' released code in {', '.join(released)}; the paper's text otherwise (docs/fidelity.md)"
 
 
 def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:

@@ -59,8 +59,9 @@ def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
     )
     pos = np.empty((len(seeds), task.n_robots, 2))
     head = np.empty((len(seeds), task.n_robots))
+    whole_set = task.fidelity.whole_set_spawn
     for e, seed in enumerate(seeds):
-        pos[e], head[e] = spawn(task.field, task.n_robots, task.r_dist, generator(seed, SPAWN))
+        pos[e], head[e] = spawn(task.field, task.n_robots, task.r_dist, generator(seed, SPAWN), whole_set)
     return pos, head
 
 
@@ -191,6 +192,7 @@ def simulate_states(
     world = World(
         np.ascontiguousarray(task.field.grid, dtype=np.float64),
         float(task.field.cell),
+        task.fidelity.light_ceil,
         robot_vector(task.robot),
         steps,
         networks.hidden,

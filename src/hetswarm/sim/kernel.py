@@ -8,7 +8,7 @@ The kernel's arguments are records (named tuples of arrays), one per concern, so
 controller, fitness or trace array changes one record, not every signature:
 
 - `ctrl`: the arrays the controller kind's numba step reads (`ControllerKind`; one kernel per kind);
-- `World`: the arena's light grid and cell, the robot constants, T and the networks' hidden units;
+- `World`: the arena's light grid, its cell and lookup rule, the robot constants, T and the networks' hidden units;
 - `State`: what an episode carries between chunks (positions, headings, networks, running sums);
 - `Switching`: the adaptive controller of §8.4 (period 0: off);
 - `Trace`: the frames and per-period metrics of §6 (every 0: off);
@@ -35,7 +35,7 @@ from hetswarm.model.sensors import N_INPUTS
 # indices into the robot-parameter vector built by `robot_vector`
 RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
 
-World = namedtuple("World", "grid cell robot n_steps hidden")
+World = namedtuple("World", "grid cell light_ceil robot n_steps hidden")
 State = namedtuple("State", "x y h network acc g_acc g_steps")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
@@ -81,7 +81,15 @@ def _wrap(a):
 
 
 @njit(cache=True)
-def _light(grid, cell, x, y):
+def _light(grid, cell, ceil, x, y):
+    if ceil:  # the released code's lookup: ceil, and an index outside the grid is 0 (fidelity)
+        c = np.ceil(x / cell)  # a float: far outside it stays comparable, never an overflowing int
+        r = np.ceil(y / cell)
+        if not (c >= 0.0 and c < grid.shape[1]):
+            c = 0.0
+        if not (r >= 0.0 and r < grid.shape[0]):
+            r = 0.0
+        return grid[int(r), int(c)]
     c = math.floor(x / cell)  # §1: floor; 0 outside the arena
     r = math.floor(y / cell)
     if c < 0 or r < 0 or c >= grid.shape[1] or r >= grid.shape[0]:
@@ -104,7 +112,7 @@ def _quadrant(fx, fy):
 
 
 @njit(cache=True)
-def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen):
+def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen):
     """§4 inputs, §1 light and §6 φ of every robot for the current state.
 
     One pass over pairs i < j serves both robots of a pair; robot i meets its neighbours in
@@ -169,7 +177,7 @@ def _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, bes
             else:
                 inputs[i, q] = math.sqrt(best_q[i, q]) - 1.0
                 inputs[i, 4 + q] = _wrap(h[j] - h[i]) / math.pi
-        light[i] = _light(grid, cell, x[i], y[i])
+        light[i] = _light(grid, cell, ceil, x[i], y[i])
         inputs[i, 8] = light[i] / 127.5 - 1.0
         phi[i] = math.sqrt(sum_c[i] * sum_c[i] + sum_s[i] * sum_s[i]) / (seen[i] + 1) if seen[i] > 0 else 0.0
 
@@ -255,6 +263,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     n_steps = world.n_steps
     grid = world.grid
     cell = world.cell
+    ceil = world.light_ceil
     p = world.robot
     adaptive = sw.period > 0
     x = st.x[e]
@@ -283,7 +292,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     contact = 2.0 * p[RADIUS]
     light_acc = st.acc[e, 0]
     phi_acc = st.acc[e, 1]
-    _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
     frame = 0
     if tr.every > 0:
         if t0 == 0:
@@ -302,7 +311,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
         _wheels(outputs, p, u, omega)
         for sub in range(substeps):
             _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sub == 0)
-        _sense(x, y, h, grid, cell, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+        _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
         # §6 metrics of the state after the move, swarm and per group
         s_light = 0.0
         s_phi = 0.0
@@ -430,7 +439,7 @@ def _new_kernel(kind):
 
 
 @njit(cache=True)
-def _sense_once(x, y, h, grid, cell, p):
+def _sense_once(x, y, h, grid, cell, ceil, p):
     n = x.shape[0]
     inputs = np.empty((n, N_INPUTS))
     light = np.empty(n)
@@ -441,6 +450,7 @@ def _sense_once(x, y, h, grid, cell, p):
         h,
         grid,
         cell,
+        ceil,
         p,
         inputs,
         light,
@@ -456,7 +466,7 @@ def _sense_once(x, y, h, grid, cell, p):
     return inputs, light, phi
 
 
-def sense(positions, headings, arena, params):
+def sense(positions, headings, arena, params, light_ceil: bool = False):
     """The kernel's (N, 9) inputs, (N,) light and (N,) φ for one swarm state (for tests and checks)."""
     pos = np.ascontiguousarray(positions, dtype=np.float64)
     return _sense_once(
@@ -465,5 +475,6 @@ def sense(positions, headings, arena, params):
         np.ascontiguousarray(headings, dtype=np.float64),
         np.ascontiguousarray(arena.grid, dtype=np.float64),
         float(arena.cell),
+        bool(light_ceil),
         robot_vector(params),
     )

@@ -14,7 +14,7 @@ import numpy as np
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.model.controllers import mlp, reservoir
+from hetswarm.model.controllers import mlp, released, reservoir
 from hetswarm.model.controllers.base import HIDDEN, N_INPUTS, N_OUTPUTS, ControllerKind
 
 __all__ = [
@@ -31,7 +31,7 @@ __all__ = [
     "register",
 ]
 
-KINDS: dict[str, ControllerKind] = {k.name: k for k in (reservoir.KIND, mlp.KIND)}
+KINDS: dict[str, ControllerKind] = {k.name: k for k in (reservoir.KIND, mlp.KIND, released.KIND)}
 
 
 def register(kind: ControllerKind) -> ControllerKind:

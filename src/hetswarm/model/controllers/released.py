@@ -1,0 +1,101 @@
+"""`released`: the network of the authors' released code (the `network` aspect, docs/fidelity.md).
+
+utils/Controllers.py (NumpyNetwork.forward, branch GECCO_2024) computes one hidden layer
+h = softplus(W_h · s) with W_h (H × 9) a reservoir from U[−1, 1] fed by the inputs (its first
+layer's result is overwritten by the second's, so only one layer acts), then o = logistic(W_out · h)
+and w = 2 o₁ − 1. So v = o₀ ∈ (0, 1): u = 0.025 + 0.1 v is never negative and the robots never
+reverse; w ∈ (−1, 1) as in the paper. Only W_out (2 × H) evolves: 18 genes per group, the first H
+weights giving v, as for `reservoir`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
+
+
+def genes(hidden: int) -> int:
+    return N_OUTPUTS * hidden
+
+
+def fixed(k: int, hidden: int) -> dict[str, tuple[int, ...]]:
+    return {"w_h": (k, hidden, N_INPUTS)}
+
+
+def draw(rng: np.random.Generator, k: int, hidden: int) -> dict[str, np.ndarray]:
+    """K reservoirs W_h with every weight from U[−1, 1], drawn once per run."""
+    return {"w_h": rng.uniform(-1.0, 1.0, size=(k, hidden, N_INPUTS))}
+
+
+def softplus(z):
+    return np.log1p(np.exp(z))
+
+
+def logistic(z):
+    return 1.0 / (1.0 + np.exp(-z))
+
+
+def forward(
+    fixed_arrays: dict, weights: np.ndarray, hidden: int, inputs: np.ndarray, network: np.ndarray
+) -> np.ndarray:
+    """(N, 2) outputs (v, w) = (o₀, 2 o₁ − 1), o = logistic(W_out · softplus(W_h · s)), per robot's network."""
+    w_out = weights.reshape(len(weights), N_OUTPUTS, hidden)
+    h = softplus(np.einsum("nij,nj->ni", fixed_arrays["w_h"][network], inputs))
+    o = logistic(np.einsum("nij,nj->ni", w_out[network], h))
+    return np.stack([o[:, 0], 2.0 * o[:, 1] - 1.0], axis=1)
+
+
+def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple:
+    """(W_hᵀ (K, 9, H), W_out (E·K, 2, H)): W_out of episode e and group k is row e·K + k."""
+    w_ht = np.ascontiguousarray(fixed_arrays["w_h"].transpose(0, 2, 1))
+    w_out = np.ascontiguousarray(weights.reshape(weights.shape[0] * weights.shape[1], N_OUTPUTS, hidden))
+    return w_ht, w_out
+
+
+@njit(cache=True)
+def act(arrays, e, inputs, network, out, work):
+    """Every robot's softplus layer and logistic outputs, into out (N, 2), in the reference's order."""
+    w_ht, w_out = arrays
+    hid = work[0]
+    n_groups = w_ht.shape[0]
+    n_in = w_ht.shape[1]
+    n_hidden = w_ht.shape[2]
+    for i in range(inputs.shape[0]):
+        k = network[i]
+        jo = e * n_groups + k
+        for a in range(n_hidden):
+            hid[a] = 0.0
+        for b in range(n_in):
+            s = inputs[i, b]
+            for a in range(n_hidden):
+                hid[a] += w_ht[k, b, a] * s
+        v = 0.0
+        w = 0.0
+        for a in range(n_hidden):
+            s = math.log1p(math.exp(hid[a]))  # softplus
+            v += w_out[jo, 0, a] * s
+            w += w_out[jo, 1, a] * s
+        out[i, 0] = 1.0 / (1.0 + math.exp(-v))
+        out[i, 1] = 2.0 * (1.0 / (1.0 + math.exp(-w))) - 1.0
+
+
+@njit(cache=True)
+def work(hidden):
+    return (np.empty(hidden),)
+
+
+KIND = ControllerKind(
+    name="released",
+    summary="the authors' released network: softplus reservoir layer, logistic outputs, forward only (2·H genes per group)",
+    genes=genes,
+    fixed=fixed,
+    draw=draw,
+    forward=forward,
+    kernel_arrays=kernel_arrays,
+    act=act,
+    work=work,
+)
