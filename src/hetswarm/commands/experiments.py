@@ -60,6 +60,29 @@ def validate_and_draw(ctrl, out_dir, *, echo=print, **settings) -> Path:
     return draw_validation(run_validation(ctrl, out_dir, echo=echo, **settings), echo)
 
 
+def select_controller(ctrl, runs_dir, target, *, select="training", reeval_reps=60, echo=print, **settings):
+    """The controller `--select` picks in RUNS_DIR (`ctrl`, the training pick, or the best re-tested
+    candidate), after both picks' re-tests are recorded in TARGET/selection (SPEC §9 seeds, id 9).
+
+    The validation's settings are checked first, so that no re-test is written into a validation
+    directory of other settings; `settings` are the validation's reps, seed, duration, regulator.
+    """
+    from hetswarm.experiments import selection
+    from hetswarm.experiments.validate import check_resumable, check_settings
+
+    selection.check_select(select)
+    training, label, reg = check_settings(ctrl.task, target, **settings)
+    check_resumable(target, training, settings.get("reps", 60), settings.get("seed", 0), label, reg)
+    start = time.perf_counter()
+    sel = selection.reevaluate(
+        runs_dir, target, reps=reeval_reps, seed=settings.get("seed", 0), duration=settings.get("duration"), echo=echo
+    )
+    picked = sel.picked(select)
+    selection.check_pick(target, picked, select)
+    echo(f"selection done in {time.perf_counter() - start:.1f} s; validating the {select} pick")
+    return picked
+
+
 def validate(
     runs_dir: Path = typer.Argument(
         ..., help="A run directory written by `hetswarm evolve` (its best controller is validated)."
@@ -84,25 +107,35 @@ def validate(
         "results), paper, or a regulator .toml file.",
     ),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Only the last line."),
+    select: str = typer.Option(
+        "training",
+        help="Which controller: training (the highest training fitness, as the paper) or reeval (the best "
+        "mean of the runs' top candidates re-tested on --reeval-reps episodes); both are re-tested.",
+    ),
+    reeval_reps: int = typer.Option(60, help="Re-test episodes per candidate for --select (the same for all)."),
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
+    from hetswarm import limits
     from hetswarm.experiments.registry import parse_only
+    from hetswarm.experiments.selection import check_select
     from hetswarm.experiments.validate import load_controller
 
     parse_only(only)
+    check_select(select)
+    limits.check_count("--reeval-reps", reeval_reps, 1, limits.MAX_REPS, "re-test episodes per candidate")
+    if controller is not None and select == "reeval":
+        raise UserError(
+            "--select reeval re-tests a run directory's best candidates, and --controller FILE has none "
+            "to re-evaluate: drop one of the two options"
+        )
     ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
-    validate_and_draw(
-        ctrl,
-        target,
-        reps=reps,
-        seed=seed,
-        only=only,
-        duration=duration,
-        regulator=regulator,
-        echo=(lambda _: None) if quiet else typer.echo,
-    )
+    echo = (lambda _: None) if quiet else typer.echo
+    settings = {"reps": reps, "seed": seed, "duration": duration, "regulator": regulator}
+    if controller is None:
+        ctrl = select_controller(ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
+    validate_and_draw(ctrl, target, only=only, echo=echo, select=select if controller is None else None, **settings)
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
 
 
@@ -124,10 +157,17 @@ def reproduce(
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
     seed: int = typer.Option(0, help="Validation seed."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
+    select: str = typer.Option("training", help="Which controller is validated: training or reeval (see validate)."),
+    reeval_reps: int | None = typer.Option(
+        None, help="Re-test episodes per candidate for --select (default: the scale's; smoke 3, else 60)."
+    ),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
     if scale not in SCALES:
         raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
+    from hetswarm.experiments import selection
+
+    selection.check_select(select)
     from hetswarm.config import load_config
     from hetswarm.evolve import finished_best, run_experiment
     from hetswarm.evolve.rundir import check_out_dir
@@ -145,6 +185,10 @@ def reproduce(
     )
     check_out_dir(target, config)
     check_resumable(target / "validation", training, vscale.reps, seed, label, reg)
+    reeval_reps = vscale.reeval_reps if reeval_reps is None else reeval_reps
+    selection.check_settings(
+        config.to_task(), target / "validation", reps=reeval_reps, seed=seed, duration=vscale.duration
+    )
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
     typer.echo(
@@ -153,9 +197,17 @@ def reproduce(
     run_experiment(config, target, quiet=quiet)
     t_evolve = time.perf_counter() - start
     typer.echo(f"[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
-    validate_and_draw(
-        finished_best(target), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration, echo=echo
+    settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration}
+    picked = select_controller(
+        finished_best(target),
+        target,
+        target / "validation",
+        select=select,
+        reeval_reps=reeval_reps,
+        echo=echo,
+        **settings,
     )
+    validate_and_draw(picked, target / "validation", echo=echo, select=select, **settings)
     t_validate = time.perf_counter() - start - t_evolve
     typer.echo(
         f"[3/3] report after {time.perf_counter() - start:.0f} s (evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)"

@@ -96,6 +96,7 @@ def result_files(out_dir) -> list[str]:
         for p in out.rglob("*")
         if p.is_file()
         and p.relative_to(out).as_posix() not in UNTRACKED_WORK
+        and not p.relative_to(out).as_posix().startswith("selection/")  # its own settings (experiments.selection)
         and not (p.name.startswith(".") and p.name.endswith(".tmp"))
     )
 
@@ -132,6 +133,7 @@ class Validation:
         duration: float | None = None,
         regulator: str = "derived",
         echo: Callable[[str], None] = print,
+        select: str | None = None,
     ):
         if ctrl.networks.n_groups != 2:
             raise UserError(
@@ -148,6 +150,8 @@ class Validation:
             "duration": self.training.duration,
             "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
         }
+        if select is not None:  # recorded, not compared: another pick is refused by controller_sha256
+            self.settings["select"] = select
         self._check_manifest()
 
     # ---- settings and resume -------------------------------------------------------------
@@ -384,6 +388,7 @@ def run_validation(
     duration: float | None = None,
     regulator: str = "derived",
     echo=print,
+    select: str | None = None,
 ) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
 
@@ -391,4 +396,6 @@ def run_validation(
     (hetswarm.commands.experiments.draw_validation).
     """
     parse_only(only)  # unknown names fail before anything is written
-    return Validation(ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, echo=echo).run(only)
+    return Validation(
+        ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, echo=echo, select=select
+    ).run(only)

@@ -107,6 +107,7 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
     parts.append(_section("Configuration", _configuration(runs_dir, val)))
+    parts += _selection_section(val)
     found = findings(val, runs_dir)
     if found:
         body = markdown_table(
@@ -191,6 +192,49 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
+
+
+def _selection_section(val: Path) -> list[str]:
+    """Which controller is validated: the training pick and the reeval pick, re-tested on the same
+    episodes (hetswarm.experiments.selection), and the training pick's selection bias."""
+    from hetswarm.experiments.selection import read_selection
+
+    sel = read_selection(val)
+    if sel is None:
+        return []
+    manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
+    c = manifest.get("controller", {}) if isinstance(manifest, dict) else {}
+    validated = (c.get("run"), c.get("generation"), c.get("candidate")) if isinstance(c, dict) else None
+    body = []
+    for name, key in (
+        ("training pick (highest training fitness)", sel.training_pick),
+        ("reeval pick (best re-test mean)", sel.reeval_pick),
+    ):
+        r = sel.row(key)
+        body.append(
+            [
+                name,
+                r["run"],
+                r["generation"],
+                r["candidate"],
+                f"{r['training_fitness']:.3f}",
+                f"{r['retest_mean']:.3f} ± {r['retest_sd']:.3f} (N = {r['n']})",
+                "**yes**" if tuple(key) == validated else "no",
+            ]
+        )
+    tr = sel.row(sel.training_pick)
+    s = sel.settings
+    text = markdown_table(
+        ["controller", "run", "generation", "candidate", "training fitness", "re-test mean ± sd", "validated"], body
+    )
+    text += (
+        f"\nEach run's best {s.get('top')} candidates were re-tested on the same {s.get('reps')} fresh episodes "
+        f"(seeds ({s.get('seed')}, {s.get('experiment')}, 0, rep), docs/validation.md). The training pick trained at "
+        f"{tr['training_fitness']:.3f} and re-tests at {tr['retest_mean']:.3f}: a selection bias of "
+        f"{tr['training_fitness'] - tr['retest_mean']:+.3f} (training fitness − re-test mean), from taking the "
+        "maximum of many noisy training scores.\n"
+    )
+    return [_section("Which controller is validated", text)]
 
 
 def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
