@@ -123,6 +123,7 @@ def result_files(out_dir) -> list[str]:
         for p in out.rglob("*")
         if p.is_file()
         and p.relative_to(out).as_posix() not in UNTRACKED_WORK
+        and not p.relative_to(out).as_posix().startswith("selection/")  # its own settings (experiments.selection)
         and not (p.name.startswith(".") and p.name.endswith(".tmp"))
     )
 
@@ -160,6 +161,7 @@ class Validation:
         regulator: str | None = None,
         model: str | None = None,
         echo: Callable[[str], None] = print,
+        select: str | None = None,
     ):
         if ctrl.networks.n_groups != 2:
             raise UserError(
@@ -177,6 +179,8 @@ class Validation:
             "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
             "model": self.training.model,
         }
+        if select is not None:  # recorded, not compared: another pick is refused by controller_sha256
+            self.settings["select"] = select
         self._check_manifest()
 
     # ---- settings and resume -------------------------------------------------------------
@@ -436,6 +440,7 @@ def run_validation(
     regulator: str | None = None,
     model: str | None = None,
     echo=print,
+    select: str | None = None,
 ) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
 
@@ -444,5 +449,13 @@ def run_validation(
     """
     parse_only(only)  # unknown names fail before anything is written
     return Validation(
-        ctrl, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model, echo=echo
+        ctrl,
+        out_dir,
+        reps=reps,
+        seed=seed,
+        duration=duration,
+        regulator=regulator,
+        model=model,
+        echo=echo,
+        select=select,
     ).run(only)
