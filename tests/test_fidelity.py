@@ -383,3 +383,41 @@ def test_episode_tables_written_before_the_model_column_read_as_the_paper_model(
         writer.writerow([row[c] for c in kept])
     (read,) = read_rows(path)
     assert read["model"] == "paper" and read["fitness_name"] == "light" and read["fitness"] == 0.5
+
+
+def test_released_kernel_step_matches_the_reference_across_robot_blocks():
+    """The numba step goes through robots in blocks; 37 robots of 3 groups (blocks 16, 16, 5) give
+    the reference's outputs."""
+    from hetswarm.model.controllers.released import BLOCK
+
+    networks = draw_networks("released", generator(8), 3)
+    rng = generator(9)
+    weights = networks.weights(rng.uniform(-3, 3, networks.genome_length))
+    inputs = rng.uniform(-1.0, 1.0, (37, 9))
+    network = rng.integers(0, 3, 37)
+    out = np.empty((37, 2))
+    act(networks.kernel_arrays(weights[None].copy()), 0, inputs, network, out, work(networks.hidden))
+    assert 37 > 2 * BLOCK
+    np.testing.assert_allclose(out, networks.forward(weights, inputs, network), rtol=1e-13, atol=1e-15)
+
+
+def test_the_released_spawns_of_a_batch_are_the_same_on_one_thread_or_two():
+    """§9: the whole-set spawns run one episode per thread, each from its own seed: same numbers."""
+    import numba
+
+    from hetswarm.sim.batch import initial_states
+
+    task = hs.Task(duration=10.0).with_model("paper+spawn")
+    from hetswarm.seeds import seed_sequence
+
+    seeds = [seed_sequence(7, e) for e in range(6)]
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = initial_states(task, seeds)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        two = initial_states(task, seeds)
+    finally:
+        numba.set_num_threads(before)
+    np.testing.assert_array_equal(one[0], two[0])
+    np.testing.assert_array_equal(one[1], two[1])

@@ -133,6 +133,10 @@ def validate(
             "--select reeval re-tests a run directory's best candidates, and --controller FILE has none "
             "to re-evaluate: drop one of the two options"
         )
+    if model is not None:
+        from hetswarm.model.fidelity import Model
+
+        Model.parse(model)  # a bad name fails before the run directory is read
     ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
@@ -169,23 +173,33 @@ def reproduce(
     ),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
-    if scale not in SCALES:
-        raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
-    from hetswarm.experiments import selection
-
-    selection.check_select(select)
     from hetswarm.config import load_config
-    from hetswarm.evolve import finished_best, run_experiment
-    from hetswarm.evolve.rundir import check_out_dir
-    from hetswarm.experiments.scales import validation_scale
-    from hetswarm.experiments.validate import check_resumable, check_settings
-    from hetswarm.report.report import write_report
 
+    _check_scale(scale)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
     config = load_config(scale, {"model.name": model})
+    reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps)
+    start = time.perf_counter()
+    _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet)
+    typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {target / 'report.html'}")
+
+
+def _check_scale(scale: str) -> None:
+    if scale not in SCALES:
+        raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
+
+
+def _check_pipeline(config, target: Path, scale: str, seed: int, select: str, reeval_reps: int | None) -> int:
+    """Every setting of every stage of `reproduce` checked before the evolution stage writes anything
+    (issue 8); returns the re-test episodes per candidate of the selection."""
+    from hetswarm.evolve.rundir import check_out_dir
+    from hetswarm.experiments import selection
+    from hetswarm.experiments.scales import validation_scale
+    from hetswarm.experiments.validate import check_resumable, check_settings
+
+    selection.check_select(select)
     vscale = validation_scale(scale)
-    # issue 8: every setting of every stage is checked before the evolution stage writes anything
     training, label, reg = check_settings(
         config.to_task(), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration
     )
@@ -195,14 +209,25 @@ def reproduce(
     selection.check_settings(
         config.to_task(), target / "validation", reps=reeval_reps, seed=seed, duration=vscale.duration
     )
+    return reeval_reps
+
+
+def _pipeline(config, target: Path, scale, seed, select, reeval_reps, *, quiet=False, dask=None, prefix="") -> None:
+    """`reproduce`'s stages on a checked config: evolve, select and validate, report (each resumes)."""
+    from hetswarm.evolve import finished_best, run_experiment
+    from hetswarm.experiments.scales import validation_scale
+    from hetswarm.report.report import write_report
+
+    vscale = validation_scale(scale)
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
     typer.echo(
-        f"[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations) → {target}"
+        f"{prefix}[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations, "
+        f"model {config.to_task().model}) → {target}"
     )
-    run_experiment(config, target, quiet=quiet)
+    run_experiment(config, target, dask=dask, quiet=quiet)
     t_evolve = time.perf_counter() - start
-    typer.echo(f"[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
+    typer.echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
     settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration}
     picked = select_controller(
         finished_best(target),
@@ -216,10 +241,65 @@ def reproduce(
     validate_and_draw(picked, target / "validation", echo=echo, select=select, **settings)
     t_validate = time.perf_counter() - start - t_evolve
     typer.echo(
-        f"[3/3] report after {time.perf_counter() - start:.0f} s (evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)"
+        f"{prefix}[3/3] report after {time.perf_counter() - start:.0f} s "
+        f"(evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)"
     )
-    md, page = write_report(target)
-    typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {page}")
+    write_report(target)
+
+
+def ablate(
+    scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 20 min) or paper (a cluster's work: --dask)."),
+    aspects: str | None = typer.Option(
+        None, help="Comma-separated aspects to switch one at a time (default all six: network, wheels, …)."
+    ),
+    out: Path | None = typer.Option(None, "--out", "-o", help="Ablation directory (default runs/ablate-<scale>)."),
+    seed: int = typer.Option(
+        0, help="Validation seed (the evolution seeds are the scale's, the same for every variant)."
+    ),
+    select: str = typer.Option("training", help="Which controller each variant validates: training or reeval."),
+    reeval_reps: int | None = typer.Option(
+        None, help="Re-test episodes per candidate (default: the scale's; smoke 3, else 60)."
+    ),
+    dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
+) -> None:
+    """Which difference from the authors' released code moves which finding (docs/fidelity.md).
+
+    For the paper's model, each aspect alone switched to the released code's, and all of them
+    together, it evolves (same seeds), validates and reports one run directory per variant, then
+    writes OUT/ablation.md and OUT/ablation.html; run again on the same --out to resume.
+    """
+    from hetswarm.config import load_config
+    from hetswarm.experiments.ablation import parse_aspects, variant_dir, variants
+
+    _check_scale(scale)
+    names = variants(parse_aspects(aspects))
+    target = out if out is not None else Path("runs") / f"ablate-{scale}"
+    writable_dir(target)
+    configs = {m: load_config(scale, {"model.name": m}) for m in names}
+    reeval = {m: _check_pipeline(configs[m], variant_dir(target, m), scale, seed, select, reeval_reps) for m in names}
+    start = time.perf_counter()
+    for i, m in enumerate(names):
+        typer.echo(f"== variant {i + 1}/{len(names)}: model {m}")
+        _pipeline(
+            configs[m], variant_dir(target, m), scale, seed, select, reeval[m], quiet=quiet, dask=dask, prefix="  "
+        )
+    table = write_ablation(target, names, {"scale": scale, "seed": seed, "select": select})
+    typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {table}")
+
+
+def write_ablation(target: Path, names: list[str], settings: dict) -> Path:
+    """OUT/ablation.json, .md and .html from the variants' validations, then each variant's report
+    again, now with a "holds under" line per finding. Returns the HTML page."""
+    from hetswarm.experiments.ablation import variant_dir, variant_row
+    from hetswarm.report.ablation import write_ablation_report
+    from hetswarm.report.report import write_report
+
+    rows = [variant_row(target, m) for m in names]
+    page = write_ablation_report(target, rows, settings)
+    for m in names:
+        write_report(variant_dir(target, m))
+    return page
 
 
 def _scopes(directory: Path) -> list:
@@ -228,7 +308,9 @@ def _scopes(directory: Path) -> list:
     the files hetswarm writes there (what --accept records)."""
     from hetswarm import integrity
     from hetswarm.evolve import rundir
+    from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
     from hetswarm.experiments.validate import MANIFEST
+    from hetswarm.report.ablation import FILES as ABLATION_FILES
 
     if not directory.is_dir():
         raise UserError(f"{str(directory)!r} is not a directory")
@@ -244,6 +326,12 @@ def _scopes(directory: Path) -> list:
         )
 
     found = []
+    if (directory / ABLATION_TABLE).is_file():  # an ablation: its own files, then each variant's run directory
+        found.append((directory, named(directory, ABLATION_FILES)))
+        for child in sorted(directory.iterdir()):
+            if child.is_dir() and ((child / rundir.CONFIG).exists() or (child / integrity.FILE).exists()):
+                found += _scopes(child)
+        return found
     if (directory / MANIFEST).is_file():
         found.append((directory, everything(directory)))
     elif (
@@ -320,4 +408,5 @@ def register(app: typer.Typer) -> None:
     app.command()(validate)
     app.command()(report)
     app.command()(reproduce)
+    app.command()(ablate)
     app.command()(check)

@@ -30,6 +30,7 @@ def ratio_findings(rows: list[dict]) -> list[dict]:
     falls = sum(a > b for a, b in zip(row_means, row_means[1:]))
     out = [
         {
+            "key": "falls_with_distance",
             "claim": "Starting closer to the source gives higher fitness (ratio table, row means fall with r_dist)",
             "paper": "0.75 → 0.10 over r_dist 0 … 1.25",
             "ours": " → ".join(f"{m:.2f}" for m in row_means),
@@ -40,6 +41,7 @@ def ratio_findings(rows: list[dict]) -> list[dict]:
     mixed = [r for r in far if s["labels"][s["flags"][r].index("best")] not in ("20:0", "0:20")]
     out.append(
         {
+            "key": "mixed_far",
             "claim": "Mixed ratios beat the extremes far from the source (best ratio of each row with r_dist ≥ 0.5 is mixed)",
             "paper": ", ".join(f"{r:g}: {paper.RATIO_BEST[r]}" for r in far if r in paper.RATIO_BEST),
             "ours": ", ".join(f"{r:g}: {s['labels'][s['flags'][r].index('best')]}" for r in far),
@@ -67,6 +69,7 @@ def specialisation(rows: list[dict], r_dist: float = 1.0) -> dict | None:
     ok = (po < ALPHA) + (pf < ALPHA)
     colour = ("green", "red")
     return {
+        "key": "specialisation",
         "claim": "The two sub-groups evolve distinct behaviours (10:10 at r_dist 1: paired t-tests of group order and group light)",
         "paper": "red aligns more and leads from far away, green exploits near the source",
         "ours": (
@@ -86,6 +89,7 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
             better = [k for k, v in by_n.items() if v["adaptive"][0] > v["fixed"][0] and v["p"] < ALPHA]
             out.append(
                 {
+                    "key": f"scalability:{label}",
                     "claim": f"Scalability: adaptive (regulator `{label}`) is significantly better than fixed 1:1 at every swarm size",
                     "paper": "N = 10, 20, 50: p ≤ 0.05, 0.01, 0.001",
                     "ours": "; ".join(
@@ -101,6 +105,7 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
         if means:
             out.append(
                 {
+                    "key": "fixed_rises",
                     "claim": "The fixed controller's fitness rises with the swarm size",
                     "paper": "0.35, 0.39, 0.47",
                     "ours": ", ".join(f"{m:.3f}" for m in means),
@@ -113,6 +118,7 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
             signif = [k for k, v in r.items() if v["p"] < ALPHA]
             out.append(
                 {
+                    "key": f"robustness:{label}",
                     "claim": f"Robustness: adaptive (regulator `{label}`) tends to be better in every new arena, not significantly one by one",
                     "paper": "higher in 3/3, significant in 0/3",
                     "ours": f"higher in {len(higher)}/{len(r)}, significant in {len(signif)}/{len(r)} ("
@@ -126,6 +132,7 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
             ok = a["adaptive"][0] > a["fixed"][0] and a["p_bonferroni"] < ALPHA
             out.append(
                 {
+                    "key": f"aggregate:{label}",
                     "claim": f"Aggregate: adaptive (regulator `{label}`) beats fixed 1:1 over the 6 conditions, significant with Bonferroni (× 6)",
                     "paper": f"{paper.AGGREGATE[1][0]:.2f} vs {paper.AGGREGATE[0][0]:.2f}, {paper.AGGREGATE[2]}",
                     "ours": (
@@ -161,6 +168,7 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
         )
         out.append(
             {
+                "key": "retest",
                 "claim": "Re-test of the best controller at the training configuration: fitness (within 0.1 of the paper's)",
                 "paper": f"≈ {paper.RETEST_FITNESS} (one episode)",
                 "ours": ours,
@@ -180,6 +188,7 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
         same = sum(math.isclose(a, b) for a, b in zip(p, paper.REGULATOR_P_GREEN))
         out.append(
             {
+                "key": "regulator_rule",
                 "claim": "The rule of §8.3 applied to our table gives the paper's regulator",
                 "paper": ", ".join(f"{x:g}" for x in paper.REGULATOR_P_GREEN),
                 "ours": ", ".join(f"{x:g}" for x in p),
@@ -195,6 +204,7 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
             ok = sum(v["mean"] > fixed["mean"] and v["p"] < ALPHA for v in tests.values())
             out.append(
                 {
+                    "key": "adaptive_training",
                     "claim": "At the training configuration the adaptive controller beats the fixed 1:1 split",
                     "paper": "0.43 vs 0.39 (N = 20, p ≤ 0.01)",
                     "ours": f"fixed {fixed['mean']:.3f}; "

@@ -75,11 +75,13 @@ class Model:
 
     @property
     def name(self) -> str:
-        """The canonical name: 'paper', 'released', or 'paper+…' with the aspects in ASPECTS order."""
+        """The canonical name: 'paper', 'released', 'paper+…' (the aspects switched, in ASPECTS order)
+        or, when fewer aspects follow the paper than the released code, 'released-…' (those)."""
         if not self.released:
             return PAPER
-        if self.released == frozenset(ASPECTS):
-            return RELEASED
+        kept = [a for a in ASPECTS if a not in self.released]
+        if len(kept) < len(self.released):
+            return "-".join([RELEASED, *kept])
         return "+".join([PAPER, *(a for a in ASPECTS if a in self.released)])
 
     def __str__(self) -> str:

@@ -98,7 +98,7 @@ def check_whole_set(n_robots: int) -> None:
         )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _whole_set(rng, low_x, low_y, side, gap2, max_redraws, out):
     """Draw sets of len(out) points in the box until one has no pair closer than √gap2; a set is
     abandoned at its first close pair (the kept set is the same in distribution). Returns the

@@ -110,9 +110,15 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
     parts += _selection_section(val)
     found = findings(val, runs_dir)
     if found:
+        across = _ablation_lines(runs_dir)
+        header = ["finding (paper)", "paper", "this run", "holds?"] + (["across the ablation"] if across else [])
         body = markdown_table(
-            ["finding (paper)", "paper", "this run", "holds?"],
-            [[f["claim"], f["paper"], f["ours"], f"**{f['verdict']}**"] for f in found],
+            header,
+            [
+                [f["claim"], f["paper"], f["ours"], f"**{f['verdict']}**"]
+                + ([across.get(f.get("key", "").partition(":")[0], "–")] if across else [])
+                for f in found
+            ],
         )
         parts.append(
             _section(
@@ -193,6 +199,15 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
+
+
+def _ablation_lines(runs_dir: Path) -> dict[str, str]:
+    """Per finding key, "holds under: …" over the variants, when `runs_dir` is a variant of an
+    ablation (`hetswarm ablate` writes its table beside the variants); {} otherwise."""
+    from hetswarm.experiments.ablation import holds_under, read_table
+
+    rows = read_table(Path(runs_dir).parent)
+    return holds_under(rows) if rows else {}
 
 
 def _model_words(name) -> str:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from hetswarm import interrupt, limits
@@ -60,8 +62,18 @@ def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
     pos = np.empty((len(seeds), task.n_robots, 2))
     head = np.empty((len(seeds), task.n_robots))
     whole_set = task.fidelity.whole_set_spawn
-    for e, seed in enumerate(seeds):
-        pos[e], head[e] = spawn(task.field, task.n_robots, task.r_dist, generator(seed, SPAWN), whole_set)
+
+    def place(e: int) -> None:
+        pos[e], head[e] = spawn(task.field, task.n_robots, task.r_dist, generator(seeds[e], SPAWN), whole_set)
+
+    if whole_set and len(seeds) > 1 and numba.get_num_threads() > 1:
+        # the released spawn's redraws (≈ 7 ms per swarm of 20) run in numba without the GIL: one
+        # episode per thread, each from its own generator, so the result is the sequential one
+        with ThreadPoolExecutor(max_workers=numba.get_num_threads()) as pool:
+            list(pool.map(place, range(len(seeds))))
+    else:
+        for e in range(len(seeds)):
+            place(e)
     return pos, head
 
 

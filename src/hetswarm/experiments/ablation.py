@@ -1,0 +1,209 @@
+"""The fidelity ablation (docs/fidelity.md): which difference from the released code moves which finding.
+
+`hetswarm ablate` evolves and validates one `reproduce` run directory per model variant (the
+paper's model, each aspect alone switched to the released code's, and all of them together), all
+from the same seeds, then tabulates per variant the numbers the paper's findings rest on, each
+finding marked holds / partly / does not hold (hetswarm.experiments.findings).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats as _scipy
+
+from hetswarm.controller import SavedController
+from hetswarm.errors import UserError
+from hetswarm.experiments import summaries
+from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings
+from hetswarm.experiments.stats import ALPHA, fmt_p
+from hetswarm.experiments.tidy import column, read_rows
+from hetswarm.io import read_json
+from hetswarm.model.fidelity import ASPECTS, Model
+
+TABLE = "ablation.json"  # OUT/ablation.json: the table's numbers, what a report reads to say "holds under"
+# the findings the ablation follows, by key (regulator-specific ones take the variant's main regulator)
+FINDINGS = {
+    "adaptive_training": "Adaptive beats fixed 1:1 at the training configuration",
+    "aggregate": "Adaptive beats fixed 1:1 over the 6 scalability and robustness conditions (Bonferroni)",
+    "specialisation": "The two sub-groups behave differently (group order and light, paired)",
+    "mixed_far": "Mixed ratios are best far from the source (r_dist ≥ 0.5)",
+    "falls_with_distance": "Fitness falls with the spawn distance",
+    "scalability": "Adaptive beats fixed 1:1 at every swarm size",
+    "robustness": "Adaptive tends to beat fixed 1:1 in every new arena",
+    "fixed_rises": "The fixed controller's fitness rises with the swarm size",
+}
+
+
+def parse_aspects(text: str | None) -> tuple[str, ...]:
+    """`--aspects a,b` → the aspects in ASPECTS order (all six when None); one line if one is unknown."""
+    if text is None:
+        return ASPECTS
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    bad = [n for n in names if n not in ASPECTS]
+    if bad or not names or len(set(names)) != len(names):
+        what = f"unknown aspect {bad[0]!r}" if bad else "an aspect named twice" if names else "no aspect"
+        raise UserError(f"--aspects has {what}; valid: {', '.join(ASPECTS)}")
+    return tuple(a for a in ASPECTS if a in names)
+
+
+def variants(aspects=ASPECTS) -> list[str]:
+    """The models an ablation runs: the paper's, each aspect alone, and all of `aspects` together."""
+    out = ["paper", *(Model(frozenset({a})).name for a in aspects)]
+    together = Model(frozenset(aspects)).name
+    return out if together in out else out + [together]
+
+
+def variant_dir(out_dir, model: str) -> Path:
+    return Path(out_dir) / model
+
+
+def _adaptive_key(facts: dict, label: str) -> str | None:
+    return next((k for k in facts if k.startswith(f"adaptive ({label},")), None)
+
+
+def _paired(a: np.ndarray, b: np.ndarray) -> float:
+    return float(_scipy.ttest_rel(a, b).pvalue) if a.size > 1 and np.ptp(a - b) > 0 else 1.0
+
+
+def variant_row(out_dir, model: str) -> dict:
+    """One variant's numbers and verdicts from its run directory (verified by the readers)."""
+    run = variant_dir(out_dir, model)
+    val = run / "validation"
+    manifest = read_json(val / "manifest.json")
+    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
+    if not isinstance(label, str):
+        raise UserError(f"{str(val / 'manifest.json')!r} is damaged: it names no regulator")
+    row: dict = {"model": model, "regulator": label, "report": f"{model}/report.html"}
+    row["best_training_fitness"] = SavedController.load(run / "best.json").fitness
+    adaptive = summaries.adaptive(read_rows(val / "adaptive" / "episodes.csv")).facts
+    fixed, key = adaptive.get("10:10"), _adaptive_key(adaptive, label)
+    if fixed and key:
+        row.update(
+            fixed_mean=fixed["mean"],
+            fixed_sd=fixed["sd"],
+            adaptive_mean=adaptive[key]["mean"],
+            adaptive_diff=adaptive[key]["mean"] - fixed["mean"],
+            adaptive_p=adaptive[key]["p"],
+        )
+    scal, rob = read_rows(val / "scalability" / "episodes.csv"), read_rows(val / "robustness" / "episodes.csv")
+    if scal and rob:
+        agg = summaries.aggregate(scal, rob).facts.get(label)
+        if agg:
+            row.update(aggregate_diff=agg["adaptive"][0] - agg["fixed"][0], aggregate_p=agg["p_bonferroni"])
+    ratios = read_rows(val / "ratios" / "episodes.csv")
+    if ratios:
+        cells = {c: column(ratios, c, r_dist=1.0, counts="10:10") for c in ("order_g0", "order_g1")}
+        cells |= {c: column(ratios, c, r_dist=1.0, counts="10:10") for c in ("fitness_g0", "fitness_g1")}
+        row.update(
+            order_g0=float(cells["order_g0"].mean()),
+            order_g1=float(cells["order_g1"].mean()),
+            order_p=_paired(cells["order_g0"], cells["order_g1"]),
+            light_g0=float(cells["fitness_g0"].mean()),
+            light_g1=float(cells["fitness_g1"].mean()),
+            light_p=_paired(cells["fitness_g0"], cells["fitness_g1"]),
+        )
+        facts = summaries.ratios(ratios).facts
+        row["best_ratio_far"] = {
+            f"{r:g}": facts["labels"][facts["flags"][r].index("best")] for r in facts["r_dists"] if r >= 0.5
+        }
+    from hetswarm.experiments.selection import read_selection
+
+    sel = read_selection(val)
+    if sel is not None:
+        for name, pick in (("training", sel.training_pick), ("reeval", sel.reeval_pick)):
+            r = sel.row(pick)
+            row[f"retest_{name}"] = [r["retest_mean"], r["retest_sd"], r["n"]]
+        row["validated"] = manifest.get("select", "training")
+    verdicts = {}
+    for f in findings(val, run):
+        key = f.get("key", "")
+        generic, _, reg = key.partition(":")
+        if generic in FINDINGS and (not reg or reg == label):
+            verdicts[generic] = f["verdict"]
+    if "adaptive_p" in row:  # the main regulator only (findings' own verdict counts every regulator)
+        ok = row["adaptive_diff"] > 0 and row["adaptive_p"] < ALPHA
+        verdicts["adaptive_training"] = HOLDS if ok else FAILS
+    row["verdicts"] = verdicts
+    return row
+
+
+def _num(value, digits=3) -> str:
+    return "–" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _mark(verdict: str | None) -> str:
+    return {HOLDS: "✔ holds", PARTLY: "◐ partly", FAILS: "✘ does not hold"}.get(verdict, "–")
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The ablation table (one row per variant) and the findings × variants verdicts, as Markdown."""
+    from hetswarm.experiments.tidy import markdown_table
+
+    body = []
+    for r in rows:
+        v = r["verdicts"]
+        retest = " / ".join(
+            f"{r[k][0]:.3f} ± {r[k][1]:.3f} ({r[k][2]})" if k in r else "–"
+            for k in ("retest_training", "retest_reeval")
+        )
+        far = ", ".join(f"{k}: {x}" for k, x in r.get("best_ratio_far", {}).items()) or "–"
+        body.append(
+            [
+                f"[{r['model']}]({r['report']})",
+                _num(r.get("best_training_fitness")),
+                f"{_num(r.get('fixed_mean'))} ± {_num(r.get('fixed_sd'))}",
+                f"{r.get('adaptive_diff', math.nan):+.3f} (p {fmt_p(r.get('adaptive_p', math.nan))}) "
+                f"{_mark(v.get('adaptive_training'))}",
+                f"{r.get('aggregate_diff', math.nan):+.3f} (p×6 {fmt_p(r.get('aggregate_p', math.nan))}) "
+                f"{_mark(v.get('aggregate'))}",
+                f"order {_num(r.get('order_g0'))} / {_num(r.get('order_g1'))} (p {fmt_p(r.get('order_p', math.nan))}); "
+                f"light {_num(r.get('light_g0'))} / {_num(r.get('light_g1'))} (p {fmt_p(r.get('light_p', math.nan))}) "
+                f"{_mark(v.get('specialisation'))}",
+                f"{far} {_mark(v.get('mixed_far'))}",
+                retest,
+            ]
+        )
+    header = [
+        "variant (its report)",
+        "best training fitness",
+        "fixed 10:10 at training",
+        "adaptive − fixed there",
+        "aggregate of 6: adaptive − fixed",
+        "specialisation g0 / g1 at 10:10",
+        "best ratio, r_dist ≥ 0.5",
+        "re-test (episodes): training pick / reeval pick",
+    ]
+    text = markdown_table(header, body)
+    names = [r["model"] for r in rows]
+    verdict_rows = [[claim, *(_mark(r["verdicts"].get(key)) for r in rows)] for key, claim in FINDINGS.items()]
+    text += "\n" + markdown_table(["finding", *names], verdict_rows)
+    return text
+
+
+def holds_under(rows: list[dict]) -> dict[str, str]:
+    """Per finding key, 'holds under: …; partly under: …' over the variants (for each variant's report)."""
+    out = {}
+    for key in FINDINGS:
+        held = [r["model"] for r in rows if r["verdicts"].get(key) == HOLDS]
+        partly = [r["model"] for r in rows if r["verdicts"].get(key) == PARTLY]
+        text = f"holds under: {', '.join(held) or 'none'}"
+        out[key] = text + (f"; partly under: {', '.join(partly)}" if partly else "")
+    return out
+
+
+def read_table(out_dir) -> list[dict] | None:
+    """The rows of OUT/ablation.json, or None when the directory holds no ablation (verified first)."""
+    from hetswarm import integrity
+
+    out = Path(out_dir)
+    if not (out / TABLE).is_file():
+        return None
+    integrity.require_intact(out, (TABLE,))
+    data = read_json(out / TABLE)
+    rows = data.get("variants") if isinstance(data, dict) else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("verdicts"), dict) for r in rows):
+        raise UserError(f"{str(out / TABLE)!r} is damaged: not the ablation table hetswarm writes")
+    return rows

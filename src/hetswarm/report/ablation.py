@@ -1,0 +1,56 @@
+"""The ablation's page: OUT/ablation.md and a self-contained OUT/ablation.html (docs/fidelity.md)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+
+from hetswarm import integrity
+from hetswarm.experiments.ablation import FINDINGS, TABLE, table_markdown
+from hetswarm.io import json_bytes
+from hetswarm.model.fidelity import ASPECTS
+
+FILES = (TABLE, "ablation.md", "ablation.html")
+TITLE = "Fidelity ablation: the paper's model against the authors' released code, aspect by aspect"
+
+
+def ablation_markdown(rows: list[dict], settings: dict) -> str:
+    text = (
+        f"# {TITLE}\n\n"
+        f"Generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC by `hetswarm ablate` at scale "
+        f"`{settings.get('scale')}`, validation seed {settings.get('seed')}, validating the "
+        f"`{settings.get('select')}` pick. Every variant evolves from the same seeds; each row links to its own "
+        "report. The aspects (docs/fidelity.md): " + ", ".join(f"`{a}`" for a in ASPECTS) + ".\n\n"
+        "Differences are adaptive − fixed 1:1 with the variant's main regulator (Welch's t-test; the aggregate's "
+        "p is Bonferroni-corrected × 6); specialisation compares group 0 and group 1 over the 10:10 episodes at "
+        "r_dist 1 (paired t-tests); the re-tests are 60 fresh episodes of the training task (`--select`). "
+        "A verdict uses the rule of docs/validation.md for that finding.\n\n"
+    )
+    text += table_markdown(rows)
+    text += (
+        "\nA finding that holds under the paper's model but not under one aspect's variant depends on that "
+        "difference; one whose verdict changes between variants that differ in training only by noise (e.g. "
+        "`paper` and `paper+regulator`, which evolve identically) is fragile at this scale.\n\n"
+        "Findings followed: " + "; ".join(f"`{k}`: {v}" for k, v in FINDINGS.items()) + ".\n"
+    )
+    return text
+
+
+def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
+    """Write the table's numbers (ablation.json), its Markdown and its HTML page, each checksummed."""
+    from hetswarm.report.report import markdown_to_html
+
+    out = Path(out_dir)
+    md = ablation_markdown(rows, settings)
+    page = markdown_to_html(md, out).replace(
+        "<title>", f"<title>{TITLE} — ", 1
+    )  # the report's page shell, its own title first
+    integrity.write_files(
+        out,
+        {
+            TABLE: json_bytes({"settings": settings, "variants": rows}),
+            "ablation.md": md.encode("utf-8"),
+            "ablation.html": page.encode("utf-8"),
+        },
+    )
+    return out / "ablation.html"
