@@ -421,3 +421,24 @@ def test_the_released_spawns_of_a_batch_are_the_same_on_one_thread_or_two():
         numba.set_num_threads(before)
     np.testing.assert_array_equal(one[0], two[0])
     np.testing.assert_array_equal(one[1], two[1])
+
+
+def test_a_validation_written_before_models_resumes_as_the_paper_model(tmp_path):
+    """A manifest without a `model` setting (older hetswarm) means the paper's model: resumed, not refused."""
+    import json
+
+    from hetswarm import integrity
+    from hetswarm.controller import SavedController
+    from hetswarm.experiments.validate import Validation
+
+    networks = draw_networks("reservoir", generator(0), 2)
+    ctrl = SavedController(np.zeros(networks.genome_length), networks, task=hs.Task(duration=10.0))
+    out = tmp_path / "v"
+    settings = dict(reps=1, duration=1.0, regulator="paper", echo=lambda _: None)
+    Validation(ctrl, out, **settings).run("retest")
+    old = json.loads((out / "manifest.json").read_text())
+    del old["model"]
+    integrity.write_file(out, "manifest.json", json.dumps(old).encode())
+    Validation(ctrl, out, **settings)  # no error: the same settings
+    with pytest.raises(UserError, match="model"):
+        Validation(ctrl, out, model="paper+wheels", **settings)

@@ -248,7 +248,9 @@ def _pipeline(config, target: Path, scale, seed, select, reeval_reps, *, quiet=F
 
 
 def ablate(
-    scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 20 min) or paper (a cluster's work: --dask)."),
+    scale: str = typer.Option(
+        "quick", help="smoke (≈ 1 min), quick (≈ 17 min on 2 cores) or paper (a cluster's work: --dask)."
+    ),
     aspects: str | None = typer.Option(
         None, help="Comma-separated aspects to switch one at a time (default all six: network, wheels, …)."
     ),

@@ -42,6 +42,7 @@ from hetswarm.seeds import seed_sequence
 
 MANIFEST = "manifest.json"
 SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model")
+OLD_DEFAULTS = {"model": "paper"}  # what a manifest written before a setting existed meant by leaving it out
 UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
 
 
@@ -105,7 +106,7 @@ def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, r
         "regulator": {"label": label, **(_reg_dict(reg) if reg else {})},
         "model": training.model,
     }
-    diff = [k for k in mine if not isinstance(old, dict) or old.get(k) != mine[k]]
+    diff = [k for k in mine if not isinstance(old, dict) or old.get(k, OLD_DEFAULTS.get(k)) != mine[k]]
     if diff and result_files(out):
         raise UserError(
             f"{str(out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
@@ -191,7 +192,7 @@ class Validation:
         if not path.exists():
             return
         old = read_json(path)
-        diff = [k for k in SETTINGS if not isinstance(old, dict) or old.get(k) != self.settings[k]]
+        diff = [k for k in SETTINGS if not isinstance(old, dict) or old.get(k, OLD_DEFAULTS.get(k)) != self.settings[k]]
         if diff and result_files(self.out):
             raise UserError(
                 f"{str(self.out)!r} holds a validation with other settings ({', '.join(diff)} differ); "

@@ -28,9 +28,11 @@ def ablation_markdown(rows: list[dict], settings: dict) -> str:
     )
     text += table_markdown(rows)
     text += (
-        "\nA finding that holds under the paper's model but not under one aspect's variant depends on that "
-        "difference; one whose verdict changes between variants that differ in training only by noise (e.g. "
-        "`paper` and `paper+regulator`, which evolve identically) is fragile at this scale.\n\n"
+        "\nA finding that holds under the paper's model but not under one aspect's variant moves with that "
+        "difference. `paper` and `paper+regulator` evolve the very same controller (the regulator acts in "
+        "validation only), so what differs between their rows is the regulator's doing alone. Each row is one "
+        "evolution seed: a verdict near its threshold can change with the seed (`seed` in the TOML, "
+        "`evolve --seed`), so read a single flip as a lead, not a result.\n\n"
         "Findings followed: " + "; ".join(f"`{k}`: {v}" for k, v in FINDINGS.items()) + ".\n"
     )
     return text
