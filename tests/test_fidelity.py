@@ -442,3 +442,50 @@ def test_a_validation_written_before_models_resumes_as_the_paper_model(tmp_path)
     Validation(ctrl, out, **settings)  # no error: the same settings
     with pytest.raises(UserError, match="model"):
         Validation(ctrl, out, model="paper+wheels", **settings)
+
+
+# ---- pinned by hand: what mutation testing found unpinned ---------------------------------------
+def test_the_released_constants_are_the_released_codes():
+    """utils/Controllers.py adaptiveNNController and utils/Simulate_swarm_population.py, copied by hand."""
+    assert RELEASED_THRESHOLDS == (229.14699, 178.0845, 127.02098, 75.957306)
+    assert RELEASED_P_GREEN == (1.0, 0.75, 0.75, 0.5, 0.5)
+    field = hs.arena("circle")
+    pos, head = spawn(field, 6, 1.0, generator(3), whole_set=True)
+    rng = generator(3)
+    centre = field.spawn_centre(rng, 1.0)
+    np.testing.assert_array_equal(pos, place_whole_set_reference(rng, centre, 6))
+    np.testing.assert_array_equal(head, hs.model.arenas.wrap(6.28 * rng.random(6)))
+
+
+def test_released_reservoirs_are_uniform_on_minus_1_1_from_the_runs_generator():
+    networks = draw_networks("released", generator(4), 2)
+    expected = generator(4).uniform(-1.0, 1.0, size=(2, 9, 9))
+    np.testing.assert_array_equal(networks.fixed["w_h"], expected)
+    w = draw_networks("released", generator(5), 8).fixed["w_h"]
+    assert -1.0 <= w.min() < -0.9 and 0.9 < w.max() <= 1.0
+
+
+def test_model_names_at_their_edges():
+    three = Model(frozenset({"network", "wheels", "empty_quadrant"}))
+    assert three.name == "paper+network+wheels+empty_quadrant"  # a tie keeps the paper's form
+    assert Model(frozenset(ASPECTS) - {"spawn", "wheels"}).name == "released-wheels-spawn"
+    assert Model.parse("paper+spawn").follows("spawn") == "released"
+    assert Model.parse("paper+spawn").follows("network") == "paper"
+    with pytest.raises(UserError, match="unknown model aspect 'nope'"):
+        Model.parse("paper").follows("nope")
+    assert Model(frozenset({"network"})).switched("spawn").released == {"network", "spawn"}
+    assert Model(frozenset({"network", "spawn"})).switched("spawn", to="paper").released == {"network"}
+    with pytest.raises(UserError, match="unknown model aspect 'x'"):
+        Model().switched("x", "y")
+    with pytest.raises(UserError, match="unknown model aspect 'aaa'"):  # the first in sorted order
+        Model(frozenset({"zzz", "aaa"}))
+    with pytest.raises(UserError, match="unknown aspect 'foo'"):  # the first named
+        Model.parse("paper+foo+bar")
+    long = "paper+" + "x" * 194  # 200 characters: read as a name (and refused as one)
+    with pytest.raises(UserError, match="unknown aspect"):
+        Model.parse(long)
+    with pytest.raises(UserError, match="a model must be a name"):
+        Model.parse(long + "x")
+    assert {Model(), Model(frozenset({"spawn"}))} == {Model(), Model.parse("paper+spawn")}  # hashable
+    with pytest.raises(AttributeError):
+        Model().released = frozenset({"spawn"})

@@ -23,7 +23,8 @@ def ablation_markdown(rows: list[dict], settings: dict) -> str:
         "report. The aspects (docs/fidelity.md): " + ", ".join(f"`{a}`" for a in ASPECTS) + ".\n\n"
         "Differences are adaptive − fixed 1:1 with the variant's main regulator (Welch's t-test; the aggregate's "
         "p is Bonferroni-corrected × 6); specialisation compares group 0 and group 1 over the 10:10 episodes at "
-        "r_dist 1 (paired t-tests); the re-tests are 60 fresh episodes of the training task (`--select`). "
+        "r_dist 1 (paired t-tests); the re-tests are fresh episodes of the training task, the same for every "
+        "candidate (`--select`; their count in brackets). "
         "A verdict uses the rule of docs/validation.md for that finding.\n\n"
     )
     text += table_markdown(rows)
@@ -44,9 +45,12 @@ def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
 
     out = Path(out_dir)
     md = ablation_markdown(rows, settings)
-    page = markdown_to_html(md, out).replace(
-        "<title>", f"<title>{TITLE} — ", 1
-    )  # the report's page shell, its own title first
+    # the report's page shell, its own title first and wider: the table has nine columns
+    page = (
+        markdown_to_html(md, out)
+        .replace("<title>", f"<title>{TITLE} — ", 1)
+        .replace("max-width:60rem", "max-width:96rem", 1)
+    )
     integrity.write_files(
         out,
         {
