@@ -36,7 +36,7 @@ from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, ma
 from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
 from hetswarm.model.fidelity import Model
 from hetswarm.model.regulator import Regulator, regulator_preset
-from hetswarm.model.spawn import MAX_EXPECTED_REDRAWS, expected_redraws
+from hetswarm.model.spawn import expected_redraws, whole_set_feasible
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
@@ -295,7 +295,7 @@ class Validation:
         """
         t = self.training
         arena = t.arena if cond.arena == t.arena_name else cond.arena
-        if t.fidelity.whole_set_spawn and expected_redraws(cond.n_robots) > MAX_EXPECTED_REDRAWS:
+        if t.fidelity.whole_set_spawn and not whole_set_feasible(cond.n_robots):
             t = t.with_model(t.fidelity.switched("spawn", to="paper"))
         return t.replace(arena=arena, n_robots=cond.n_robots, counts=cond.counts, r_dist=cond.r_dist)
 

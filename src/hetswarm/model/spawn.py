@@ -87,10 +87,15 @@ def expected_redraws(n_robots: int) -> float:
     return math.exp(min(REDRAW_FACTOR * lam, 700.0))
 
 
+def whole_set_feasible(n_robots: int) -> bool:
+    """Whether the released spawn can place N robots in reasonable time (≤ MAX_EXPECTED_REDRAWS)."""
+    return expected_redraws(n_robots) <= MAX_EXPECTED_REDRAWS
+
+
 def check_whole_set(n_robots: int) -> None:
     """Refuse a whole-set spawn (the released code's) where it would draw for hours instead of placing."""
-    expected = expected_redraws(n_robots)
-    if expected > MAX_EXPECTED_REDRAWS:
+    if not whole_set_feasible(n_robots):
+        expected = expected_redraws(n_robots)
         raise UserError(
             f"the released spawn (whole set redrawn while any pair is closer than {MIN_GAP} m) cannot place "
             f"{n_robots} robots in a {spawn_box_side(n_robots):.2f} m box: it would need ≈ {expected:.1e} "
