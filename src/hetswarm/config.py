@@ -163,8 +163,9 @@ class ExperimentConfig(_Section):
         t = self.task
         model = Model.parse(self.model.name)
         given = {name: getattr(self.robot, name) for name in self.robot.model_fields_set}
-        kind = self.controller.kind if "kind" in self.controller.model_fields_set else None
-        conflicts = model.conflicts(given, kind)
+        if "kind" in self.controller.model_fields_set:
+            given["controller"] = self.controller.kind
+        conflicts = model.conflicts(given)
         if conflicts:  # a setting the model decides, given otherwise: say so rather than pick one
             raise ValueError(f"{conflicts[0]}; leave it out or choose another [model] name")
         try:

@@ -117,7 +117,7 @@ def simulate(
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
     chosen = Model.parse(model)
-    conflicts = chosen.conflicts({}, controller)
+    conflicts = chosen.conflicts({} if controller is None else {"controller": controller})
     if conflicts:
         raise UserError(f"{conflicts[0]}; leave --controller out or choose another --model")
     task = Task(

@@ -25,12 +25,13 @@ from hetswarm.errors import UserError
 ASPECTS = ("network", "wheels", "empty_quadrant", "light_cell", "regulator", "spawn")
 PAPER, RELEASED = "paper", "released"
 
-# what each robot-constant aspect sets: RobotParams field → (paper value, released value)
-ROBOT_VALUES = {
+# the settings an aspect decides: aspect → (setting, paper value, released value); "controller" is the
+# task's controller kind, the others are RobotParams fields
+DECIDES = {
+    "network": ("controller", "reservoir", "released"),
     "wheels": ("wheel_max", 0.14, 0.147),  # 7 rad/s joint limit × 0.021 m wheel radius (models/thymio/model.urdf)
     "empty_quadrant": ("empty_distance", 2.01, 2.0),  # Sensors.distance_sensor_4dir: output[output == 0] = 2.0
 }
-NETWORK_KINDS = ("reservoir", "released")  # the controller kind of the `network` aspect: paper, released
 
 # the released adaptive controller (utils/Controllers.py, adaptiveNNController): five bands
 RELEASED_THRESHOLDS = (229.14699, 178.0845, 127.02098, 75.957306)
@@ -111,15 +112,30 @@ class Model:
     def whole_set_spawn(self) -> bool:
         return "spawn" in self.released
 
-    def conflicts(self, robot_set: dict, controller: str | None) -> list[str]:
-        """Settings given explicitly that a released aspect decides: `robot_set` {field: value}, the
-        controller kind if one was named. Each conflict is one sentence."""
+    def settings(self, since: Model | None = None) -> dict:
+        """{setting: value} this model decides: the released value of each aspect it switches, and,
+        coming from model `since`, the paper's value of each aspect `since` switched and it does not."""
+        out = {}
+        for aspect, (name, paper_value, released_value) in DECIDES.items():
+            if aspect in self.released:
+                out[name] = released_value
+            elif since is not None and aspect in since.released:
+                out[name] = paper_value
+        return out
+
+    def conflicts(self, given: dict) -> list[str]:
+        """One sentence per setting in `given` {setting: value} that this model decides otherwise."""
         out = []
-        for aspect, (name, _, value) in ROBOT_VALUES.items():
-            if aspect in self.released and name in robot_set and robot_set[name] != value:
+        for aspect, (name, _, value) in DECIDES.items():
+            if aspect not in self.released or name not in given or given[name] == value:
+                continue
+            if name == "controller":
                 out.append(
-                    f"model {self.name} sets robot {name} = {value:g} ({aspect}); it is given as {robot_set[name]!r}"
+                    f"model {self.name} uses the released network (controller kind 'released'), "
+                    f"but the controller is {given[name]!r}"
                 )
-        if "network" in self.released and controller is not None and controller != NETWORK_KINDS[1]:
-            out.append(f"model {self.name} uses the released network (controller kind 'released'), not {controller!r}")
+            else:
+                out.append(
+                    f"model {self.name} sets robot {name} = {value:g} ({aspect}); it is given as {given[name]!r}"
+                )
         return out

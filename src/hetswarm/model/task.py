@@ -16,7 +16,7 @@ from hetswarm.errors import UserError
 from hetswarm.model.arenas import Arena
 from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.controllers import controller_kind
-from hetswarm.model.fidelity import NETWORK_KINDS, ROBOT_VALUES, Model
+from hetswarm.model.fidelity import Model
 from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.spawn import check_whole_set
@@ -122,17 +122,9 @@ class Task:
         object.__setattr__(self, "duration", float(self.duration))
         model = Model.parse(self.model)
         object.__setattr__(self, "model", model.name)
-        for aspect, (name, _, value) in ROBOT_VALUES.items():
-            if aspect in model and getattr(self.robot, name) != value:
-                raise UserError(
-                    f"model {model.name} has robot {name} = {value:g} ({aspect}), but the task's is "
-                    f"{getattr(self.robot, name)!r}; Task.with_model sets it"
-                )
-        if "network" in model and self.controller != NETWORK_KINDS[1]:
-            raise UserError(
-                f"model {model.name} uses the released network (controller kind 'released'), "
-                f"but the task's controller is {self.controller!r}"
-            )
+        conflicts = model.conflicts({"controller": self.controller, **dataclasses.asdict(self.robot)})
+        if conflicts:
+            raise UserError(f"{conflicts[0]}; Task.with_model sets it")
         if model.whole_set_spawn:
             check_whole_set(self.n_robots)  # a hopeless whole-set spawn fails here, not in a hang
 
@@ -149,17 +141,9 @@ class Task:
         """This task under another model: each aspect switched to released takes the released code's
         setting, each switched back to paper the paper's; aspects the two models share keep the
         task's own (a custom robot constant stays)."""
-        new, old = Model.parse(model), self.fidelity
-        robot, controller = {}, self.controller
-        for aspect, (name, paper_value, released_value) in ROBOT_VALUES.items():
-            if aspect in new:
-                robot[name] = released_value
-            elif aspect in old:
-                robot[name] = paper_value
-        if "network" in new:
-            controller = NETWORK_KINDS[1]
-        elif "network" in old:
-            controller = NETWORK_KINDS[0]
+        new = Model.parse(model)
+        robot = new.settings(since=self.fidelity)
+        controller = robot.pop("controller", self.controller)
         return self.replace(robot=dataclasses.replace(self.robot, **robot), controller=controller, model=new.name)
 
     def to_dict(self) -> dict:
