@@ -23,6 +23,7 @@ DOCUMENTS = (
     "docs/reproduce.md",
     "docs/viewer.md",
     "docs/reliability.md",
+    "docs/performance.md",
 )
 SKIPPED = ("tcp://", "$", "--dask")  # a cluster's address: docs/slurm.md, not runnable here
 
@@ -68,6 +69,9 @@ def scaled_down(command: str) -> list[str]:
         words = _set(_set(words, "--reps", "2"), "--duration", "10")
     elif name == "simulate":
         words = _set(words, "--duration", "20")
+    elif name == "bench" and "--scaling" in words:
+        words = _set(_set(_set(words, "--sizes", "10,20"), "--min-seconds", "0.01"), "--duration", "1")
+        words = _set(words, "--repeats", "1")
     elif name == "bench":
         words += ["--repeats", "1", "--reference-steps", "5"]
     elif name == "video":
