@@ -212,7 +212,9 @@ def bench(
     reference_steps: int | None = typer.Option(
         None, help="Control periods of the one reference episode timed per workload (default 300)."
     ),
-    threads: int | None = typer.Option(None, help="numba threads (default: all cores)."),
+    threads: int | None = typer.Option(
+        None, help="numba threads (default: all cores); with --scaling, time this count only."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
     scaling: bool = typer.Option(
         False, "--scaling", help="Time the cost per robot-control-period against N and threads (docs/performance.md)."
