@@ -27,10 +27,12 @@ from hetswarm.sim.kernel import (
     Switching,
     Trace,
     World,
+    _arcs,
     _light,
     _move,
     _quadrant,
     kernel_for,
+    new_grid,
     robot_vector,
     spawned_state,
 )
@@ -138,7 +140,7 @@ def test_a_neighbour_a_hair_inside_the_range_is_seen(r):
 
 def _move_one(omega):
     x, y, h = np.array([1.0]), np.array([2.0]), np.array([0.3])
-    _move(x, y, h, np.array([0.1]), np.array([omega]), 0.05, 0.11, np.cos(h), np.sin(h), True)
+    _arcs(x, y, h, np.array([0.1]), np.array([omega]), 0.05, np.cos(h), np.sin(h))
     return x[0], y[0], h[0]
 
 
@@ -156,10 +158,15 @@ def test_kernel_turn_rate_of_exactly_1e_9_is_an_arc_and_below_it_a_line():
 
 
 def _collide(pos, contact):
-    x, y, h = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(len(pos))
-    zero = np.zeros(len(pos))
-    _move(x, y, h, zero, zero, 0.05, contact, np.ones(len(pos)), zero.copy(), True)
-    return np.column_stack([x, y])
+    """One standing move (u = ω = 0): the collision pass alone, all pairs and through the grid."""
+    ends = []
+    for grid_from in (len(pos) + 1, 0):
+        x, y, h = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(len(pos))
+        zero = np.zeros(len(pos))
+        _move(x, y, h, zero, zero, 0.05, contact, np.ones(len(pos)), zero.copy(), new_grid(len(pos)), grid_from)
+        ends.append(np.column_stack([x, y]))
+    assert np.array_equal(ends[0], ends[1])
+    return ends[0]
 
 
 def test_kernel_coincident_robots_separate_along_plus_x():

@@ -19,7 +19,7 @@ from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
-from hetswarm.sim.kernel import Means, Switching, Trace, World, kernel_for, robot_vector, spawned_state
+from hetswarm.sim.kernel import Means, Switching, Trace, World, grid_from, kernel_for, robot_vector, spawned_state
 
 ENGINES = ("kernel", "reference")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
@@ -130,13 +130,17 @@ def run_batch(
     trace: bool = False,
     trace_every: int = 1,
     engine: str = "kernel",
+    neighbours: str = "auto",
 ) -> BatchResult:
     """Run one episode per seed with the genome of the same row (a single genome serves all).
 
     With a `regulator`, every robot carries both networks and switches between them (§8.4);
     `task.counts` then only fixes N. With `trace=True` the result carries the trace of §6,
-    one frame every `trace_every` control periods (plus the spawn).
+    one frame every `trace_every` control periods (plus the spawn). `neighbours`: how the kernel
+    finds each robot's neighbours, `auto` (all pairs for small swarms, the grid for big ones),
+    `grid` or `all-pairs`; the numbers are the same whichever (docs/performance.md).
     """
+    grid_from(neighbours)  # a bad choice fails before the spawns are drawn
     seeds = [seed_sequence(s) for s in seeds]
     if not seeds:
         raise UserError("a batch needs at least one episode seed")
@@ -153,6 +157,7 @@ def run_batch(
         trace=trace,
         trace_every=trace_every,
         engine=engine,
+        neighbours=neighbours,
     )
 
 
@@ -168,6 +173,7 @@ def simulate_states(
     trace: bool = False,
     trace_every: int = 1,
     engine: str = "kernel",
+    neighbours: str = "auto",
 ) -> BatchResult:
     """Like `run_batch`, from given spawns pos0 (E, N, 2), head0 (E, N) and regulator draws (E, updates, N)."""
     e, n, k, steps = len(pos0), task.n_robots, networks.n_groups, task.n_steps
@@ -208,6 +214,7 @@ def simulate_states(
         robot_vector(task.robot),
         steps,
         networks.hidden,
+        grid_from(neighbours),
     )
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
     st = spawned_state(pos0, head0, task.groups, k)

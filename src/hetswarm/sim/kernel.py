@@ -21,7 +21,6 @@ import hashlib
 import math
 import re
 import threading
-import types
 from collections import namedtuple
 from pathlib import Path
 
@@ -29,13 +28,18 @@ import numpy as np
 from numba import njit, prange
 from numba.core import caching
 
+from hetswarm.errors import UserError
 from hetswarm.model import controllers, sensors
+from hetswarm.model.controllers.base import specialise
 from hetswarm.model.sensors import N_INPUTS
 
 # indices into the robot-parameter vector built by `robot_vector`
 RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
 
-World = namedtuple("World", "grid cell light_ceil robot n_steps hidden")
+NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`grid_from`)
+GRID_FROM = 128  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
+
+World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from", defaults=(GRID_FROM,))
 State = namedtuple("State", "x y h network acc g_acc g_steps")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
@@ -111,75 +115,222 @@ def _quadrant(fx, fy):
     return np.int64(below) * (3 - 3 * np.int64(above)) + (1 - np.int64(below)) * (2 - np.int64(above))
 
 
-@njit(cache=True)
-def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen):
-    """§4 inputs, §1 light and §6 φ of every robot for the current state.
+_ALL = True  # each compiled copy of `_sense_rows` reads its own (see below)
 
-    One pass over pairs i < j serves both robots of a pair; robot i meets its neighbours in
-    increasing index order either way (j < i from earlier rows, then j > i), so a strict
-    comparison keeps the lower index on ties. Nearest is found on squared distance, which
-    orders like the distance; sqrt is taken only where it decides the range or is read.
+
+def _sense_rows(rows, n_rows, cand, n_cand, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h):
+    """§4 inputs, §1 light and §6 φ of some robots, each from the same candidate neighbours.
+
+    Compiled twice (below): `_sense_all` reads every robot as a row and as a candidate (all
+    pairs; `rows`, `cand` unused), `_sense_cells` the robots `rows[:n_rows]` of a grid cell,
+    each against the merged block `cand[:n_cand]`. Either way the candidates come in increasing
+    index order: φ's sums add the neighbours in the same order on both paths, and a strict
+    comparison keeps the lower index on distance ties (§4). Nearest is found on squared
+    distance, which orders like the distance; sqrt is taken only where it decides the range or
+    is read. cos_h, sin_h hold cos h, sin h.
     """
-    n = x.shape[0]
     rng = p[RANGE]
     surely_in = rng * rng * (1.0 - 1e-9)
     surely_out = rng * rng * (1.0 + 1e-9)
-    for i in range(n):
-        cos_h[i] = math.cos(h[i])
-        sin_h[i] = math.sin(h[i])
-        sum_c[i] = cos_h[i]
-        sum_s[i] = sin_h[i]
-        seen[i] = 0
-        for q in range(4):
-            best_q[i, q] = math.inf
-            best_j[i, q] = -1
-    for i in range(n - 1):
+    best_q = np.empty(4)
+    best_j = np.empty(4, dtype=np.int64)
+    for r in range(n_rows):
+        i = r if _ALL else rows[r]
         xi = x[i]
         yi = y[i]
         ci = cos_h[i]
         si = sin_h[i]
-        for j in range(i + 1, n):
+        for q in range(4):
+            best_q[q] = math.inf
+            best_j[q] = -1
+        sum_c = ci
+        sum_s = si
+        seen = 0
+        farthest = math.inf  # the largest of the four nearest so far: no one at or past it is nearer
+        for t in range(n_cand):
+            j = t if _ALL else cand[t]
             dx = x[j] - xi
             dy = y[j] - yi
             q2 = dx * dx + dy * dy
-            if q2 >= surely_out:
+            if q2 >= surely_out or j == i:
                 continue
             if q2 >= surely_in and not math.sqrt(q2) < rng:  # §4: the range is strict
                 continue
-            seen[i] += 1
-            seen[j] += 1
-            sum_c[i] += cos_h[j]
-            sum_s[i] += sin_h[j]
-            sum_c[j] += ci
-            sum_s[j] += si
+            seen += 1
+            sum_c += cos_h[j]
+            sum_s += sin_h[j]
+            if q2 >= farthest:
+                continue
             if q2 == 0.0:  # coincident centres: atan2(0, 0) = 0, so β = wrap(−h), as in the reference
-                qi = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
+                q = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
             else:
-                qi = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
-            if q2 < best_q[i, qi]:
-                best_q[i, qi] = q2
-                best_j[i, qi] = j
-            cj = cos_h[j]
-            sj = sin_h[j]
-            if q2 == 0.0:
-                qj = _quadrant(math.cos(-h[j]), math.sin(-h[j]))
-            else:
-                qj = _quadrant(-dx * cj - dy * sj, dx * sj - dy * cj)
-            if q2 < best_q[j, qj]:
-                best_q[j, qj] = q2
-                best_j[j, qj] = i
-    for i in range(n):
+                q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
+            if q2 < best_q[q]:
+                best_q[q] = q2
+                best_j[q] = j
+                farthest = max(max(best_q[0], best_q[1]), max(best_q[2], best_q[3]))
         for q in range(4):
-            j = best_j[i, q]
+            j = best_j[q]
             if j < 0:  # §4: an empty quadrant reads 2.01 and 0
                 inputs[i, q] = p[EMPTY] - 1.0
                 inputs[i, 4 + q] = 0.0
             else:
-                inputs[i, q] = math.sqrt(best_q[i, q]) - 1.0
+                inputs[i, q] = math.sqrt(best_q[q]) - 1.0
                 inputs[i, 4 + q] = _wrap(h[j] - h[i]) / math.pi
+        phi[i] = math.sqrt(sum_c * sum_c + sum_s * sum_s) / (seen + 1) if seen > 0 else 0.0
         light[i] = _light(grid, cell, ceil, x[i], y[i])
         inputs[i, 8] = light[i] / 127.5 - 1.0
-        phi[i] = math.sqrt(sum_c[i] * sum_c[i] + sum_s[i] * sum_s[i]) / (seen[i] + 1) if seen[i] > 0 else 0.0
+
+
+_sense_all = njit(cache=True)(specialise(_sense_rows, "_sense_all", _ALL=True))
+_sense_cells = njit(cache=True)(specialise(_sense_rows, "_sense_cells", _ALL=False))
+
+
+# ---- the uniform grid: neighbours in linear time -----------------------------------------------------
+# Robots are binned by cell (a hash table of 2^k ≥ 2N buckets, so a swarm spread over kilometres
+# costs no more than a compact one) with a counting sort: each bucket lists its robots in increasing
+# index order. A cell's robots are those of its bucket whose own cell matches, so two cells sharing a
+# bucket never mix. With cells at least the search radius wide, whatever lies within the radius of a
+# robot lies in its cell or one of the 8 around it.
+CELL_LIMIT = 2.0**40  # |cell index| beyond this is clamped: cells only move closer, so no neighbour is lost
+
+
+@njit(cache=True, inline="always")
+def _cell_of(v, size):
+    c = math.floor(v / size) if v == v else 0.0
+    return np.int64(min(max(c, -CELL_LIMIT), CELL_LIMIT))
+
+
+@njit(cache=True, inline="always")
+def _bucket(a, b, mask):
+    return ((a * 73856093) ^ (b * 19349663)) & mask
+
+
+@njit(cache=True)
+def _bin(x, y, size, g):
+    """Bin every robot by its cell of side `size`: g.cx, g.cy, g.key per robot, g.start per bucket."""
+    n = x.shape[0]
+    n_buckets = g.fill.shape[0]
+    mask = n_buckets - 1
+    for b in range(n_buckets + 1):
+        g.start[b] = 0
+    for i in range(n):
+        a = _cell_of(x[i], size)
+        b = _cell_of(y[i], size)
+        g.cx[i] = a
+        g.cy[i] = b
+        k = _bucket(a, b, mask)
+        g.key[i] = k
+        g.start[k + 1] += 1
+    for b in range(n_buckets):
+        g.start[b + 1] += g.start[b]
+        g.fill[b] = g.start[b]
+    for i in range(n):  # in increasing i: every bucket lists its robots in increasing index order
+        k = g.key[i]
+        g.order[g.fill[k]] = i
+        g.fill[k] += 1
+
+
+@njit(cache=True, inline="always")
+def _gather(g, a, b, above, out, m):
+    """Append the robots of cell (a, b) with index > `above` to out[m:], in increasing index order."""
+    k = _bucket(a, b, g.fill.shape[0] - 1)
+    for t in range(g.start[k], g.start[k + 1]):
+        j = g.order[t]
+        if g.cx[j] == a and g.cy[j] == b and j > above:
+            out[m] = j
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def _block(g, a, b):
+    """Every robot of cell (a, b) and the 8 around it into g.cand, in increasing index order; their count.
+
+    Each cell's list is already sorted: the 9 runs are merged, taking the smallest head each time.
+    """
+    m = 0
+    r = 0
+    for da in range(-1, 2):
+        for db in range(-1, 2):
+            g.run_from[r] = m
+            m = _gather(g, a + da, b + db, -1, g.buf, m)
+            g.run_to[r] = m
+            r += 1
+    for t in range(m):
+        pick = -1
+        low = np.int64(-1)
+        for r in range(9):
+            head = g.run_from[r]
+            if head < g.run_to[r] and (pick < 0 or g.buf[head] < low):
+                low = g.buf[head]
+                pick = r
+        g.cand[t] = low
+        g.run_from[pick] += 1
+    return m
+
+
+@njit(cache=True)
+def _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g):
+    """`_sense` through the grid: identical numbers, work linear in N at a fixed density.
+
+    The robots of one cell share their 3 × 3 block of candidates, merged once for all of them.
+    """
+    n = x.shape[0]
+    _bin(x, y, p[RANGE] * (1.0 + 1e-6), g)  # cells a little wider than the range
+    for i in range(n):
+        g.done[i] = False
+    for i in range(n):
+        if g.done[i]:
+            continue
+        a = g.cx[i]
+        b = g.cy[i]
+        m = _block(g, a, b)
+        n_rows = _gather(g, a, b, -1, g.rows, 0)
+        for r in range(n_rows):
+            g.done[g.rows[r]] = True
+        _sense_cells(g.rows, n_rows, g.cand, m, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h)
+
+
+@njit(cache=True)
+def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g, grid_from):
+    """§4 inputs, §1 light and §6 φ of every robot for the current state; cos_h, sin_h hold cos h, sin h.
+
+    All pairs below `grid_from` robots, the grid from there on: the same numbers either way.
+    """
+    n = x.shape[0]
+    if n >= grid_from:
+        _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g)
+    else:
+        _sense_all(g.rows, n, g.cand, n, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h)
+
+
+Grid = namedtuple("Grid", "cx cy key start fill order done rows cand buf run_from run_to moved x0 y0")
+
+
+@njit(cache=True)
+def new_grid(n):
+    """Scratch of the grid for a swarm of n robots (a hash table of 2^k ≥ 2n buckets)."""
+    n_buckets = 2
+    while n_buckets < 2 * n:
+        n_buckets *= 2
+    return Grid(
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n_buckets + 1, dtype=np.int64),
+        np.empty(n_buckets, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.bool_),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(9, dtype=np.int64),
+        np.empty(9, dtype=np.int64),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+    )
 
 
 @njit(cache=True)
@@ -197,47 +348,130 @@ def _wheels(out, p, u, omega):
 
 
 @njit(cache=True)
-def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sensed):
-    """§3: one exact unicycle arc per robot, then one collision pass over pairs i < j.
+def _arcs(x, y, h, u, omega, dt, cos_h, sin_h):
+    """§3: one exact unicycle arc per robot; cos_h, sin_h hold cos h, sin h before and after.
 
-    `sensed`: cos_h, sin_h still hold cos and sin of h (true right after sensing).
+    The arc needs sin and cos of the new heading; they are kept for the next arc and the next
+    sensing wherever wrapping leaves the heading as it is (nearly always), so each heading's
+    sine and cosine are computed once.
     """
-    n = x.shape[0]
-    for i in range(n):
+    for i in range(x.shape[0]):
         nh = h[i] + omega[i] * dt
-        c = cos_h[i] if sensed else math.cos(h[i])
-        s = sin_h[i] if sensed else math.sin(h[i])
+        c = cos_h[i]
+        s = sin_h[i]
+        sn = math.sin(nh)
+        cn = math.cos(nh)
         if abs(omega[i]) >= 1e-9:
-            x[i] = x[i] + u[i] / omega[i] * (math.sin(nh) - s)
-            y[i] = y[i] + -u[i] / omega[i] * (math.cos(nh) - c)
+            x[i] = x[i] + u[i] / omega[i] * (sn - s)
+            y[i] = y[i] + -u[i] / omega[i] * (cn - c)
         else:
             x[i] = x[i] + u[i] * c * dt
             y[i] = y[i] + u[i] * s * dt
-        h[i] = _wrap(nh)
+        wrapped = _wrap(nh)
+        h[i] = wrapped
+        if wrapped == nh:
+            cos_h[i] = cn
+            sin_h[i] = sn
+        else:
+            cos_h[i] = math.cos(wrapped)
+            sin_h[i] = math.sin(wrapped)
+
+
+@njit(cache=True, inline="always")
+def _overlap(dx, dy, contact, contact2):
+    """§3: how far to push each of two robots whose centres differ by (dx, dy), and along which
+    unit vector; 0 if they do not overlap (scalars only: it runs for every pair)."""
+    q = dx * dx + dy * dy
+    if q >= contact2:
+        return 0.0, 0.0, 0.0
+    d = math.sqrt(q)
+    if not d < contact:
+        return 0.0, 0.0, 0.0
+    if d > 0.0:
+        return 0.5 * (contact - d), dx / d, dy / d
+    return 0.5 * (contact - d), 1.0, 0.0  # §3: coincident centres separate along +x
+
+
+@njit(cache=True)
+def _collide(x, y, contact):
+    """§3: one collision pass over all pairs i < j in index order, each overlap split half-half."""
+    n = x.shape[0]
     contact2 = contact * contact * (1.0 + 1e-9)
     for i in range(n - 1):
         for j in range(i + 1, n):
             dx = x[j] - x[i]
             if abs(dx) >= contact:
                 continue
-            dy = y[j] - y[i]
-            q = dx * dx + dy * dy
-            if q >= contact2:
+            push, nx, ny = _overlap(dx, y[j] - y[i], contact, contact2)
+            if push > 0.0:
+                x[i] -= push * nx
+                y[i] -= push * ny
+                x[j] += push * nx
+                y[j] += push * ny
+
+
+@njit(cache=True)
+def _collide_grid(x, y, contact, g):
+    """`_collide` through a grid of cells 2 · contact wide: the same pushes in the same order.
+
+    Row i visits its partners j > i of the 3 × 3 block in increasing index order, at their
+    current positions, as the all-pairs pass does; a pair outside the block started more than
+    2 · contact apart, so it cannot overlap unless pushes moved its two robots by a contact
+    distance in all. Pushes are summed per robot: should any robot's reach a quarter of that,
+    the pass is undone and run over all pairs, so the result is always the all-pairs one.
+    """
+    n = x.shape[0]
+    contact2 = contact * contact * (1.0 + 1e-9)
+    slack = contact
+    for i in range(n):
+        g.x0[i] = x[i]
+        g.y0[i] = y[i]
+        g.moved[i] = 0.0
+    _bin(x, y, contact + slack, g)
+    most = 0.0
+    for i in range(n - 1):
+        a = g.cx[i]
+        b = g.cy[i]
+        m = 0
+        for da in range(-1, 2):
+            for db in range(-1, 2):
+                m = _gather(g, a + da, b + db, i, g.buf, m)
+        for t in range(1, m):  # insertion sort: a handful of partners
+            j = g.buf[t]
+            u = t - 1
+            while u >= 0 and g.buf[u] > j:
+                g.buf[u + 1] = g.buf[u]
+                u -= 1
+            g.buf[u + 1] = j
+        for t in range(m):
+            j = g.buf[t]
+            dx = x[j] - x[i]
+            if abs(dx) >= contact:
                 continue
-            d = math.sqrt(q)
-            if not d < contact:
-                continue
-            if d > 0.0:
-                nx = dx / d
-                ny = dy / d
-            else:  # §3: coincident centres separate along +x
-                nx = 1.0
-                ny = 0.0
-            push = 0.5 * (contact - d)
-            x[i] -= push * nx
-            y[i] -= push * ny
-            x[j] += push * nx
-            y[j] += push * ny
+            push, nx, ny = _overlap(dx, y[j] - y[i], contact, contact2)
+            if push > 0.0:
+                x[i] -= push * nx
+                y[i] -= push * ny
+                x[j] += push * nx
+                y[j] += push * ny
+                g.moved[i] += push
+                g.moved[j] += push
+                most = max(most, g.moved[i], g.moved[j])
+    if most >= 0.25 * slack:  # the block may have missed a pair: redo the pass over all pairs
+        for i in range(n):
+            x[i] = g.x0[i]
+            y[i] = g.y0[i]
+        _collide(x, y, contact)
+
+
+@njit(cache=True)
+def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, g, grid_from):
+    """§3: the arcs, then one collision pass (all pairs below `grid_from` robots, else the grid)."""
+    _arcs(x, y, h, u, omega, dt, cos_h, sin_h)
+    if x.shape[0] >= grid_from:
+        _collide_grid(x, y, contact, g)
+    else:
+        _collide(x, y, contact)
 
 
 @njit(cache=True)
@@ -277,13 +511,13 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     phi = np.empty(n)
     cos_h = np.empty(n)
     sin_h = np.empty(n)
+    for i in range(n):  # from here on the arcs keep them (`_arcs`)
+        cos_h[i] = math.cos(h[i])
+        sin_h[i] = math.sin(h[i])
     u = np.empty(n)
     omega = np.empty(n)
-    best_q = np.empty((n, 4))
-    best_j = np.empty((n, 4), dtype=np.int64)
-    sum_c = np.empty(n)
-    sum_s = np.empty(n)
-    seen = np.empty(n, dtype=np.int64)
+    cells = new_grid(n)
+    grid_from = world.grid_from
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
     g_count = np.zeros(k, dtype=np.int64)
@@ -292,7 +526,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     contact = 2.0 * p[RADIUS]
     light_acc = st.acc[e, 0]
     phi_acc = st.acc[e, 1]
-    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, grid_from)
     frame = 0
     if tr.every > 0:
         if t0 == 0:
@@ -309,9 +543,9 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
                 network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
         _ACT(ctrl, e, inputs, network, outputs, work)
         _wheels(outputs, p, u, omega)
-        for sub in range(substeps):
-            _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, sub == 0)
-        _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, best_q, best_j, sum_c, sum_s, seen)
+        for _ in range(substeps):
+            _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, cells, grid_from)
+        _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, grid_from)
         # §6 metrics of the state after the move, swarm and per group
         s_light = 0.0
         s_phi = 0.0
@@ -411,13 +645,6 @@ _kernels: dict[str, tuple] = {}  # kind name → (its act step, its kernel)
 _kernels_lock = threading.Lock()  # concurrent runs ask for the same kernel
 
 
-def _copy(function, name: str, **names):
-    """`function` under another name, reading `names` as globals (its own copy of the module's)."""
-    copy = types.FunctionType(function.__code__, {**globals(), **names}, name)
-    copy.__qualname__, copy.__doc__ = name, function.__doc__
-    return copy
-
-
 def kernel_for(kind):
     """The compiled kernel of a controller kind: `kernel(ctrl, world, st, sw, tr, out, t0, t1)`."""
     with _kernels_lock:
@@ -430,8 +657,10 @@ def kernel_for(kind):
 def _new_kernel(kind):
     cached = (getattr(getattr(kind.act, "py_func", None), "__module__", None) or "").startswith("hetswarm.")
     suffix = re.sub(r"\W", "_", kind.name)
-    episode = njit(_copy(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work))  # compiled into the kernel
-    copy = _copy(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode)
+    episode = njit(
+        specialise(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work)
+    )  # compiled into the kernel
+    copy = specialise(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode)
     kernel = njit(parallel=True, cache=cached)(copy)
     if cached:
         kernel._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above
@@ -439,34 +668,28 @@ def _new_kernel(kind):
 
 
 @njit(cache=True)
-def _sense_once(x, y, h, grid, cell, ceil, p):
+def _sense_once(x, y, h, grid, cell, ceil, p, grid_from):
     n = x.shape[0]
     inputs = np.empty((n, N_INPUTS))
     light = np.empty(n)
     phi = np.empty(n)
-    _sense(
-        x,
-        y,
-        h,
-        grid,
-        cell,
-        ceil,
-        p,
-        inputs,
-        light,
-        phi,
-        np.empty(n),
-        np.empty(n),
-        np.empty((n, 4)),
-        np.empty((n, 4), dtype=np.int64),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n, dtype=np.int64),
-    )
+    cos_h = np.empty(n)
+    sin_h = np.empty(n)
+    for i in range(n):
+        cos_h[i] = math.cos(h[i])
+        sin_h[i] = math.sin(h[i])
+    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, new_grid(n), grid_from)
     return inputs, light, phi
 
 
-def sense(positions, headings, arena, params, light_ceil: bool = False):
+def grid_from(neighbours: str) -> int:
+    """The swarm size from which the kernel uses its grid, for a `neighbours` choice."""
+    if neighbours not in NEIGHBOURS:
+        raise UserError(f"unknown neighbour search {neighbours!r}; valid: {', '.join(NEIGHBOURS)}")
+    return {"auto": GRID_FROM, "grid": 0, "all-pairs": np.iinfo(np.int64).max}[neighbours]
+
+
+def sense(positions, headings, arena, params, light_ceil: bool = False, neighbours: str = "auto"):
     """The kernel's (N, 9) inputs, (N,) light and (N,) φ for one swarm state (for tests and checks)."""
     pos = np.ascontiguousarray(positions, dtype=np.float64)
     return _sense_once(
@@ -477,4 +700,5 @@ def sense(positions, headings, arena, params, light_ceil: bool = False):
         float(arena.cell),
         bool(light_ceil),
         robot_vector(params),
+        grid_from(neighbours),
     )

@@ -8,6 +8,7 @@ kernel's numba step. The wheel mapping of §3 is the simulator's, not the contro
 
 from __future__ import annotations
 
+import types
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -18,7 +19,16 @@ from hetswarm.model.sensors import N_INPUTS
 
 N_OUTPUTS = 2  # (v, w), §3
 HIDDEN = 9  # §5: both hidden layers have the input's size
-__all__ = ["HIDDEN", "N_INPUTS", "N_OUTPUTS", "ControllerKind"]
+__all__ = ["HIDDEN", "N_INPUTS", "N_OUTPUTS", "ControllerKind", "specialise"]
+
+
+def specialise(function, name: str, **constants):
+    """A copy of `function` named `name` that reads `constants` as globals: numba compiles them
+    in as constants, so one source gives, say, a loop of fixed length the compiler unrolls and a
+    general one (give each copy its own `name`: numba's cache files are named after it)."""
+    copy = types.FunctionType(function.__code__, {**function.__globals__, **constants}, name)
+    copy.__qualname__, copy.__doc__ = name, function.__doc__
+    return copy
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
+from hetswarm.model.controllers.base import HIDDEN, N_INPUTS, N_OUTPUTS, ControllerKind, specialise
 
 
 def genes(hidden: int) -> int:
@@ -56,16 +56,13 @@ def kernel_arrays(fixed_arrays: dict, weights: np.ndarray, hidden: int) -> tuple
     return w1t, w2t, w_out
 
 
-@njit(cache=True)
-def layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2):
-    """Every robot's two ReLU layers and tanh outputs, into out (N, 2).
+_PAPER_SIZE = True  # each compiled copy of `_layers` reads its own (see below)
 
-    Robot i of group k reads W_1ᵀ, W_2ᵀ row k (row e·K + k if `per_episode`) and W_out row e·K + k.
-    Looping over inputs outside and hidden units inside keeps every unit's sum in the
-    reference's order (bit for bit) while the inner loop runs over contiguous units (SIMD).
-    """
-    n_in = w1t.shape[1]
-    n_hidden = w1t.shape[2]
+
+def _layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2):
+    """Every robot's two ReLU layers and tanh outputs, into out (N, 2) (see `layers`)."""
+    n_in = N_INPUTS if _PAPER_SIZE else w1t.shape[1]
+    n_hidden = HIDDEN if _PAPER_SIZE else w1t.shape[2]
     for i in range(inputs.shape[0]):
         k = network[i]
         jo = e * n_groups + k
@@ -87,8 +84,31 @@ def layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1
             s = hid2[a] if hid2[a] > 0.0 else 0.0
             v += w_out[jo, 0, a] * s
             w += w_out[jo, 1, a] * s
-        out[i, 0] = math.tanh(v)
-        out[i, 1] = math.tanh(w)
+        out[i, 0] = v
+        out[i, 1] = w
+    for i in range(inputs.shape[0]):  # the tanh apart: independent calls the processor overlaps
+        out[i, 0] = math.tanh(out[i, 0])
+        out[i, 1] = math.tanh(out[i, 1])
+
+
+# the same source twice: with the paper's 9 inputs and 9 hidden units as constants the compiler
+# unrolls the loops (≈ 15 % faster); any other size as read
+_layers_paper = njit(cache=True)(specialise(_layers, "_layers_paper", _PAPER_SIZE=True))
+_layers_sized = njit(cache=True)(specialise(_layers, "_layers_sized", _PAPER_SIZE=False))
+
+
+@njit(cache=True)
+def layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2):
+    """Every robot's two ReLU layers and tanh outputs, into out (N, 2).
+
+    Robot i of group k reads W_1ᵀ, W_2ᵀ row k (row e·K + k if `per_episode`) and W_out row e·K + k.
+    Looping over inputs outside and hidden units inside keeps every unit's sum in the
+    reference's order (bit for bit) while the inner loop runs over contiguous units (SIMD).
+    """
+    if w1t.shape[1] == N_INPUTS and w1t.shape[2] == HIDDEN:
+        _layers_paper(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2)
+    else:
+        _layers_sized(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid1, hid2)
 
 
 @njit(cache=True)
