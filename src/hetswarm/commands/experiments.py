@@ -72,7 +72,9 @@ def select_controller(ctrl, runs_dir, target, *, select="training", reeval_reps=
 
     selection.check_select(select)
     training, label, reg = check_settings(ctrl.task, target, **settings)
-    check_resumable(target, training, settings.get("reps", 60), settings.get("seed", 0), label, reg)
+    check_resumable(
+        target, training, settings.get("reps", 60), settings.get("seed", 0), label, reg, settings.get("sizes")
+    )
     start = time.perf_counter()
     sel = selection.reevaluate(
         runs_dir, target, reps=reeval_reps, seed=settings.get("seed", 0), duration=settings.get("duration"), echo=echo
@@ -118,14 +120,20 @@ def validate(
         "mean of the runs' top candidates re-tested on --reeval-reps episodes); both are re-tested.",
     ),
     reeval_reps: int = typer.Option(60, help="Re-test episodes per candidate for --select (the same for all)."),
+    sizes: str | None = typer.Option(
+        None,
+        help="Comma-separated swarm sizes of the scalability experiment (§8.5), run in ascending order "
+        "(default: the paper's 10,20,50); the spawn box grows with √N (§2).",
+    ),
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
     from hetswarm import limits
-    from hetswarm.experiments.registry import parse_only
+    from hetswarm.experiments.registry import parse_only, parse_sizes
     from hetswarm.experiments.selection import check_select
     from hetswarm.experiments.validate import load_controller
 
     parse_only(only)
+    swarm_sizes = parse_sizes(sizes)
     check_select(select)
     limits.check_count("--reeval-reps", reeval_reps, 1, limits.MAX_REPS, "re-test episodes per candidate")
     if controller is not None and select == "reeval":
@@ -141,7 +149,14 @@ def validate(
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
-    settings = {"reps": reps, "seed": seed, "duration": duration, "regulator": regulator, "model": model}
+    settings = {
+        "reps": reps,
+        "seed": seed,
+        "duration": duration,
+        "regulator": regulator,
+        "model": model,
+        "sizes": swarm_sizes,
+    }
     if controller is None:
         ctrl = select_controller(ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
     validate_and_draw(ctrl, target, only=only, echo=echo, select=select if controller is None else None, **settings)
@@ -171,17 +186,22 @@ def reproduce(
     reeval_reps: int | None = typer.Option(
         None, help="Re-test episodes per candidate for --select (default: the scale's; smoke 3, else 60)."
     ),
+    sizes: str | None = typer.Option(
+        None, help="Swarm sizes of the scalability experiment, e.g. 10,20,50,200 (see validate; default 10,20,50)."
+    ),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
     from hetswarm.config import load_config
+    from hetswarm.experiments.registry import parse_sizes
 
     _check_scale(scale)
+    swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
     config = load_config(scale, {"model.name": model})
-    reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps)
+    reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps, sizes=swarm_sizes)
     start = time.perf_counter()
-    _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet)
+    _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet, sizes=swarm_sizes)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {target / 'report.html'}")
 
 
@@ -190,7 +210,9 @@ def _check_scale(scale: str) -> None:
         raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
 
 
-def _check_pipeline(config, target: Path, scale: str, seed: int, select: str, reeval_reps: int | None) -> int:
+def _check_pipeline(
+    config, target: Path, scale: str, seed: int, select: str, reeval_reps: int | None, sizes=None
+) -> int:
     """Every setting of every stage of `reproduce` checked before the evolution stage writes anything
     (issue 8); returns the re-test episodes per candidate of the selection."""
     from hetswarm.evolve.rundir import check_out_dir
@@ -201,10 +223,10 @@ def _check_pipeline(config, target: Path, scale: str, seed: int, select: str, re
     selection.check_select(select)
     vscale = validation_scale(scale)
     training, label, reg = check_settings(
-        config.to_task(), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration
+        config.to_task(), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration, sizes=sizes
     )
     check_out_dir(target, config)
-    check_resumable(target / "validation", training, vscale.reps, seed, label, reg)
+    check_resumable(target / "validation", training, vscale.reps, seed, label, reg, sizes)
     reeval_reps = vscale.reeval_reps if reeval_reps is None else reeval_reps
     selection.check_settings(
         config.to_task(), target / "validation", reps=reeval_reps, seed=seed, duration=vscale.duration
@@ -212,7 +234,9 @@ def _check_pipeline(config, target: Path, scale: str, seed: int, select: str, re
     return reeval_reps
 
 
-def _pipeline(config, target: Path, scale, seed, select, reeval_reps, *, quiet=False, dask=None, prefix="") -> None:
+def _pipeline(
+    config, target: Path, scale, seed, select, reeval_reps, *, quiet=False, dask=None, prefix="", sizes=None
+) -> None:
     """`reproduce`'s stages on a checked config: evolve, select and validate, report (each resumes)."""
     from hetswarm.evolve import finished_best, run_experiment
     from hetswarm.experiments.scales import validation_scale
@@ -228,7 +252,7 @@ def _pipeline(config, target: Path, scale, seed, select, reeval_reps, *, quiet=F
     run_experiment(config, target, dask=dask, quiet=quiet)
     t_evolve = time.perf_counter() - start
     typer.echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
-    settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration}
+    settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration, "sizes": sizes}
     picked = select_controller(
         finished_best(target),
         target,

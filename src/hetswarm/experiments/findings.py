@@ -133,11 +133,11 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
             out.append(
                 {
                     "key": f"aggregate:{label}",
-                    "claim": f"Aggregate: adaptive (regulator `{label}`) beats fixed 1:1 over the 6 conditions, significant with Bonferroni (× 6)",
+                    "claim": f"Aggregate: adaptive (regulator `{label}`) beats fixed 1:1 over the {a['comparisons']} conditions, significant with Bonferroni (× {a['comparisons']})",
                     "paper": f"{paper.AGGREGATE[1][0]:.2f} vs {paper.AGGREGATE[0][0]:.2f}, {paper.AGGREGATE[2]}",
                     "ours": (
                         f"{a['adaptive'][0]:.3f} vs {a['fixed'][0]:.3f} (n = {a['adaptive'][2]} each), t = {a['t']:.2f}, "
-                        f"df = {a['df']}, p × 6 = {fmt_p(a['p_bonferroni'])}"
+                        f"df = {a['df']}, p × {a['comparisons']} = {fmt_p(a['p_bonferroni'])}"
                     ),
                     "verdict": HOLDS if ok else FAILS,
                 }

@@ -6,13 +6,14 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.model.task import Task
 
 RATIO_SHARES = (1.0, 0.75, 0.5, 0.25, 0.0)  # §8.2: group 0's share, 20:0 … 0:20
 R_DISTS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)  # §8.2
 PERIODS = (1.0, 5.0, 10.0, 30.0, 60.0, 100.0)  # §8.4: period sweep, seconds
-SWARM_SIZES = (10, 20, 50)  # §8.5
+SWARM_SIZES = (10, 20, 50)  # §8.5: the paper's; `validate --sizes` picks others
 ROBUSTNESS_ARENAS = ("bimodal", "linear", "banana")  # §8.6
 RATIO_ROBOTS = 20  # §8.2, §8.6: N
 
@@ -87,16 +88,63 @@ def _periods(t: Task, regs: dict) -> list[Condition]:
 
 
 def _fixed_vs_adaptive(exp: str, configs) -> Callable:
-    """Per configuration the fixed 1:1 split and every regulator at hand, on the same spawns (§8.5, §8.6)."""
+    """Per configuration the fixed 1:1 split and every regulator at hand, on the same spawns (§8.5, §8.6).
 
-    def build(t: Task, regs: dict) -> list[Condition]:
+    `configs(task, **options)` gives (configuration index, arena, N) for each configuration."""
+
+    def build(t: Task, regs: dict, **options) -> list[Condition]:
         out = []
-        for i, (arena, n) in enumerate(configs(t)):
+        for i, arena, n in configs(t, **options):
             out.append(Condition(exp, i, arena, n, split(n, 0.5), t.r_dist))
             out += _adaptive_variants(exp, i, arena, n, t.r_dist, regs)
         return out
 
     return build
+
+
+def size_config(n: int) -> int:
+    """§9: the configuration index of swarm size N in §8.5, which keys its episode seeds: 0, 1, 2 for
+    the paper's 10, 20, 50 (as before sizes could be chosen), N + 3 for any other N, so that a size's
+    episodes are the same whichever other sizes run beside it."""
+    return SWARM_SIZES.index(n) if n in SWARM_SIZES else n + len(SWARM_SIZES)
+
+
+def _scalability_configs(t: Task, sizes: tuple[int, ...] = SWARM_SIZES) -> list[tuple[int, str, int]]:
+    return [(size_config(n), t.arena_name, n) for n in sizes]
+
+
+def _robustness_configs(t: Task) -> list[tuple[int, str, int]]:
+    return [(i, arena, RATIO_ROBOTS) for i, arena in enumerate(ROBUSTNESS_ARENAS)]
+
+
+def check_sizes(sizes) -> tuple[int, ...]:
+    """The swarm sizes of §8.5 (`--sizes`), ascending: positive integers ≤ MAX_ROBOTS, each once;
+    None gives the paper's SWARM_SIZES."""
+    if sizes is None:
+        return SWARM_SIZES
+    if isinstance(sizes, str) or not hasattr(sizes, "__iter__"):
+        raise UserError(f"--sizes must be a list of swarm sizes, got {limits.shown(sizes)}")
+    sizes = [limits.check_count("--sizes", n, 1, limits.MAX_ROBOTS, "robots per swarm") for n in sizes]
+    if not sizes:
+        raise UserError("--sizes must name at least one swarm size, e.g. --sizes 10,20,50")
+    twice = sorted({n for n in sizes if sizes.count(n) > 1})
+    if twice:
+        raise UserError(f"--sizes names {', '.join(map(str, twice))} more than once; give each swarm size once")
+    return tuple(sorted(sizes))
+
+
+def parse_sizes(text: str | None) -> tuple[int, ...]:
+    """`--sizes 10,20,50` → the swarm sizes of §8.5, ascending (the paper's when None); one line if bad."""
+    if text is None:
+        return SWARM_SIZES
+    words = [w.strip() for w in text.split(",")]
+    bad = [w for w in words if not (w.isascii() and w.isdigit())]
+    if bad:
+        what = repr(bad[0]) if bad[0] else "an empty entry"
+        raise UserError(
+            f"--sizes must be comma-separated positive integers (e.g. 10,20,50), got {what} in {limits.shown(text)}"
+        )
+    return check_sizes([int(w) for w in words])
 
 
 @dataclass(frozen=True)
@@ -107,9 +155,10 @@ class Experiment:
     id: int
     title: str
     section: str
-    conditions: Callable[[Task, dict], list[Condition]] | None = None
+    conditions: Callable[..., list[Condition]] | None = None  # (task, regulators, **options)
     needs: tuple[str, ...] = ()
     uses_regulator: bool = False
+    options: tuple[str, ...] = ()  # validation settings its conditions take, as keywords (scalability: sizes)
 
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -125,16 +174,17 @@ EXPERIMENTS: dict[str, Experiment] = {
             6,
             "Scalability",
             "§8.5",
-            _fixed_vs_adaptive("scalability", lambda t: [(t.arena_name, n) for n in SWARM_SIZES]),
+            _fixed_vs_adaptive("scalability", _scalability_configs),
             needs=("regulator",),
             uses_regulator=True,
+            options=("sizes",),
         ),
         Experiment(
             "robustness",
             7,
             "Robustness",
             "§8.6",
-            _fixed_vs_adaptive("robustness", lambda t: [(a, RATIO_ROBOTS) for a in ROBUSTNESS_ARENAS]),
+            _fixed_vs_adaptive("robustness", _robustness_configs),
             needs=("regulator",),
             uses_regulator=True,
         ),

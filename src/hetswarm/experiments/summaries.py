@@ -12,8 +12,6 @@ from hetswarm.experiments.regulator import best_ratio
 from hetswarm.experiments.stats import ALPHA, bonferroni, describe, fmt_p, stars, ttest
 from hetswarm.experiments.tidy import column, markdown_table
 
-N_AGGREGATE = 6  # §8.7: the comparisons pooled (and corrected for)
-
 
 @dataclass
 class Summary:
@@ -177,6 +175,8 @@ def _fixed_vs_adaptive(rows: list[dict], key: str, paper_values: dict) -> Summar
     facts[regulator][condition] = {fixed: (mean, sd, n), adaptive: (mean, sd, n), t, df, p}.
     """
     keys = list(dict.fromkeys(r[key] for r in rows))
+    if key == "n_robots":
+        keys.sort()  # §8.5: ascending N, whatever order the rows were written in
     header = [
         key,
         "regulator",
@@ -258,9 +258,10 @@ def robustness(rows: list[dict]) -> Summary:
 
 
 def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
-    """§8.7: the 6 conditions pooled, fixed vs adaptive, Bonferroni over the 6 comparisons; per regulator.
+    """§8.7: the scalability and robustness conditions pooled (6 at the paper's sizes), fixed vs adaptive,
+    Bonferroni over as many comparisons as conditions; per regulator.
 
-    facts[regulator] = {fixed, adaptive: (mean, sd, n), t, df, p, p_bonferroni, per_condition}.
+    facts[regulator] = {fixed, adaptive: (mean, sd, n), t, df, p, p_bonferroni, comparisons, per_condition}.
     """
     header = [
         "regulator",
@@ -278,6 +279,8 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
     ]
     body, md_body, facts = [], [], {}
     labels = [x for x in regulator_labels(scal_rows) if x in regulator_labels(rob_rows)]
+    # §8.7's 6 comparisons at the paper's sizes; `validate --sizes` runs other sizes
+    m = len({r["n_robots"] for r in scal_rows}) + len({r["arena"] for r in rob_rows})
     for label in labels:
         conditions = [
             (
@@ -285,7 +288,7 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
                 column(scal_rows, "fitness", n_robots=k, controller="fixed"),
                 column(scal_rows, "fitness", n_robots=k, controller="adaptive", regulator=label),
             )
-            for k in dict.fromkeys(r["n_robots"] for r in scal_rows)
+            for k in sorted(dict.fromkeys(r["n_robots"] for r in scal_rows))
         ]
         conditions += [
             (
@@ -296,11 +299,11 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
             for k in dict.fromkeys(r["arena"] for r in rob_rows)
         ]
         tests = [ttest(a, f) for _, f, a in conditions]
-        adjusted = bonferroni([t.p for t in tests], N_AGGREGATE)
+        adjusted = bonferroni([t.p for t in tests], m)
         fixed = np.concatenate([f for _, f, _ in conditions])
         adapt = np.concatenate([a for _, _, a in conditions])
         pooled = ttest(adapt, fixed)
-        pooled_adj = float(bonferroni([pooled.p], N_AGGREGATE)[0])
+        pooled_adj = float(bonferroni([pooled.p], m)[0])
         for (name, f, a), test, adj in zip(conditions, tests, adjusted):
             (fm, fsd, fn), (am, asd, an) = describe(f), describe(a)
             body.append([label, name, fm, fsd, fn, am, asd, an, test.t, test.df, test.p, adj])
@@ -337,6 +340,7 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
             "df": pooled.df,
             "p": pooled.p,
             "p_bonferroni": pooled_adj,
+            "comparisons": m,
             "per_condition": {n: (t.p, float(adj)) for (n, _, _), t, adj in zip(conditions, tests, adjusted)},
         }
     (pf, pa, psig) = paper.AGGREGATE
@@ -353,7 +357,7 @@ def aggregate(scal_rows: list[dict], rob_rows: list[dict]) -> Summary:
         ]
     )
     md = markdown_table(
-        ["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p", f"p × {N_AGGREGATE} (Bonferroni)"], md_body
+        ["regulator", "condition", "fixed 1:1", "adaptive", "t", "df", "p", f"p × {m} (Bonferroni)"], md_body
     )
     return Summary(header, body, md, facts)
 

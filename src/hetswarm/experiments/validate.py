@@ -23,7 +23,7 @@ from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best
 from hetswarm.experiments import paper, summaries
-from hetswarm.experiments.registry import EXPERIMENTS, Condition, parse_only, with_needs
+from hetswarm.experiments.registry import EXPERIMENTS, SWARM_SIZES, Condition, check_sizes, parse_only, with_needs
 from hetswarm.experiments.regulator import (
     BAND_R_DIST,
     derive_regulator,
@@ -41,8 +41,9 @@ from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
 MANIFEST = "manifest.json"
-SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model")
-OLD_DEFAULTS = {"model": "paper"}  # what a manifest written before a setting existed meant by leaving it out
+SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model", "sizes")
+# what a manifest written before a setting existed meant by leaving it out (sizes: §8.5's, as JSON has them)
+OLD_DEFAULTS = {"model": "paper", "sizes": list(SWARM_SIZES)}
 UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
 
 
@@ -68,7 +69,15 @@ def default_regulator(task: Task) -> str:
 
 
 def check_settings(
-    task: Task, out_dir, *, reps=60, seed=0, duration=None, regulator: str | None = None, model: str | None = None
+    task: Task,
+    out_dir,
+    *,
+    reps=60,
+    seed=0,
+    duration=None,
+    regulator: str | None = None,
+    model: str | None = None,
+    sizes=None,
 ):
     """Every validation setting checked, nothing written: (training, main label, main regulator).
 
@@ -76,6 +85,7 @@ def check_settings(
     """
     limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
+    check_sizes(sizes)
     if task.n_groups != 2:
         raise UserError(
             f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}"
@@ -91,7 +101,9 @@ def check_settings(
     return training, label, reg
 
 
-def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, reg: Regulator | None) -> None:
+def check_resumable(
+    out_dir, training: Task, reps: int, seed: int, label: str, reg: Regulator | None, sizes=None
+) -> None:
     """Refuse, before any work, a validation directory with results of other settings (the controller
     aside: `reproduce` checks this before its evolution has chosen one)."""
     out = Path(out_dir)
@@ -105,6 +117,7 @@ def check_resumable(out_dir, training: Task, reps: int, seed: int, label: str, r
         "duration": training.duration,
         "regulator": {"label": label, **(_reg_dict(reg) if reg else {})},
         "model": training.model,
+        "sizes": list(check_sizes(sizes)),
     }
     diff = [k for k in mine if not isinstance(old, dict) or old.get(k, OLD_DEFAULTS.get(k)) != mine[k]]
     if diff and result_files(out):
@@ -161,6 +174,7 @@ class Validation:
         duration: float | None = None,
         regulator: str | None = None,
         model: str | None = None,
+        sizes=None,
         echo: Callable[[str], None] = print,
         select: str | None = None,
     ):
@@ -169,8 +183,9 @@ class Validation:
                 f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups"
             )
         self.training, self.main_label, self.main_reg = check_settings(
-            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model
+            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model, sizes=sizes
         )
+        self.sizes = check_sizes(sizes)  # §8.5's swarm sizes, ascending
         self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
         self.settings = {
             "controller_sha256": controller_digest(ctrl),
@@ -179,6 +194,7 @@ class Validation:
             "duration": self.training.duration,
             "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
             "model": self.training.model,
+            "sizes": list(self.sizes),
         }
         if select is not None:  # recorded, not compared: another pick is refused by controller_sha256
             self.settings["select"] = select
@@ -231,7 +247,12 @@ class Validation:
             return False
         rows = read_rows(self.path(exp))
         regs = self.regulators(exp) if spec.uses_regulator else {}
-        return all(finished(rows, c, self.seeds(c)) for c in spec.conditions(self.training, regs))
+        return all(finished(rows, c, self.seeds(c)) for c in self.conditions(exp, regs))
+
+    def conditions(self, exp: str, regs: dict) -> list[Condition]:
+        """`exp`'s conditions at the training task, given the validation settings it takes (§8.5: sizes)."""
+        spec = EXPERIMENTS[exp]
+        return spec.conditions(self.training, regs, **{k: getattr(self, k) for k in spec.options})
 
     def seeds(self, cond: Condition) -> list:
         return experiment_seeds(self.seed, EXPERIMENTS[cond.experiment].id, cond.config, self.reps)
@@ -311,7 +332,7 @@ class Validation:
 
         spec = EXPERIMENTS[exp]
         regs = self.regulators(exp) if spec.uses_regulator else {}
-        conds = spec.conditions(self.training, regs)
+        conds = self.conditions(exp, regs)
         (self.out / exp).mkdir(exist_ok=True)
         rows = read_rows(self.path(exp))
         done: list[dict] = []
@@ -355,7 +376,7 @@ class Validation:
     def _run_retest(self, exp: str) -> None:
         from hetswarm.sim.batch import run_batch
 
-        cond = EXPERIMENTS[exp].conditions(self.training, {})[0]
+        cond = self.conditions(exp, {})[0]
         seeds = self.seeds(cond)[:1]  # §8.1: one episode
         (self.out / exp).mkdir(exist_ok=True)
         trace_path = self.path(exp, "trace.npz")
@@ -440,6 +461,7 @@ def run_validation(
     duration: float | None = None,
     regulator: str | None = None,
     model: str | None = None,
+    sizes=None,
     echo=print,
     select: str | None = None,
 ) -> Path:
@@ -457,6 +479,7 @@ def run_validation(
         duration=duration,
         regulator=regulator,
         model=model,
+        sizes=sizes,
         echo=echo,
         select=select,
     ).run(only)
