@@ -306,9 +306,15 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
             "scalability",
             "Scalability (§8.5)",
             "scalability",
-            "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test",
+            "Fixed 1:1 vs adaptive per swarm size; diamonds are means, crosses the paper's (N = 10, 20, 50 only); "
+            "stars: t-test",
         ),
-        ("robustness", "Robustness (§8.6)", "robustness", "Fixed 1:1 vs adaptive; diamonds are means; stars: t-test"),
+        (
+            "robustness",
+            "Robustness (§8.6)",
+            "robustness",
+            "Fixed 1:1 vs adaptive; diamonds are means, crosses the paper's; stars: t-test",
+        ),
         ("aggregate", "Aggregate of scalability and robustness (§8.7)", None, ""),
     ):
         path = val / exp / "summary.md"

@@ -106,8 +106,12 @@ def snapshot_strip(trace: dict, times: list[float], stem) -> list[Path]:
     return list(plot_snapshots(trace, times, stem))
 
 
-def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str) -> list[Path]:
-    """Per condition, fixed 1:1 vs adaptive (each regulator): box plots, means marked, significance stars."""
+def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str, paper_values=None) -> list[Path]:
+    """Per condition, fixed 1:1 vs adaptive (each regulator): box plots, means marked, significance stars;
+    the paper's means (§10, `paper_values` keyed like `key`) crossed in, for the conditions it has.
+
+    The conditions sit at evenly spaced positions labelled by N or arena: any number of swarm sizes,
+    10 … 1000 as readable as 10, 20, 50 (§8.5, `validate --sizes`)."""
     import matplotlib.pyplot as plt
 
     from hetswarm.experiments.stats import stars
@@ -115,11 +119,16 @@ def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str) -> 
 
     style.apply()
     keys = list(dict.fromkeys(r[key] for r in rows))
+    if key == "n_robots":
+        keys.sort()  # ascending N, categorical: the sizes' spacing is in their labels
     variants = [("fixed", "")] + [("adaptive", label) for label in regulator_labels(rows)]
+    labels = [label for _, label in variants[1:]]
+    paper_regulator = "paper" if "paper" in labels else labels[0] if labels else None  # §8.4: the paper's own
+    paper_values = paper_values or {}
     # not the groups' green and red: blue for fixed, then orange, sky blue, purple for the regulators
     colours = (style.GROUP_COLOURS[2], style.GROUP_COLOURS[3], style.GROUP_COLOURS[5], style.GROUP_COLOURS[4])
     width = 0.8 / len(variants)
-    fig, ax = plt.subplots(figsize=(1.2 * len(keys) * len(variants) / 2 + 2.0, 3.3))
+    fig, ax = plt.subplots(figsize=(min(16.0, 1.2 * len(keys) * len(variants) / 2 + 2.0), 3.3))
     for i, k in enumerate(keys):
         for j, (ctrl, label) in enumerate(variants):
             x = np.array(
@@ -139,16 +148,24 @@ def fixed_vs_adaptive(rows: list[dict], key: str, summary, stem, title: str) -> 
                 flierprops={"markersize": 2},
             )
             ax.plot(pos, x.mean(), marker="D", color="black", markersize=4, zorder=3)
+            if k in paper_values and (ctrl == "fixed" or label == paper_regulator):
+                ref = paper_values[k][0 if ctrl == "fixed" else 1][0]  # (fixed, adaptive, p): (mean, sd)
+                ax.plot(pos, ref, marker="x", color="#D55E00", markersize=6, mew=1.5, zorder=4)
             if ctrl == "adaptive":
                 p = summary.facts.get(label, {}).get(k, {}).get("p", math.nan)
                 ax.text(pos, 1.0, stars(p), transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8)
     ax.set_xticks(range(len(keys)), [f"N = {k}" if key == "n_robots" else str(k) for k in keys])
     ax.set_xlim(-0.6, len(keys) - 0.4)
+    if key == "n_robots":
+        ax.set_xlabel("swarm size N (evenly spaced categories, not to scale)")
     ax.set_ylabel("fitness")
     ax.set_title(title + " (stars: adaptive vs fixed)", fontsize=9, pad=16)
     handles = [plt.Rectangle((0, 0), 1, 1, color=colours[j % len(colours)], alpha=0.6) for j in range(len(variants))]
     handles.append(plt.Line2D([], [], marker="D", color="black", ls="", markersize=4))
     names = ["fixed 1:1"] + [f"adaptive ({label})" for _, label in variants[1:]] + ["mean"]
+    if any(k in paper_values for k in keys):
+        handles.append(plt.Line2D([], [], marker="x", color="#D55E00", ls="", markersize=6, mew=1.5))
+        names.append("paper's mean")
     ax.legend(handles, names, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     paths = style.save(fig, stem)
     plt.close(fig)
@@ -181,7 +198,7 @@ def period_sweep(summary, stem) -> list[Path]:
 
 def make_figures(out_dir) -> list[Path]:
     """Every figure whose data is in the validation directory `out_dir`, into out_dir/figures."""
-    from hetswarm.experiments import summaries
+    from hetswarm.experiments import paper, summaries
     from hetswarm.experiments.tidy import read_rows
 
     out = Path(out_dir)
@@ -202,11 +219,11 @@ def make_figures(out_dir) -> list[Path]:
     rows = read_rows(out / "periods" / "episodes.csv")
     if rows:
         paths += period_sweep(summaries.periods(rows), figs / "periods")
-    for exp, key, title in (
-        ("scalability", "n_robots", "Scalability: fixed 1:1 vs adaptive"),
-        ("robustness", "arena", "Robustness: fixed 1:1 vs adaptive"),
+    for exp, key, title, reference in (
+        ("scalability", "n_robots", "Scalability: fixed 1:1 vs adaptive", paper.SCALABILITY),
+        ("robustness", "arena", "Robustness: fixed 1:1 vs adaptive", paper.ROBUSTNESS),
     ):
         rows = read_rows(out / exp / "episodes.csv")
         if rows:
-            paths += fixed_vs_adaptive(rows, key, getattr(summaries, exp)(rows), figs / exp, title)
+            paths += fixed_vs_adaptive(rows, key, getattr(summaries, exp)(rows), figs / exp, title, reference)
     return paths
