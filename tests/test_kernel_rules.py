@@ -29,13 +29,12 @@ from hetswarm.sim.kernel import (
     World,
     _arcs,
     _light,
-    _move,
     _quadrant,
     kernel_for,
-    new_grid,
     robot_vector,
     spawned_state,
 )
+from hetswarm.sim.kernel import _collide as _collide_pairs
 from hetswarm.sim.kernel import sense as kernel_sense
 
 
@@ -140,7 +139,7 @@ def test_a_neighbour_a_hair_inside_the_range_is_seen(r):
 
 def _move_one(omega):
     x, y, h = np.array([1.0]), np.array([2.0]), np.array([0.3])
-    _arcs(x, y, h, np.array([0.1]), np.array([omega]), 0.05, np.cos(h), np.sin(h))
+    _arcs(x, y, h, np.array([0.1]), np.array([omega]), 0.05, np.cos(h), np.sin(h), np.zeros(1))
     return x[0], y[0], h[0]
 
 
@@ -158,15 +157,10 @@ def test_kernel_turn_rate_of_exactly_1e_9_is_an_arc_and_below_it_a_line():
 
 
 def _collide(pos, contact):
-    """One standing move (u = ω = 0): the collision pass alone, all pairs and through the grid."""
-    ends = []
-    for grid_from in (len(pos) + 1, 0):
-        x, y, h = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(len(pos))
-        zero = np.zeros(len(pos))
-        _move(x, y, h, zero, zero, 0.05, contact, np.ones(len(pos)), zero.copy(), new_grid(len(pos)), grid_from)
-        ends.append(np.column_stack([x, y]))
-    assert np.array_equal(ends[0], ends[1])
-    return ends[0]
+    """One collision pass over all pairs (tests/test_neighbour_grid.py holds the grid's to it)."""
+    x, y = pos[:, 0].copy(), pos[:, 1].copy()
+    _collide_pairs(x, y, contact)
+    return np.column_stack([x, y])
 
 
 def test_kernel_coincident_robots_separate_along_plus_x():

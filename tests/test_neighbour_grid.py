@@ -16,7 +16,7 @@ from hetswarm.errors import UserError
 from hetswarm.model.regulator import regulator_preset
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import run_batch, simulate_states
-from hetswarm.sim.kernel import _collide, _collide_grid, new_grid, sense
+from hetswarm.sim.kernel import _collide, _collide_listed, _sense, new_grid, robot_vector, sense
 
 CIRCLE = hs.arena("circle")
 PARAMS = hs.RobotParams()
@@ -90,12 +90,25 @@ def test_grid_sensing_with_coincident_robots_and_other_ranges():
         assert_same(*both_senses(pos, head, params, light_ceil=True))
 
 
-def collide_both(pos, contact=0.11):
+def collide_both(pos, params=PARAMS):
+    """One collision pass over all pairs, and one through the partners the grid's sensing listed
+    (as the kernel runs it: sense, then pass); the positions after each, and whether the lists held."""
+    n = len(pos)
+    contact = params.contact_distance
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
-    gx, gy = x.copy(), y.copy()
     _collide(x, y, contact)
-    _collide_grid(gx, gy, contact, new_grid(len(x)))
-    return (x, y), (gx, gy)
+    gx, gy, head = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(n)
+    g = new_grid(n)
+    p = robot_vector(params)
+    grid = np.ascontiguousarray(CIRCLE.grid, dtype=np.float64)
+    out = np.empty((n, 9)), np.empty(n), np.empty(n)
+    listed = _sense(gx, gy, head, grid, float(CIRCLE.cell), False, p, *out, np.ones(n), np.zeros(n), g, True)
+    if listed:
+        slack = max(contact, 4.0 * params.wheel_max * params.control_dt)
+        listed = _collide_listed(gx, gy, contact, g.near.partners, g.moved, g.x0, g.y0, 0.25 * slack)
+    else:
+        _collide(gx, gy, contact)
+    return (x, y), (gx, gy), listed
 
 
 @settings(max_examples=60, deadline=None)
@@ -105,22 +118,51 @@ def test_grid_collisions_are_the_all_pairs_collisions(swarm):
     n, spread, centre, seed = swarm
     rng = generator(seed)
     pos = np.asarray(centre) + rng.uniform(-spread, spread, (n, 2)) * 0.2
-    (x, y), (gx, gy) = collide_both(pos)
+    (x, y), (gx, gy), _ = collide_both(pos)
     assert np.array_equal(x, gx) and np.array_equal(y, gy)
 
 
 def test_grid_collisions_of_a_heap_and_of_coincident_robots():
-    """§3: a heap where robots are pushed many times in one pass (the grid hands the pass to the
-    all-pairs loop when pushes could have carried a pair past its cells) and coincident centres
-    (separated along +x)."""
+    """§3: pairs that overlap a little (the lists hold), a heap where robots are pushed many times
+    in one pass (more partners than a list holds, or pushes that could carry a pair off the
+    lists: the pass goes over all pairs instead) and coincident centres (separated along +x)."""
     rng = generator(3)
+    chain = np.column_stack([np.arange(40) * 0.1, np.zeros(40)])  # each overlaps its neighbours a little
     heap = rng.uniform(0.0, 0.3, (60, 2))
     same = np.zeros((6, 2))
-    chain = np.column_stack([np.arange(40) * 0.1, np.zeros(40)])  # each overlaps its neighbours a little
-    for pos in (heap, same, chain, np.vstack([heap, chain + 5.0])):
-        (x, y), (gx, gy) = collide_both(pos)
+    held = []
+    for pos in (chain, heap, same, np.vstack([heap, chain + 5.0])):
+        (x, y), (gx, gy), listed = collide_both(pos)
         assert np.array_equal(x, gx) and np.array_equal(y, gy)
         assert not np.array_equal(x, pos[:, 0]) or not np.array_equal(y, pos[:, 1])  # there were pushes
+        held.append(listed)
+    assert held == [True, False, False, False]  # both ways of the grid's pass were taken
+
+
+def test_a_robot_with_more_partners_than_its_list_holds_sends_the_period_to_all_pairs():
+    """§3: sensing reports the lists as broken when any robot has more partners than a row holds."""
+    from hetswarm.sim.kernel import PARTNERS
+
+    for n, held in ((PARTNERS + 1, True), (PARTNERS + 2, False)):  # robot 0 has n − 1 partners
+        pos = np.column_stack([np.linspace(0.0, 0.2, n), np.full(n, 5.0)])
+        g = new_grid(n)
+        grid = np.ascontiguousarray(CIRCLE.grid, dtype=np.float64)
+        out = np.empty((n, 9)), np.empty(n), np.empty(n)
+        p = robot_vector(PARAMS)
+        listed = _sense(
+            pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(n), grid, 1.0, False, p, *out, np.ones(n), np.zeros(n), g, True
+        )
+        assert listed == held
+        assert g.near.partners[0, 0] == min(n - 1, PARTNERS)
+
+
+def test_collision_lists_reach_past_the_sensing_range_for_short_sighted_robots():
+    """§3, §4: with a sensing range shorter than the collision partners' reach, pairs outside the
+    range are still listed and pushed as the all-pairs pass pushes them."""
+    params = hs.RobotParams(sense_range=0.05, empty_distance=0.06)
+    pos = np.column_stack([np.arange(30) * 0.1, np.zeros(30)]) + generator(9).uniform(-0.01, 0.01, (30, 2))
+    (x, y), (gx, gy), listed = collide_both(pos, params)
+    assert listed and np.array_equal(x, gx) and np.array_equal(y, gy)
 
 
 def batch(task, networks, genomes, pos0, head0, neighbours, **kwargs):

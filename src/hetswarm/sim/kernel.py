@@ -37,7 +37,7 @@ from hetswarm.model.sensors import N_INPUTS
 RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
 
 NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`grid_from`)
-GRID_FROM = 128  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
+GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
 
 World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from", defaults=(GRID_FROM,))
 State = namedtuple("State", "x y h network acc g_acc g_steps")
@@ -84,7 +84,7 @@ def _wrap(a):
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _light(grid, cell, ceil, x, y):
     if ceil:  # the released code's lookup: ceil, and an index outside the grid is 0 (fidelity)
         c = np.ceil(x / cell)  # a float: far outside it stays comparable, never an overflowing int
@@ -115,84 +115,55 @@ def _quadrant(fx, fy):
     return np.int64(below) * (3 - 3 * np.int64(above)) + (1 - np.int64(below)) * (2 - np.int64(above))
 
 
-_ALL = True  # each compiled copy of `_sense_rows` reads its own (see below)
-
-
-def _sense_rows(rows, n_rows, cand, n_cand, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h):
-    """§4 inputs, §1 light and §6 φ of some robots, each from the same candidate neighbours.
-
-    Compiled twice (below): `_sense_all` reads every robot as a row and as a candidate (all
-    pairs; `rows`, `cand` unused), `_sense_cells` the robots `rows[:n_rows]` of a grid cell,
-    each against the merged block `cand[:n_cand]`. Either way the candidates come in increasing
-    index order: φ's sums add the neighbours in the same order on both paths, and a strict
-    comparison keeps the lower index on distance ties (§4). Nearest is found on squared
-    distance, which orders like the distance; sqrt is taken only where it decides the range or
-    is read. cos_h, sin_h hold cos h, sin h.
-    """
-    rng = p[RANGE]
-    surely_in = rng * rng * (1.0 - 1e-9)
-    surely_out = rng * rng * (1.0 + 1e-9)
-    best_q = np.empty(4)
-    best_j = np.empty(4, dtype=np.int64)
-    for r in range(n_rows):
-        i = r if _ALL else rows[r]
-        xi = x[i]
-        yi = y[i]
-        ci = cos_h[i]
-        si = sin_h[i]
-        for q in range(4):
-            best_q[q] = math.inf
-            best_j[q] = -1
-        sum_c = ci
-        sum_s = si
-        seen = 0
-        farthest = math.inf  # the largest of the four nearest so far: no one at or past it is nearer
-        for t in range(n_cand):
-            j = t if _ALL else cand[t]
-            dx = x[j] - xi
-            dy = y[j] - yi
-            q2 = dx * dx + dy * dy
-            if q2 >= surely_out or j == i:
-                continue
-            if q2 >= surely_in and not math.sqrt(q2) < rng:  # §4: the range is strict
-                continue
-            seen += 1
-            sum_c += cos_h[j]
-            sum_s += sin_h[j]
-            if q2 >= farthest:
-                continue
-            if q2 == 0.0:  # coincident centres: atan2(0, 0) = 0, so β = wrap(−h), as in the reference
-                q = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
-            else:
-                q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
-            if q2 < best_q[q]:
-                best_q[q] = q2
-                best_j[q] = j
-                farthest = max(max(best_q[0], best_q[1]), max(best_q[2], best_q[3]))
-        for q in range(4):
-            j = best_j[q]
-            if j < 0:  # §4: an empty quadrant reads 2.01 and 0
-                inputs[i, q] = p[EMPTY] - 1.0
-                inputs[i, 4 + q] = 0.0
-            else:
-                inputs[i, q] = math.sqrt(best_q[q]) - 1.0
-                inputs[i, 4 + q] = _wrap(h[j] - h[i]) / math.pi
-        phi[i] = math.sqrt(sum_c * sum_c + sum_s * sum_s) / (seen + 1) if seen > 0 else 0.0
-        light[i] = _light(grid, cell, ceil, x[i], y[i])
-        inputs[i, 8] = light[i] / 127.5 - 1.0
-
-
-_sense_all = njit(cache=True)(specialise(_sense_rows, "_sense_all", _ALL=True))
-_sense_cells = njit(cache=True)(specialise(_sense_rows, "_sense_cells", _ALL=False))
-
-
-# ---- the uniform grid: neighbours in linear time -----------------------------------------------------
-# Robots are binned by cell (a hash table of 2^k ≥ 2N buckets, so a swarm spread over kilometres
-# costs no more than a compact one) with a counting sort: each bucket lists its robots in increasing
-# index order. A cell's robots are those of its bucket whose own cell matches, so two cells sharing a
-# bucket never mix. With cells at least the search radius wide, whatever lies within the radius of a
-# robot lies in its cell or one of the 8 around it.
+# ---- neighbours: all pairs, or a uniform grid; and the pairs close enough to collide ---------------
+# The grid bins robots by cell (a hash table of 2^k ≥ 2N buckets, so a swarm spread over kilometres
+# costs no more than a compact one) with a counting sort that lists each bucket's robots in
+# increasing index order. A cell's robots are those of its bucket whose own cell matches, so two
+# cells sharing a bucket never mix. Cells are at least the search radius wide: whatever lies within
+# it lies in the robot's cell or one of the 8 around it.
+#
+# Sensing also lists, per robot i, its partners j > i closer than contact + slack (a Verlet list).
+# Until the robots have moved slack / 2 in all since (arcs and pushes, summed per robot), every pair
+# that overlaps is on those lists, so the collision passes of the next control period visit only
+# them, in the all-pairs order, and push exactly as the all-pairs pass would.
 CELL_LIMIT = 2.0**40  # |cell index| beyond this is clamped: cells only move closer, so no neighbour is lost
+PARTNERS = 16  # collision partners listed per robot; a robot with more sends the period to all pairs
+
+Grid = namedtuple("Grid", "cx cy key start fill order done rows cand bx by buf bits moved x0 y0 near")
+Near = namedtuple("Near", "q2 near partners reach")  # what sensing needs per robot, on either path
+
+
+@njit(cache=True)
+def new_grid(n):
+    """The scratch of the neighbour search for a swarm of n robots (a hash table of 2^k ≥ 2n buckets)."""
+    n_buckets = 2
+    while n_buckets < 2 * n:
+        n_buckets *= 2
+    near = Near(
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.zeros((n, 2 + PARTNERS), dtype=np.int64),  # per robot: the count, the partners, a spill slot
+        np.zeros(1),
+    )
+    return Grid(
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n_buckets + 1, dtype=np.int64),
+        np.empty(n_buckets, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.bool_),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty(n // 64 + 1, dtype=np.uint64),
+        np.zeros(n),
+        np.empty(n),
+        np.empty(n),
+        near,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -206,14 +177,26 @@ def _bucket(a, b, mask):
     return ((a * 73856093) ^ (b * 19349663)) & mask
 
 
+@njit(cache=True, inline="always")
+def _bit_index(bit):
+    """The position of the one set bit of a uint64 (a binary search, 6 steps)."""
+    at = 0
+    for shift in (32, 16, 8, 4, 2, 1):
+        if bit >> np.uint64(shift) != 0:
+            bit >>= np.uint64(shift)
+            at += shift
+    return at
+
+
 @njit(cache=True)
 def _bin(x, y, size, g):
     """Bin every robot by its cell of side `size`: g.cx, g.cy, g.key per robot, g.start per bucket."""
     n = x.shape[0]
     n_buckets = g.fill.shape[0]
     mask = n_buckets - 1
+    start = g.start
     for b in range(n_buckets + 1):
-        g.start[b] = 0
+        start[b] = 0
     for i in range(n):
         a = _cell_of(x[i], size)
         b = _cell_of(y[i], size)
@@ -221,116 +204,198 @@ def _bin(x, y, size, g):
         g.cy[i] = b
         k = _bucket(a, b, mask)
         g.key[i] = k
-        g.start[k + 1] += 1
+        start[k + 1] += 1
     for b in range(n_buckets):
-        g.start[b + 1] += g.start[b]
-        g.fill[b] = g.start[b]
+        start[b + 1] += start[b]
+        g.fill[b] = start[b]
     for i in range(n):  # in increasing i: every bucket lists its robots in increasing index order
         k = g.key[i]
         g.order[g.fill[k]] = i
         g.fill[k] += 1
 
 
-@njit(cache=True, inline="always")
-def _gather(g, a, b, above, out, m):
-    """Append the robots of cell (a, b) with index > `above` to out[m:], in increasing index order."""
-    k = _bucket(a, b, g.fill.shape[0] - 1)
-    for t in range(g.start[k], g.start[k + 1]):
-        j = g.order[t]
-        if g.cx[j] == a and g.cy[j] == b and j > above:
-            out[m] = j
-            m += 1
-    return m
+@njit(cache=True)
+def _slack(p):
+    """How far beyond contact the collision lists reach: the contact distance, or four control
+    periods at full speed for fast robots, so that the lists nearly always hold a whole period."""
+    return max(2.0 * p[RADIUS], 4.0 * p[WHEEL_MAX] * p[CONTROL_DT])
 
 
 @njit(cache=True)
-def _block(g, a, b):
-    """Every robot of cell (a, b) and the 8 around it into g.cand, in increasing index order; their count.
+def _reach(p):
+    return 2.0 * p[RADIUS] + _slack(p)
 
-    Each cell's list is already sorted: the 9 runs are merged, taking the smallest head each time.
+
+_ALL = True  # each compiled copy of `_sense_rows` reads its own (see below)
+
+
+def _sense_rows(rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, nb):
+    """§4 inputs, §1 light and §6 φ of some robots, each from the same candidate neighbours.
+
+    Compiled twice (below): `_sense_pairs` takes every robot as a row and as a candidate (all
+    pairs: `rows`, `cand` unused, bx, by are x, y), `_sense_cells` the robots `rows[:n_rows]`
+    of a grid cell, each against the merged block `cand[:n_cand]` whose positions are bx, by.
+    Either way the candidates come in increasing index order: φ's sums add the neighbours in
+    the same order on both paths, and a strict comparison keeps the lower index on distance
+    ties (§4). Nearest is found on squared distance, which orders like the distance; sqrt is
+    taken only where it decides the range or is read. cos_h, sin_h hold cos h, sin h. The grid's copy also lists
+    each robot's collision partners closer than nb.reach (nb.partners[i, 0] their count, then
+    the partners); it returns whether every robot's fitted its row.
     """
-    m = 0
-    r = 0
-    for da in range(-1, 2):
-        for db in range(-1, 2):
-            g.run_from[r] = m
-            m = _gather(g, a + da, b + db, -1, g.buf, m)
-            g.run_to[r] = m
-            r += 1
-    for t in range(m):
-        pick = -1
-        low = np.int64(-1)
-        for r in range(9):
-            head = g.run_from[r]
-            if head < g.run_to[r] and (pick < 0 or g.buf[head] < low):
-                low = g.buf[head]
-                pick = r
-        g.cand[t] = low
-        g.run_from[pick] += 1
-    return m
+    rng = p[RANGE]
+    surely_in = rng * rng * (1.0 - 1e-9)
+    surely_out = rng * rng * (1.0 + 1e-9)
+    best_q = np.empty(4)
+    best_j = np.empty(4, dtype=np.int64)
+    partners = nb.partners
+    room = partners.shape[1] - 2  # the last column takes the writes past a full row
+    reach2 = nb.reach[0] * nb.reach[0]
+    wide = reach2 >= surely_in  # the collision partners reach past the sensing range (not the paper's robots)
+    listed = True
+    for r in range(n_rows):
+        i = r if _ALL else rows[r]
+        xi = x[i]
+        yi = y[i]
+        ci = cos_h[i]
+        si = sin_h[i]
+        for q in range(4):
+            best_q[q] = math.inf
+            best_j[q] = -1
+        sum_c = ci
+        sum_s = si
+        seen = 0
+        close = 0
+        farthest = math.inf  # the largest of the four nearest so far: no one at or past it is nearer
+        for t in range(n_cand):
+            j = t if _ALL else cand[t]
+            dx = bx[t] - xi
+            dy = by[t] - yi
+            q2 = dx * dx + dy * dy
+            if not _ALL and wide and q2 < reach2 and j > i:  # partners beyond the sensing range
+                partners[i, 1 + min(close, room)] = j
+                close += 1
+            if q2 >= surely_out or j == i:
+                continue
+            if q2 >= surely_in and not math.sqrt(q2) < rng:  # §4: the range is strict
+                continue
+            if not _ALL and not wide and q2 < reach2 and j > i:  # a collision partner for the next period
+                partners[i, 1 + min(close, room)] = j
+                close += 1
+            seen += 1
+            sum_c += cos_h[j]
+            sum_s += sin_h[j]
+            if q2 >= farthest:
+                continue
+            if q2 == 0.0:  # coincident centres: atan2(0, 0) = 0, so β = wrap(−h), as in the reference
+                q = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
+            else:
+                q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
+            if q2 < best_q[q]:
+                best_q[q] = q2
+                best_j[q] = j
+                farthest = max(max(best_q[0], best_q[1]), max(best_q[2], best_q[3]))
+        if not _ALL:
+            partners[i, 0] = min(close, room)
+            listed = listed and close <= room
+        for q in range(4):
+            j = best_j[q]
+            if j < 0:  # §4: an empty quadrant reads 2.01 and 0
+                inputs[i, q] = p[EMPTY] - 1.0
+                inputs[i, 4 + q] = 0.0
+            else:
+                inputs[i, q] = math.sqrt(best_q[q]) - 1.0
+                inputs[i, 4 + q] = _wrap(h[j] - h[i]) / math.pi
+        phi[i] = math.sqrt(sum_c * sum_c + sum_s * sum_s) / (seen + 1) if seen > 0 else 0.0
+        light[i] = _light(grid, cell, ceil, xi, yi)
+        inputs[i, 8] = light[i] / 127.5 - 1.0
+    return listed
+
+
+_sense_pairs = njit(cache=True)(specialise(_sense_rows, "_sense_pairs", _ALL=True))
+_sense_cells = njit(cache=True)(specialise(_sense_rows, "_sense_cells", _ALL=False))
 
 
 @njit(cache=True)
 def _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g):
-    """`_sense` through the grid: identical numbers, work linear in N at a fixed density.
-
-    The robots of one cell share their 3 × 3 block of candidates, merged once for all of them.
-    """
+    """`_sense_pairs` through the grid: the robots of each cell get the robots of its 3 × 3 block
+    as candidates, merged into one list in increasing index order (once per cell), so the
+    numbers are the all-pairs ones; the work is linear in N at a fixed density."""
     n = x.shape[0]
-    _bin(x, y, p[RANGE] * (1.0 + 1e-6), g)  # cells a little wider than the range
+    cx, cy, order, start, rows, cand, buf = g.cx, g.cy, g.order, g.start, g.rows, g.cand, g.buf
+    bits, done, bx, by = g.bits, g.done, g.bx, g.by
+    mask = g.fill.shape[0] - 1
+    _bin(x, y, max(p[RANGE], g.near.reach[0]) * (1.0 + 1e-6), g)  # cells a little wider than either radius
     for i in range(n):
-        g.done[i] = False
-    for i in range(n):
-        if g.done[i]:
+        done[i] = False
+    listed = True
+    for i0 in range(n):
+        if done[i0]:
             continue
-        a = g.cx[i]
-        b = g.cy[i]
-        m = _block(g, a, b)
-        n_rows = _gather(g, a, b, -1, g.rows, 0)
-        for r in range(n_rows):
-            g.done[g.rows[r]] = True
-        _sense_cells(g.rows, n_rows, g.cand, m, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h)
+        a = cx[i0]
+        b = cy[i0]
+        # the robots of the 9 cells, in increasing index order: marked in a bitmap of the index
+        # range they span, then read off word by word (cheaper than merging 9 sorted runs)
+        low = n
+        high = -1
+        m = 0
+        for da in range(-1, 2):
+            for db in range(-1, 2):
+                k = _bucket(a + da, b + db, mask)
+                for t in range(start[k], start[k + 1]):
+                    j = order[t]
+                    if cx[j] == a + da and cy[j] == b + db:
+                        buf[m] = j
+                        m += 1
+                        low = min(low, j)
+                        high = max(high, j)
+        first = low >> 6
+        words = (high >> 6) - first + 1 if m > 0 else 0
+        for w in range(words):
+            bits[w] = 0
+        for t in range(m):
+            j = buf[t] - (first << 6)
+            bits[j >> 6] |= np.uint64(1) << np.uint64(j & 63)
+        m = 0
+        for w in range(words):
+            word = bits[w]
+            while word != 0:
+                lowest = word & (~word + np.uint64(1))  # the lowest set bit
+                cand[m] = ((first + w) << 6) + _bit_index(lowest)
+                m += 1
+                word ^= lowest
+        n_rows = 0
+        k = g.key[i0]
+        for t in range(start[k], start[k + 1]):
+            j = order[t]
+            if cx[j] == a and cy[j] == b:
+                rows[n_rows] = j
+                n_rows += 1
+                done[j] = True
+        for t in range(m):  # the block's positions side by side, for the distance loop
+            bx[t] = x[cand[t]]
+            by[t] = y[cand[t]]
+        fits = _sense_cells(
+            rows, n_rows, cand, m, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.near
+        )
+        listed = listed and fits
+    return listed
 
 
-@njit(cache=True)
-def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g, grid_from):
+@njit(cache=True, inline="always")
+def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g, gridded):
     """§4 inputs, §1 light and §6 φ of every robot for the current state; cos_h, sin_h hold cos h, sin h.
 
-    All pairs below `grid_from` robots, the grid from there on: the same numbers either way.
+    All pairs, or through the grid (`gridded`): the same numbers either way. Through the grid it
+    also lists the collision partners and returns whether the lists hold (see `_collide_listed`).
     """
+    if gridded:
+        for i in range(x.shape[0]):
+            g.moved[i] = 0.0
+        g.near.reach[0] = _reach(p)
+        return _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g)
     n = x.shape[0]
-    if n >= grid_from:
-        _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g)
-    else:
-        _sense_all(g.rows, n, g.cand, n, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h)
-
-
-Grid = namedtuple("Grid", "cx cy key start fill order done rows cand buf run_from run_to moved x0 y0")
-
-
-@njit(cache=True)
-def new_grid(n):
-    """Scratch of the grid for a swarm of n robots (a hash table of 2^k ≥ 2n buckets)."""
-    n_buckets = 2
-    while n_buckets < 2 * n:
-        n_buckets *= 2
-    return Grid(
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n_buckets + 1, dtype=np.int64),
-        np.empty(n_buckets, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.bool_),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(9, dtype=np.int64),
-        np.empty(9, dtype=np.int64),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-    )
+    _sense_pairs(g.rows, n, g.cand, n, x, y, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.near)
+    return False
 
 
 @njit(cache=True)
@@ -348,12 +413,13 @@ def _wheels(out, p, u, omega):
 
 
 @njit(cache=True)
-def _arcs(x, y, h, u, omega, dt, cos_h, sin_h):
+def _arcs(x, y, h, u, omega, dt, cos_h, sin_h, moved):
     """§3: one exact unicycle arc per robot; cos_h, sin_h hold cos h, sin h before and after.
 
     The arc needs sin and cos of the new heading; they are kept for the next arc and the next
     sensing wherever wrapping leaves the heading as it is (nearly always), so each heading's
-    sine and cosine are computed once.
+    sine and cosine are computed once. `moved` gains each robot's path length |u|·dt, a bound on
+    how far it went (the collision lists' test).
     """
     for i in range(x.shape[0]):
         nh = h[i] + omega[i] * dt
@@ -367,6 +433,7 @@ def _arcs(x, y, h, u, omega, dt, cos_h, sin_h):
         else:
             x[i] = x[i] + u[i] * c * dt
             y[i] = y[i] + u[i] * s * dt
+        moved[i] += abs(u[i]) * dt
         wrapped = _wrap(nh)
         h[i] = wrapped
         if wrapped == nh:
@@ -411,40 +478,26 @@ def _collide(x, y, contact):
 
 
 @njit(cache=True)
-def _collide_grid(x, y, contact, g):
-    """`_collide` through a grid of cells 2 · contact wide: the same pushes in the same order.
+def _collide_listed(x, y, contact, partners, moved, x0, y0, limit):
+    """`_collide` over the partners the last sensing listed: the same pushes in the same order.
 
-    Row i visits its partners j > i of the 3 × 3 block in increasing index order, at their
-    current positions, as the all-pairs pass does; a pair outside the block started more than
-    2 · contact apart, so it cannot overlap unless pushes moved its two robots by a contact
-    distance in all. Pushes are summed per robot: should any robot's reach a quarter of that,
-    the pass is undone and run over all pairs, so the result is always the all-pairs one.
+    Row i visits its listed partners j > i in increasing index order, at their current
+    positions, as the all-pairs pass does. A pair off the lists started at least contact + slack
+    apart, so it cannot overlap while no robot has moved `limit` = slack / 4 in all (arcs and
+    pushes, in `moved`); should one reach that by the end of the pass, the pass is undone and
+    run over all pairs, so the result is always the all-pairs one. Returns whether the lists
+    still hold.
     """
     n = x.shape[0]
     contact2 = contact * contact * (1.0 + 1e-9)
-    slack = contact
-    for i in range(n):
-        g.x0[i] = x[i]
-        g.y0[i] = y[i]
-        g.moved[i] = 0.0
-    _bin(x, y, contact + slack, g)
     most = 0.0
+    for i in range(n):
+        x0[i] = x[i]
+        y0[i] = y[i]
+        most = max(most, moved[i])
     for i in range(n - 1):
-        a = g.cx[i]
-        b = g.cy[i]
-        m = 0
-        for da in range(-1, 2):
-            for db in range(-1, 2):
-                m = _gather(g, a + da, b + db, i, g.buf, m)
-        for t in range(1, m):  # insertion sort: a handful of partners
-            j = g.buf[t]
-            u = t - 1
-            while u >= 0 and g.buf[u] > j:
-                g.buf[u + 1] = g.buf[u]
-                u -= 1
-            g.buf[u + 1] = j
-        for t in range(m):
-            j = g.buf[t]
+        for t in range(partners[i, 0]):
+            j = partners[i, 1 + t]
             dx = x[j] - x[i]
             if abs(dx) >= contact:
                 continue
@@ -454,24 +507,16 @@ def _collide_grid(x, y, contact, g):
                 y[i] -= push * ny
                 x[j] += push * nx
                 y[j] += push * ny
-                g.moved[i] += push
-                g.moved[j] += push
-                most = max(most, g.moved[i], g.moved[j])
-    if most >= 0.25 * slack:  # the block may have missed a pair: redo the pass over all pairs
-        for i in range(n):
-            x[i] = g.x0[i]
-            y[i] = g.y0[i]
-        _collide(x, y, contact)
-
-
-@njit(cache=True)
-def _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, g, grid_from):
-    """§3: the arcs, then one collision pass (all pairs below `grid_from` robots, else the grid)."""
-    _arcs(x, y, h, u, omega, dt, cos_h, sin_h)
-    if x.shape[0] >= grid_from:
-        _collide_grid(x, y, contact, g)
-    else:
-        _collide(x, y, contact)
+                moved[i] += push
+                moved[j] += push
+                most = max(most, moved[i], moved[j])
+    if most < limit:
+        return True
+    for i in range(n):  # a pair off the lists may have closed in: the pass over all pairs instead
+        x[i] = x0[i]
+        y[i] = y0[i]
+    _collide(x, y, contact)
+    return False
 
 
 @njit(cache=True)
@@ -517,7 +562,9 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     u = np.empty(n)
     omega = np.empty(n)
     cells = new_grid(n)
-    grid_from = world.grid_from
+    gridded = n >= world.grid_from
+    partners, moved, x0, y0 = cells.near.partners, cells.moved, cells.x0, cells.y0
+    limit = 0.25 * _slack(p)
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
     g_count = np.zeros(k, dtype=np.int64)
@@ -526,7 +573,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     contact = 2.0 * p[RADIUS]
     light_acc = st.acc[e, 0]
     phi_acc = st.acc[e, 1]
-    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, grid_from)
+    listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
     frame = 0
     if tr.every > 0:
         if t0 == 0:
@@ -543,9 +590,13 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
                 network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
         _ACT(ctrl, e, inputs, network, outputs, work)
         _wheels(outputs, p, u, omega)
-        for _ in range(substeps):
-            _move(x, y, h, u, omega, dt, contact, cos_h, sin_h, cells, grid_from)
-        _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, grid_from)
+        for _ in range(substeps):  # §3: the arcs, then one collision pass
+            _arcs(x, y, h, u, omega, dt, cos_h, sin_h, moved)
+            if listed:  # through the partners the grid listed, while the lists hold
+                listed = _collide_listed(x, y, contact, partners, moved, x0, y0, limit)
+            else:
+                _collide(x, y, contact)
+        listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         # §6 metrics of the state after the move, swarm and per group
         s_light = 0.0
         s_phi = 0.0
@@ -678,7 +729,7 @@ def _sense_once(x, y, h, grid, cell, ceil, p, grid_from):
     for i in range(n):
         cos_h[i] = math.cos(h[i])
         sin_h[i] = math.sin(h[i])
-    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, new_grid(n), grid_from)
+    _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, new_grid(n), n >= grid_from)
     return inputs, light, phi
 
 
