@@ -19,7 +19,17 @@ from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
-from hetswarm.sim.kernel import Means, Switching, Trace, World, grid_from, kernel_for, robot_vector, spawned_state
+from hetswarm.sim.kernel import (
+    GRID_FROM,
+    Means,
+    Switching,
+    Trace,
+    World,
+    grid_from,
+    kernel_for,
+    robot_vector,
+    spawned_state,
+)
 
 ENGINES = ("kernel", "reference")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
@@ -27,8 +37,9 @@ CHUNK_WORK = 2_000_000
 
 
 def chunk_steps(n_episodes: int, n_robots: int, n_steps: int) -> int:
-    """Control periods per kernel call: about CHUNK_WORK robot-periods, weighted by the O(N²) sensing."""
-    per_step = n_episodes * n_robots * max(1.0, n_robots / 20.0)
+    """Control periods per kernel call: about CHUNK_WORK robot-periods, weighted by what a robot
+    costs: growing with N over all pairs, flat (≈ 4 × 20 robots', benchmarks/NOTES.md) on the grid."""
+    per_step = n_episodes * n_robots * (max(1.0, n_robots / 20.0) if n_robots < GRID_FROM else 4.0)
     return int(min(n_steps, max(1, CHUNK_WORK // per_step)))
 
 
