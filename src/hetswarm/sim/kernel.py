@@ -122,15 +122,15 @@ def _quadrant(fx, fy):
 # cells sharing a bucket never mix. Cells are at least the search radius wide: whatever lies within
 # it lies in the robot's cell or one of the 8 around it.
 #
-# Sensing also lists, per robot i, its partners j > i closer than contact + slack (a Verlet list).
-# Until the robots have moved slack / 2 in all since (arcs and pushes, summed per robot), every pair
-# that overlaps is on those lists, so the collision passes of the next control period visit only
-# them, in the all-pairs order, and push exactly as the all-pairs pass would.
+# Through the grid, sensing also lists per robot i its partners j > i closer than contact + slack (a
+# Verlet list). While no robot has moved slack / 4 since (arcs and pushes, summed per robot), every
+# pair that overlaps is on those lists, so the collision passes of the next control period visit
+# only them, in the all-pairs order, and push exactly as the all-pairs pass would.
 CELL_LIMIT = 2.0**40  # |cell index| beyond this is clamped: cells only move closer, so no neighbour is lost
 PARTNERS = 16  # collision partners listed per robot; a robot with more sends the period to all pairs
 
 Grid = namedtuple("Grid", "cx cy key start fill order done rows cand bx by buf bits moved x0 y0 near")
-Near = namedtuple("Near", "q2 near partners reach")  # what sensing needs per robot, on either path
+Near = namedtuple("Near", "partners reach")  # the collision lists, and how far they reach
 
 
 @njit(cache=True)
@@ -139,12 +139,7 @@ def new_grid(n):
     n_buckets = 2
     while n_buckets < 2 * n:
         n_buckets *= 2
-    near = Near(
-        np.empty(n),
-        np.empty(n, dtype=np.int64),
-        np.zeros((n, 2 + PARTNERS), dtype=np.int64),  # per robot: the count, the partners, a spill slot
-        np.zeros(1),
-    )
+    near = Near(np.zeros((n, 2 + PARTNERS), dtype=np.int64), np.zeros(1))  # per robot: count, partners, spill
     return Grid(
         np.empty(n, dtype=np.int64),
         np.empty(n, dtype=np.int64),
@@ -238,9 +233,9 @@ def _sense_rows(rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p
     Either way the candidates come in increasing index order: φ's sums add the neighbours in
     the same order on both paths, and a strict comparison keeps the lower index on distance
     ties (§4). Nearest is found on squared distance, which orders like the distance; sqrt is
-    taken only where it decides the range or is read. cos_h, sin_h hold cos h, sin h. The grid's copy also lists
-    each robot's collision partners closer than nb.reach (nb.partners[i, 0] their count, then
-    the partners); it returns whether every robot's fitted its row.
+    taken only where it decides the range or is read. cos_h, sin_h hold cos h, sin h. The grid's
+    copy also lists each robot's collision partners closer than nb.reach (nb.partners[i, 0]
+    their count, then the partners); it returns whether every robot's fitted its row.
     """
     rng = p[RANGE]
     surely_in = rng * rng * (1.0 - 1e-9)
