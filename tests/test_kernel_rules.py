@@ -159,7 +159,7 @@ def test_kernel_turn_rate_of_exactly_1e_9_is_an_arc_and_below_it_a_line():
 def _collide(pos, contact):
     """One collision pass over all pairs (tests/test_neighbour_grid.py holds the grid's to it)."""
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
-    _collide_pairs(x, y, contact)
+    _collide_pairs(x, y, contact, np.zeros((len(pos), 2), dtype=np.int64), np.zeros(len(pos)))
     return np.column_stack([x, y])
 
 

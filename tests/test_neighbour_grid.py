@@ -96,7 +96,8 @@ def collide_both(pos, params=PARAMS):
     n = len(pos)
     contact = params.contact_distance
     x, y = pos[:, 0].copy(), pos[:, 1].copy()
-    _collide(x, y, contact)
+    unused = np.zeros((n, 2), dtype=np.int64), np.zeros(n)  # all pairs: no lists
+    _collide(x, y, contact, *unused)
     gx, gy, head = pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(n)
     g = new_grid(n)
     p = robot_vector(params)
@@ -107,7 +108,7 @@ def collide_both(pos, params=PARAMS):
         slack = max(contact, 4.0 * params.wheel_max * params.control_dt)
         listed = _collide_listed(gx, gy, contact, g.near.partners, g.moved, g.x0, g.y0, 0.25 * slack)
     else:
-        _collide(gx, gy, contact)
+        _collide(gx, gy, contact, *unused)
     return (x, y), (gx, gy), listed
 
 

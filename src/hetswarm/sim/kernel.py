@@ -454,13 +454,22 @@ def _overlap(dx, dy, contact, contact2):
     return 0.5 * (contact - d), 1.0, 0.0  # §3: coincident centres separate along +x
 
 
-@njit(cache=True)
-def _collide(x, y, contact):
-    """§3: one collision pass over all pairs i < j in index order, each overlap split half-half."""
+_LISTED = True  # each compiled copy of `_pass` reads its own (see below)
+
+
+def _pass(x, y, contact, partners, moved):
+    """§3: one collision pass over pairs i < j in index order, each overlap split half-half.
+
+    Compiled twice: `_collide` visits all pairs (`partners`, `moved` unused), `_collide_lists`
+    only the partners the last sensing listed (row i: partners[i, 1:1 + partners[i, 0]], in
+    increasing index order), adding every push to `moved`; it returns the largest `moved`.
+    """
     n = x.shape[0]
     contact2 = contact * contact * (1.0 + 1e-9)
+    most = 0.0
     for i in range(n - 1):
-        for j in range(i + 1, n):
+        for t in range(partners[i, 0] if _LISTED else n - 1 - i):
+            j = partners[i, 1 + t] if _LISTED else i + 1 + t
             dx = x[j] - x[i]
             if abs(dx) >= contact:
                 continue
@@ -470,6 +479,15 @@ def _collide(x, y, contact):
                 y[i] -= push * ny
                 x[j] += push * nx
                 y[j] += push * ny
+                if _LISTED:
+                    moved[i] += push
+                    moved[j] += push
+                    most = max(most, moved[i], moved[j])
+    return most
+
+
+_collide = njit(cache=True)(specialise(_pass, "_collide", _LISTED=False))
+_collide_lists = njit(cache=True)(specialise(_pass, "_collide_lists", _LISTED=True))
 
 
 @njit(cache=True)
@@ -484,33 +502,17 @@ def _collide_listed(x, y, contact, partners, moved, x0, y0, limit):
     still hold.
     """
     n = x.shape[0]
-    contact2 = contact * contact * (1.0 + 1e-9)
     most = 0.0
     for i in range(n):
         x0[i] = x[i]
         y0[i] = y[i]
         most = max(most, moved[i])
-    for i in range(n - 1):
-        for t in range(partners[i, 0]):
-            j = partners[i, 1 + t]
-            dx = x[j] - x[i]
-            if abs(dx) >= contact:
-                continue
-            push, nx, ny = _overlap(dx, y[j] - y[i], contact, contact2)
-            if push > 0.0:
-                x[i] -= push * nx
-                y[i] -= push * ny
-                x[j] += push * nx
-                y[j] += push * ny
-                moved[i] += push
-                moved[j] += push
-                most = max(most, moved[i], moved[j])
-    if most < limit:
+    if max(most, _collide_lists(x, y, contact, partners, moved)) < limit:
         return True
     for i in range(n):  # a pair off the lists may have closed in: the pass over all pairs instead
         x[i] = x0[i]
         y[i] = y0[i]
-    _collide(x, y, contact)
+    _collide(x, y, contact, partners, moved)
     return False
 
 
@@ -590,7 +592,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
             if listed:  # through the partners the grid listed, while the lists hold
                 listed = _collide_listed(x, y, contact, partners, moved, x0, y0, limit)
             else:
-                _collide(x, y, contact)
+                _collide(x, y, contact, partners, moved)
         listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         # §6 metrics of the state after the move, swarm and per group
         s_light = 0.0
