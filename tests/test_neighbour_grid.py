@@ -16,7 +16,7 @@ from hetswarm.errors import UserError
 from hetswarm.model.regulator import regulator_preset
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import run_batch, simulate_states
-from hetswarm.sim.kernel import _collide, _collide_listed, _sense, new_grid, robot_vector, sense
+from hetswarm.sim.kernel import _collide, _collide_listed, _sense, _slack, new_grid, robot_vector, sense
 
 CIRCLE = hs.arena("circle")
 PARAMS = hs.RobotParams()
@@ -105,8 +105,7 @@ def collide_both(pos, params=PARAMS):
     out = np.empty((n, 9)), np.empty(n), np.empty(n)
     listed = _sense(gx, gy, head, grid, float(CIRCLE.cell), False, p, *out, np.ones(n), np.zeros(n), g, True)
     if listed:
-        slack = max(contact, 4.0 * params.wheel_max * params.control_dt)
-        listed = _collide_listed(gx, gy, contact, g.near.partners, g.moved, g.x0, g.y0, 0.25 * slack)
+        listed = _collide_listed(gx, gy, contact, g.partners, g.moved, g.x0, g.y0, 0.25 * _slack(p))
     else:
         _collide(gx, gy, contact, *unused)
     return (x, y), (gx, gy), listed
@@ -154,7 +153,7 @@ def test_a_robot_with_more_partners_than_its_list_holds_sends_the_period_to_all_
             pos[:, 0].copy(), pos[:, 1].copy(), np.zeros(n), grid, 1.0, False, p, *out, np.ones(n), np.zeros(n), g, True
         )
         assert listed == held
-        assert g.near.partners[0, 0] == min(n - 1, PARTNERS)
+        assert g.partners[0, 0] == min(n - 1, PARTNERS)
 
 
 def test_collision_lists_reach_past_the_sensing_range_for_short_sighted_robots():

@@ -129,8 +129,7 @@ def _quadrant(fx, fy):
 CELL_LIMIT = 2.0**40  # |cell index| beyond this is clamped: cells only move closer, so no neighbour is lost
 PARTNERS = 16  # collision partners listed per robot; a robot with more sends the period to all pairs
 
-Grid = namedtuple("Grid", "cx cy key start fill order done rows cand bx by buf bits moved x0 y0 near")
-Near = namedtuple("Near", "partners reach")  # the collision lists, and how far they reach
+Grid = namedtuple("Grid", "cx cy key start fill order done rows cand bx by buf bits partners moved x0 y0")
 
 
 @njit(cache=True)
@@ -139,7 +138,6 @@ def new_grid(n):
     n_buckets = 2
     while n_buckets < 2 * n:
         n_buckets *= 2
-    near = Near(np.zeros((n, 2 + PARTNERS), dtype=np.int64), np.zeros(1))  # per robot: count, partners, spill
     return Grid(
         np.empty(n, dtype=np.int64),
         np.empty(n, dtype=np.int64),
@@ -154,10 +152,10 @@ def new_grid(n):
         np.empty(n),
         np.empty(n, dtype=np.int64),
         np.empty(n // 64 + 1, dtype=np.uint64),
+        np.zeros((n, 2 + PARTNERS), dtype=np.int64),  # per robot: the count, the partners, a spill slot
         np.zeros(n),
         np.empty(n),
         np.empty(n),
-        near,
     )
 
 
@@ -224,7 +222,9 @@ def _reach(p):
 _ALL = True  # each compiled copy of `_sense_rows` reads its own (see below)
 
 
-def _sense_rows(rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, nb):
+def _sense_rows(
+    rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, partners
+):
     """§4 inputs, §1 light and §6 φ of some robots, each from the same candidate neighbours.
 
     Compiled twice (below): `_sense_pairs` takes every robot as a row and as a candidate (all
@@ -234,7 +234,7 @@ def _sense_rows(rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p
     the same order on both paths, and a strict comparison keeps the lower index on distance
     ties (§4). Nearest is found on squared distance, which orders like the distance; sqrt is
     taken only where it decides the range or is read. cos_h, sin_h hold cos h, sin h. The grid's
-    copy also lists each robot's collision partners closer than nb.reach (nb.partners[i, 0]
+    copy also lists each robot's collision partners closer than `_reach` (partners[i, 0]
     their count, then the partners); it returns whether every robot's fitted its row.
     """
     rng = p[RANGE]
@@ -242,9 +242,8 @@ def _sense_rows(rows, n_rows, cand, n_cand, bx, by, x, y, h, grid, cell, ceil, p
     surely_out = rng * rng * (1.0 + 1e-9)
     best_q = np.empty(4)
     best_j = np.empty(4, dtype=np.int64)
-    partners = nb.partners
     room = partners.shape[1] - 2  # the last column takes the writes past a full row
-    reach2 = nb.reach[0] * nb.reach[0]
+    reach2 = _reach(p) ** 2
     wide = reach2 >= surely_in  # the collision partners reach past the sensing range (not the paper's robots)
     listed = True
     for r in range(n_rows):
@@ -319,7 +318,7 @@ def _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, 
     cx, cy, order, start, rows, cand, buf = g.cx, g.cy, g.order, g.start, g.rows, g.cand, g.buf
     bits, done, bx, by = g.bits, g.done, g.bx, g.by
     mask = g.fill.shape[0] - 1
-    _bin(x, y, max(p[RANGE], g.near.reach[0]) * (1.0 + 1e-6), g)  # cells a little wider than either radius
+    _bin(x, y, max(p[RANGE], _reach(p)) * (1.0 + 1e-6), g)  # cells a little wider than either radius
     for i in range(n):
         done[i] = False
     listed = True
@@ -370,7 +369,7 @@ def _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, 
             bx[t] = x[cand[t]]
             by[t] = y[cand[t]]
         fits = _sense_cells(
-            rows, n_rows, cand, m, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.near
+            rows, n_rows, cand, m, bx, by, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.partners
         )
         listed = listed and fits
     return listed
@@ -386,10 +385,9 @@ def _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g, gr
     if gridded:
         for i in range(x.shape[0]):
             g.moved[i] = 0.0
-        g.near.reach[0] = _reach(p)
         return _sense_grid(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g)
     n = x.shape[0]
-    _sense_pairs(g.rows, n, g.cand, n, x, y, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.near)
+    _sense_pairs(g.rows, n, g.cand, n, x, y, x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, g.partners)
     return False
 
 
@@ -560,7 +558,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     omega = np.empty(n)
     cells = new_grid(n)
     gridded = n >= world.grid_from
-    partners, moved, x0, y0 = cells.near.partners, cells.moved, cells.x0, cells.y0
+    partners, moved, x0, y0 = cells.partners, cells.moved, cells.x0, cells.y0
     limit = 0.25 * _slack(p)
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
