@@ -14,7 +14,7 @@ import numpy as np
 
 from hetswarm.errors import UserError
 
-MAX_ROBOTS = 10_000  # N: the all-pairs kernel costs O(N²) per control period
+MAX_ROBOTS = 10_000  # N: the spawn grows faster than N, and a heap sends collisions over all pairs
 MAX_GROUPS = 100  # K sub-groups
 MAX_HIDDEN = 1_000  # units per reservoir layer (§5: 9)
 MAX_DURATION = 86_400.0  # seconds of one episode: one simulated day, 864 000 control periods
@@ -44,6 +44,34 @@ def check_count(name: str, value, low: int, high: int, why: str = "") -> int:
         kind = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer ≥ {low:,}")
         raise UserError(f"{name} must be {kind} ≤ {high:,}{more}, got {shown(value)}")
     return int(value)
+
+
+MAX_SIZES = 100  # swarm sizes in one list (`validate --sizes`, `bench --scaling --sizes`)
+
+
+def int_list(option: str, text) -> list[int]:
+    """'10,20,50' as [10, 20, 50]; an entry that is not a plain non-negative integer is one line naming it."""
+    words = [w.strip() for w in str(text).split(",")]
+    bad = [w for w in words if not (w.isascii() and w.isdigit())]
+    if bad:
+        what = repr(bad[0]) if bad[0] else "an empty entry"
+        raise UserError(
+            f"{option} must be comma-separated positive integers (e.g. 10,20,50), got {what} in {shown(text)}"
+        )
+    return [int(w) for w in words]
+
+
+def swarm_sizes(option: str, sizes) -> tuple[int, ...]:
+    """Swarm sizes as distinct ints from 1 to MAX_ROBOTS, in the order given, or a UserError naming `option`."""
+    if isinstance(sizes, str) or not hasattr(sizes, "__iter__"):
+        raise UserError(f"{option} must be a list of swarm sizes, got {shown(sizes)}")
+    sizes = [check_count(option, n, 1, MAX_ROBOTS, "robots per swarm") for n in sizes]
+    if not 1 <= len(sizes) <= MAX_SIZES:
+        raise UserError(f"{option} must name 1 to {MAX_SIZES} swarm sizes (e.g. 10,20,50), got {len(sizes)}")
+    twice = sorted({n for n in sizes if sizes.count(n) > 1})
+    if twice:
+        raise UserError(f"{option} names {', '.join(map(str, twice))} more than once; give each swarm size once")
+    return tuple(sizes)
 
 
 def check_number(name: str, value, low: float, high: float, *, low_open: bool = False, why: str = "") -> float:

@@ -4,7 +4,6 @@ scaling.json, scaling.csv and scaling.png (docs/performance.md)."""
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import typer
@@ -15,16 +14,6 @@ from hetswarm.io import json_bytes, writable_dir, write_bytes
 
 DEFAULT_OUT = Path("runs") / "bench-scaling"
 FILES = ("scaling.json", "scaling.csv", "scaling.png")
-
-
-def int_list(option: str, text: str) -> tuple[int, ...]:
-    """'10,20,50' as (10, 20, 50); anything else is a UserError naming `option`."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(text) > 10_000 or not all(re.fullmatch(r"[0-9]{1,18}", p) for p in parts):
-        raise UserError(
-            f"{option} must be a comma-separated list of positive integers, e.g. 10,20,50; got {limits.shown(text)}"
-        )
-    return tuple(int(p) for p in parts)
 
 
 def _ratio(point: dict) -> str:
@@ -78,7 +67,6 @@ def bench_scaling(
     from hetswarm.sim.bench import (
         MAX_MIN_SECONDS,
         SCALING_SIZES,
-        check_sizes,
         check_threads,
         default_threads,
         run_scaling,
@@ -86,9 +74,11 @@ def bench_scaling(
 
     if threads_list is not None and threads is not None:
         raise UserError("give --threads-list or --threads, not both")
-    size_values = check_sizes(int_list("--sizes", sizes) if sizes is not None else SCALING_SIZES, "--sizes")
+    size_values = limits.swarm_sizes(
+        "--sizes", limits.int_list("--sizes", sizes) if sizes is not None else SCALING_SIZES
+    )
     if threads_list is not None:
-        thread_values = check_threads(int_list("--threads-list", threads_list), "--threads-list")
+        thread_values = check_threads(limits.int_list("--threads-list", threads_list), "--threads-list")
     else:
         thread_values = check_threads(default_threads() if threads is None else (threads,), "--threads")
     min_seconds = limits.check_number(

@@ -120,31 +120,12 @@ def _robustness_configs(t: Task) -> list[tuple[int, str, int]]:
 def check_sizes(sizes) -> tuple[int, ...]:
     """The swarm sizes of §8.5 (`--sizes`), ascending: positive integers ≤ MAX_ROBOTS, each once;
     None gives the paper's SWARM_SIZES."""
-    if sizes is None:
-        return SWARM_SIZES
-    if isinstance(sizes, str) or not hasattr(sizes, "__iter__"):
-        raise UserError(f"--sizes must be a list of swarm sizes, got {limits.shown(sizes)}")
-    sizes = [limits.check_count("--sizes", n, 1, limits.MAX_ROBOTS, "robots per swarm") for n in sizes]
-    if not sizes:
-        raise UserError("--sizes must name at least one swarm size, e.g. --sizes 10,20,50")
-    twice = sorted({n for n in sizes if sizes.count(n) > 1})
-    if twice:
-        raise UserError(f"--sizes names {', '.join(map(str, twice))} more than once; give each swarm size once")
-    return tuple(sorted(sizes))
+    return SWARM_SIZES if sizes is None else tuple(sorted(limits.swarm_sizes("--sizes", sizes)))
 
 
 def parse_sizes(text: str | None) -> tuple[int, ...]:
     """`--sizes 10,20,50` → the swarm sizes of §8.5, ascending (the paper's when None); one line if bad."""
-    if text is None:
-        return SWARM_SIZES
-    words = [w.strip() for w in text.split(",")]
-    bad = [w for w in words if not (w.isascii() and w.isdigit())]
-    if bad:
-        what = repr(bad[0]) if bad[0] else "an empty entry"
-        raise UserError(
-            f"--sizes must be comma-separated positive integers (e.g. 10,20,50), got {what} in {limits.shown(text)}"
-        )
-    return check_sizes([int(w) for w in words])
+    return SWARM_SIZES if text is None else check_sizes(limits.int_list("--sizes", text))
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,6 @@ TARGETS = {1000: 2.0, 2000: 2.5}  # issue 11: cost per robot-control-period at m
 PAPER_STEPS = 6_000  # §6: a 600 s episode
 MIN_AUTO_STEPS = 100  # an automatic duration is never shorter than 10 s (call overheads, the spawn phase)
 MAX_MIN_SECONDS = 600.0  # a point's timed batch: 10 min at most
-MAX_SIZES = 100
 SCALING_MEMORY_MB = 1_000.0  # one point's batch arrays: more episodes than this holds are not run
 MARGIN = 1.2  # planned work over min_seconds, so that the estimate's error rarely falls short
 
@@ -105,18 +104,6 @@ def default_threads() -> tuple[int, ...]:
         counts.add(t)
         t *= 2
     return tuple(sorted(counts))
-
-
-def check_sizes(sizes, name: str = "sizes") -> tuple[int, ...]:
-    """Swarm sizes as distinct positive ints within limits.MAX_ROBOTS, in the order given."""
-    sizes = tuple(sizes)
-    if not 1 <= len(sizes) <= MAX_SIZES:
-        raise UserError(f"{name} must list 1 to {MAX_SIZES} swarm sizes, got {len(sizes)}")
-    sizes = tuple(limits.check_count(name, n, 1, limits.MAX_ROBOTS, "robots in one swarm") for n in sizes)
-    repeated = sorted({n for n in sizes if sizes.count(n) > 1})
-    if repeated:
-        raise UserError(f"{name} lists {', '.join(map(str, repeated))} more than once")
-    return sizes
 
 
 def check_threads(threads, name: str = "threads") -> tuple[int, ...]:
@@ -197,7 +184,7 @@ def run_scaling(
     """
     import numba
 
-    sizes = check_sizes(sizes)
+    sizes = limits.swarm_sizes("sizes", sizes)
     threads = check_threads(default_threads() if threads is None else threads)
     min_seconds = limits.check_number(
         "min_seconds", min_seconds, 0.0, MAX_MIN_SECONDS, low_open=True, why="seconds each point runs at least"
