@@ -235,7 +235,7 @@ def bench(
 ) -> None:
     """Throughput of the kernel and of the NumPy reference, in robot-control-periods per second; with
     --scaling, the kernel's cost per robot-control-period against the swarm size and the threads."""
-    from hetswarm.sim.bench import run_benchmarks
+    from hetswarm.sim.bench import check_threads, run_benchmarks
 
     limits.check_count("--repeats", repeats, 1, 1_000)
     scaling_only = {"--sizes": sizes, "--threads-list": threads_list, "--min-seconds": min_seconds}
@@ -253,15 +253,7 @@ def bench(
     reference_steps = 300 if reference_steps is None else reference_steps
     limits.check_count("--reference-steps", reference_steps, 1, 6_000, "the NumPy reference is slow: 600 s at most")
     if threads is not None:
-        import numba
-
-        limits.check_count(
-            "--threads",
-            threads,
-            1,
-            min(limits.MAX_THREADS, numba.config.NUMBA_NUM_THREADS),
-            "numba threads: at most the cores numba sees",
-        )
+        check_threads((threads,), "--threads")
     report = run_benchmarks(repeats=repeats, reference_steps=reference_steps, threads=threads)
     if as_json:
         typer.echo(json.dumps(report, indent=2))
