@@ -14,9 +14,11 @@ from hetswarm import UserError, integrity, run_batch
 from hetswarm.cli import main
 from hetswarm.config import load_config
 from hetswarm.controller import SavedController
-from hetswarm.evolve import cmaes, finished_best, run_experiment, rundir
+from hetswarm.evolve import finished_best, run_experiment, rundir
 from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, parse_dask
 from hetswarm.evolve.loop import evaluate_generation
+from hetswarm.evolve.optimisers import cma_es as cmaes
+from hetswarm.evolve.optimisers.base import replay
 from hetswarm.io import load_npz, save_npz, write_json
 from hetswarm.model.controllers import draw_reservoirs
 from hetswarm.model.task import Task
@@ -96,15 +98,15 @@ def test_pycma_settings_are_specs():
 
 
 def _asks(config, run, generations=4, disturb=False):
-    es = cmaes.new_strategy(config, run)
+    es = cmaes.create(config, run)
     out = []
     for g in range(generations):
         if disturb:  # someone else using numpy's global RNG between generations
             np.random.seed(1000 + g)
             np.random.standard_normal(17)
-        x = cmaes.ask(es)
-        cmaes.tell(es, x, -np.sum(np.square(x), axis=1))
-        out.append(np.array(x))
+        x = es.ask()
+        es.tell(-np.sum(np.square(x), axis=1))
+        out.append(x)
     return np.array(out)
 
 
@@ -123,20 +125,21 @@ def test_pycma_never_touches_numpys_global_rng():
 def test_replay_reproduces_the_asks_and_rejects_a_changed_record():
     """§7: replaying the recorded tells into a fresh pycma gives the recorded genomes, bit for bit."""
     config = tiny()
-    es = cmaes.new_strategy(config, 0)
+    es = cmaes.create(config, 0)
     genomes, fitness = [], []
     for _ in range(3):
-        x = cmaes.ask(es)
+        x = es.ask()
         f = np.cos(np.sum(x, axis=1))
-        cmaes.tell(es, x, f)
-        genomes.append(np.array(x)), fitness.append(f)
+        es.tell(f)
+        genomes.append(x), fitness.append(f)
     genomes, fitness = np.array(genomes), np.array(fitness)
-    fresh = cmaes.new_strategy(config, 0)
-    cmaes.replay(fresh, genomes, fitness)
-    assert np.array(fresh.ask()).tobytes() == np.array(es.ask()).tobytes()
+    history = rundir.History(genomes, fitness[:, :, None], fitness)
+    fresh = cmaes.create(config, 0)
+    replay(fresh, history, "history")
+    assert fresh.ask().tobytes() == es.ask().tobytes()
     genomes[2, 1, 5] = np.nextafter(genomes[2, 1, 5], np.inf)  # one bit off
     with pytest.raises(UserError, match="replaying generation 2 gives other genomes"):
-        cmaes.replay(cmaes.new_strategy(config, 0), genomes, fitness)
+        replay(cmaes.create(config, 0), rundir.History(genomes, fitness[:, :, None], fitness), "history")
 
 
 # --- seeds, median, evaluation (§7, §9) -----------------------------------------------------

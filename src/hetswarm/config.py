@@ -18,20 +18,21 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
+from pydantic import Field, ValidationError, create_model, field_validator, model_validator
 
 from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.evolve.optimisers import KINDS as OPTIMISERS
+from hetswarm.evolve.optimisers import OptimiserOptions
+from hetswarm.evolve.optimisers.cma_es import Options as CmaOptions
 from hetswarm.model.controllers import controller_kind
 from hetswarm.model.fidelity import Model
 from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.task import Task, even_counts
+from hetswarm.schema import Section
 
-
-class _Section(BaseModel):
-    # unknown keys and wrong types are errors (no silent coercion of "10" to 10)
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+_Section = Section
 
 
 class TaskConfig(_Section):
@@ -85,37 +86,8 @@ class ModelConfig(_Section):
         return Model.parse(name).name  # unknown names and aspects: the valid ones listed
 
 
-MAX_SIGMA0 = 1e3  # CMA-ES step size; weights this far apart already saturate every tanh (§5)
-MAX_BOUND = 1e6  # |box bound| on a genome coordinate
-
-
-class OptimiserConfig(_Section):
-    """CMA-ES settings (§7): λ, σ0, box bounds, generations, repetitions per candidate."""
-
-    popsize: int = Field(30, ge=2, le=limits.MAX_POPSIZE)
-    sigma0: float = Field(1.0, gt=0.0, le=MAX_SIGMA0)
-    bounds: list[float] = Field(default_factory=lambda: [-5.0, 5.0], min_length=2, max_length=2)
-    generations: int = Field(100, ge=1, le=limits.MAX_GENERATIONS)
-    reps: int = Field(3, ge=1, le=limits.MAX_REPS)
-
-    @field_validator("bounds")
-    @classmethod
-    def _low_below_high(cls, bounds: list[float]) -> list[float]:
-        low, high = bounds
-        if not (math.isfinite(low) and math.isfinite(high) and -MAX_BOUND <= low < high <= MAX_BOUND):
-            raise ValueError(f"bounds must be [low, high] with finite low < high, both within ±{MAX_BOUND:g}")
-        return bounds
-
-    @field_validator("sigma0")
-    @classmethod
-    def _finite(cls, value: float) -> float:
-        if not math.isfinite(value):
-            raise ValueError(f"sigma0 must be finite, got {value}")
-        return value
-
-
 class ExperimentConfig(_Section):
-    """A whole evolutionary experiment: `runs` independent CMA-ES runs from experiment seed `seed`."""
+    """A whole evolutionary experiment: `runs` independent optimiser runs from experiment seed `seed`."""
 
     name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=100)
     seed: int = Field(0, ge=0, le=limits.MAX_SEED)
@@ -123,7 +95,7 @@ class ExperimentConfig(_Section):
     task: TaskConfig = Field(default_factory=TaskConfig)
     robot: RobotConfig = Field(default_factory=RobotConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
-    optimiser: OptimiserConfig = Field(default_factory=OptimiserConfig)
+    optimiser: OptimiserOptions = Field(default_factory=CmaOptions)  # [optimiser] kind: hetswarm.evolve.optimisers
     model: ModelConfig = Field(default_factory=ModelConfig)
 
     @model_validator(mode="after")
@@ -152,10 +124,11 @@ class ExperimentConfig(_Section):
         )
         fixed = sum(math.prod(shape) for shape in controller_kind(self.controller_kind).fixed(k, h).values())
         limits.check_memory(f"the fixed arrays of {k} {self.controller_kind} networks of {h} units", 8.0 * fixed)
-        limits.check_memory(
-            f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
-            3 * 8.0 * self.genome_length**2,
-        )
+        if opt.kind == "cma":
+            limits.check_memory(
+                f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",
+                3 * 8.0 * self.genome_length**2,
+            )
         return self
 
     @cached_property
@@ -221,9 +194,21 @@ SECTIONS = {
     "task": TaskConfig,
     "robot": RobotConfig,
     "controller": ControllerConfig,
-    "optimiser": OptimiserConfig,
+    "optimiser": None,  # one of the kinds' Options: every kind's keys are settable (section_fields)
     "model": ModelConfig,
 }
+
+
+def section_fields(section: str) -> list[str]:
+    """The keys of a config section; of [optimiser], those of every kind (kind first), in order."""
+    if section != "optimiser":
+        return list(SECTIONS[section].model_fields)
+    names = ["kind"]
+    for kind in OPTIMISERS.values():
+        names += [f for f in kind.Options.model_fields if f not in names]
+    return names
+
+
 TOP_LEVEL = ("name", "seed", "runs")
 
 
@@ -260,12 +245,12 @@ def _resolve_key(key: str) -> tuple[str, ...]:
     if len(parts) == 1:
         if key in TOP_LEVEL:
             return parts
-        owners = [name for name, model in SECTIONS.items() if key in model.model_fields]
+        owners = [name for name in SECTIONS if key in section_fields(name)]
         if len(owners) == 1:
             return (owners[0], key)
-    elif len(parts) == 2 and parts[0] in SECTIONS and parts[1] in SECTIONS[parts[0]].model_fields:
+    elif len(parts) == 2 and parts[0] in SECTIONS and parts[1] in section_fields(parts[0]):
         return parts
-    valid = list(TOP_LEVEL) + [f"{s}.{f}" for s, m in SECTIONS.items() for f in m.model_fields]
+    valid = list(TOP_LEVEL) + [f"{s}.{f}" for s in SECTIONS for f in section_fields(s)]
     raise UserError(f"unknown config setting {key!r}; valid: {', '.join(valid)}")
 
 
@@ -303,9 +288,20 @@ def _apply(raw: dict, overrides: dict) -> dict:
 def _describe(exc: ValidationError, where: str) -> str:
     problems = []
     for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"])
+        parts, kind = list(err["loc"]), None
+        if parts[:1] == ["optimiser"] and len(parts) > 1 and parts[1] in OPTIMISERS:
+            kind = parts.pop(1)  # the union's tag: say it in words, not in the key's path
+        loc = ".".join(str(p) for p in parts)
+        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            tag = err.get("ctx", {}).get("tag", "none")
+            problems.append(f"optimiser.kind: unknown optimiser kind {tag!r}; valid: {', '.join(OPTIMISERS)}")
+            continue
         if err["type"] == "extra_forbidden":
-            problems.append(f"unknown key {loc!r}")
+            if kind is not None:
+                valid = ", ".join(OPTIMISERS[kind].Options.model_fields)
+                problems.append(f"unknown key {loc!r} for optimiser kind {kind!r}; valid: {valid}")
+            else:
+                problems.append(f"unknown key {loc!r}")
             continue
         msg = err["msg"].removeprefix("Value error, ")
         value = err.get("input")

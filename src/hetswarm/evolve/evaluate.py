@@ -15,7 +15,8 @@ import numpy as np
 
 from hetswarm import interrupt
 from hetswarm.errors import UserError
-from hetswarm.evolve.cmaes import EPISODE_KEY
+from hetswarm.evolve import measures as episode_measures
+from hetswarm.evolve.keys import EPISODE_KEY
 from hetswarm.model.controllers import Networks
 from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
@@ -36,15 +37,23 @@ def episode_keys(run: int, generation: int, popsize: int, reps: int) -> np.ndarr
     ).astype(np.int64)
 
 
-def batch_fitness(task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
-    """Fitness (E,) of one episode per row of `genomes` (E, L), seeded by seed_sequence(seed, *keys[e])."""
+def batch_fitness(
+    task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, measures: tuple[str, ...] = ()
+) -> np.ndarray:
+    """Fitness (E,) of one episode per row of `genomes` (E, L), seeded by seed_sequence(seed, *keys[e]);
+    with `measures` (hetswarm.evolve.measures), (E, 1 + M): fitness, then the named measures."""
     seeds = [seed_sequence(int(seed), *(int(k) for k in row)) for row in keys]
-    return run_batch(task, networks, genomes, seeds).fitness
+    result = run_batch(task, networks, genomes, seeds)
+    if not measures:
+        return result.fitness
+    return np.column_stack([result.fitness, episode_measures.of(result, measures)])
 
 
-def episode_fitness(task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray) -> np.ndarray:
+def episode_fitness(
+    task: dict, networks: dict, genomes: np.ndarray, seed: int, keys: np.ndarray, measures: tuple[str, ...] = ()
+) -> np.ndarray:
     """`batch_fitness` from the task's and the networks' `to_dict` forms: what a Dask worker runs."""
-    return batch_fitness(Task.from_dict(task), Networks.from_dict(networks), genomes, seed, keys)
+    return batch_fitness(Task.from_dict(task), Networks.from_dict(networks), genomes, seed, keys, tuple(measures))
 
 
 class LocalEvaluator:
@@ -53,9 +62,16 @@ class LocalEvaluator:
     name = "local numba threads"
 
     def evaluate(
-        self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str
+        self,
+        task: Task,
+        networks: Networks,
+        genomes: np.ndarray,
+        seed: int,
+        keys: np.ndarray,
+        label: str,
+        measures: tuple[str, ...] = (),
     ) -> np.ndarray:
-        return batch_fitness(task, networks, genomes, seed, keys)
+        return batch_fitness(task, networks, genomes, seed, keys, measures)
 
     def close(self) -> None:
         pass
@@ -81,7 +97,14 @@ class DaskEvaluator:
         return max(1, min(episodes, 2 * threads))
 
     def evaluate(
-        self, task: Task, networks: Networks, genomes: np.ndarray, seed: int, keys: np.ndarray, label: str
+        self,
+        task: Task,
+        networks: Networks,
+        genomes: np.ndarray,
+        seed: int,
+        keys: np.ndarray,
+        label: str,
+        measures: tuple[str, ...] = (),
     ) -> np.ndarray:
         from distributed import wait
 
@@ -95,6 +118,7 @@ class DaskEvaluator:
                 genomes[idx],
                 int(seed),
                 keys[idx],
+                tuple(measures),
                 key=f"hetswarm-{self.token}-{label}-chunk{i}",
                 pure=False,
                 retries=self.retries,

@@ -13,7 +13,7 @@ import numpy as np
 from hetswarm import interrupt
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
-from hetswarm.evolve import cmaes, rundir
+from hetswarm.evolve import optimisers, rundir
 from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, make_evaluator
 from hetswarm.evolve.progress import EvolutionProgress
 
@@ -43,14 +43,22 @@ class RunSummary:
 
 
 def evaluate_generation(
-    evaluator, config: ExperimentConfig, networks, genomes: np.ndarray, run: int, generation: int
-) -> np.ndarray:
-    """(λ, reps) fitness: every candidate in `reps` independent episodes, all in one batch (§7)."""
+    evaluator, config: ExperimentConfig, networks, genomes: np.ndarray, run: int, generation: int, measures=()
+):
+    """(λ, reps) fitness: every candidate in `reps` independent episodes, all in one batch (§7).
+
+    With `measures` (hetswarm.evolve.measures), also their (λ, reps, M) values: ((λ, reps), (λ, reps, M)).
+    """
     lam, reps = config.optimiser.popsize, config.optimiser.reps
     keys = episode_keys(run, generation, lam, reps)
     rows = np.repeat(genomes, reps, axis=0)  # candidate-major, matching the keys
-    fit = evaluator.evaluate(config.to_task(), networks, rows, config.seed, keys, f"run{run}-gen{generation}")
-    return np.asarray(fit, dtype=np.float64).reshape(lam, reps)
+    label = f"run{run}-gen{generation}"
+    if not measures:
+        fit = evaluator.evaluate(config.to_task(), networks, rows, config.seed, keys, label)
+        return np.asarray(fit, dtype=np.float64).reshape(lam, reps)
+    out = evaluator.evaluate(config.to_task(), networks, rows, config.seed, keys, label, measures=tuple(measures))
+    out = np.asarray(out, dtype=np.float64).reshape(lam, reps, 1 + len(measures))
+    return out[:, :, 0], out[:, :, 1:]
 
 
 def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progress: EvolutionProgress) -> RunSummary:
@@ -58,27 +66,34 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
     started = time.perf_counter()
     total = config.optimiser.generations
     networks, history = rundir.open_run(out_dir, config, run)
-    es = cmaes.new_strategy(config, run)
+    optimiser = optimisers.create(config, run)
     where = str(rundir.run_path(out_dir, run) / rundir.HISTORY)
-    cmaes.replay(es, history.genomes, history.fitness, where)  # resume: replayed asks must equal the record
+    # resume: replay the record (each replayed ask must equal it) or restore the state the kind saved
+    optimiser.resume(history, rundir.optimiser_files(out_dir, run) if history.generations else {}, where)
     run_dir = rundir.start_run(out_dir, config, run)
     done_before = history.generations
-    if done_before:
-        rundir.checkpoint(run_dir, config, networks, history, run)  # heal files a crash left one generation behind
+    if done_before:  # heal files a crash left one generation behind
+        rundir.checkpoint(run_dir, config, networks, history, run, optimiser.state_files(history))
     progress.start(run, done_before, total)
     eval_s = 0.0
     for generation in range(done_before, total):
         interrupt.check()  # another thread got the signal: stop at this checkpoint
-        candidates = cmaes.ask(es)
-        genomes = np.asarray(candidates, dtype=np.float64)
+        genomes = optimiser.ask()
         t0 = time.perf_counter()
-        fitness_reps = evaluate_generation(evaluator, config, networks, genomes, run, generation)
+        if optimiser.measures:
+            fitness_reps, measured = evaluate_generation(
+                evaluator, config, networks, genomes, run, generation, optimiser.measures
+            )
+            descriptors = measured.mean(axis=1)  # a candidate's behaviour: its measures' mean over repetitions
+        else:
+            fitness_reps = evaluate_generation(evaluator, config, networks, genomes, run, generation)
+            descriptors = None
         dt = time.perf_counter() - t0
         eval_s += dt
         fitness = np.median(fitness_reps, axis=1)  # §7: a candidate's fitness is the median of its repetitions
-        cmaes.tell(es, candidates, fitness)
-        history = history.append(genomes, fitness_reps, fitness)
-        rundir.checkpoint(run_dir, config, networks, history, run)
+        optimiser.tell(fitness, descriptors)
+        history = history.append(genomes, fitness_reps, fitness, descriptors)
+        rundir.checkpoint(run_dir, config, networks, history, run, optimiser.state_files(history))
         progress.generation(
             run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9)
         )
@@ -100,7 +115,8 @@ def run_experiment(
     address. With Dask the runs go concurrently, each generation in chunks; results are the same.
     """
     out_dir = Path(out_dir)
-    rundir.check_out_dir(out_dir, config)  # all refusals before the first write
+    optimisers.check(config)  # all refusals before the first write: the kind's own, then the directory's
+    rundir.check_out_dir(out_dir, config)
     for run in range(config.runs):
         if rundir.run_path(out_dir, run).exists():
             rundir.open_run(out_dir, config, run)  # a corrupted run is reported before anything runs
@@ -117,7 +133,8 @@ def run_experiment(
             where = getattr(evaluator, "name", type(evaluator).__name__)
             progress.note(
                 f"evolving {config.name!r} → {out_dir}: {config.runs} run(s) × {opt.generations} generations × "
-                f"{opt.popsize} candidates × {opt.reps} episodes of {config.task.duration:g} s, on {where}"
+                f"{opt.popsize} candidates × {opt.reps} episodes of {config.task.duration:g} s, "
+                f"{optimisers.label(config)}, on {where}"
             )
 
             def one(run: int) -> RunSummary:

@@ -1,7 +1,8 @@
 """The run directory (§7): resolved config, per-run networks, history, progress, status and bests.
 
 DIR/config.toml, DIR/best.json, DIR/runs/run_RRR/{reservoirs.npz, history.npz, progress.csv,
-best.json, status.json}; reservoirs.npz holds the fixed arrays of the run's networks (the paper's
+best.json, status.json}, and the files the run's optimiser kind writes with each checkpoint (its state,
+optimiser.npz; a quality-diversity archive, archive.npz: docs/optimisers.md); reservoirs.npz holds the fixed arrays of the run's networks (the paper's
 reservoirs w1, w2; no arrays for kinds that evolve every weight). history.npz is the one source of truth: the other files of a run are
 derived from it and rewritten after every generation, so after each generation (and after a
 crash anywhere) the directory is a valid checkpoint. Every write is atomic (hetswarm.io).
@@ -26,17 +27,27 @@ from hetswarm import integrity
 from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
-from hetswarm.evolve.cmaes import RESERVOIR_KEY
+from hetswarm.evolve import optimisers
+from hetswarm.evolve.keys import RESERVOIR_KEY
 from hetswarm.io import ensure_dir, json_bytes, load_npz, npz_bytes, read_json
 from hetswarm.model.controllers import Networks, draw_networks
 from hetswarm.seeds import generator
 
 CONFIG, BEST, RUNS, LOCK = "config.toml", "best.json", "runs", ".lock"
 HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progress.csv", "status.json"
-HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")
+OPTIMISER_STATE, ARCHIVE = "optimiser.npz", "archive.npz"  # written by the kinds that need them
+HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")  # and "descriptors" for a kind with measures
 RESTART_HINT = "move the run's folder away to start that run over"
 ROOT_FILES = (CONFIG, BEST)  # listed in DIR/checksums.json
-RUN_FILES = (RESERVOIRS, HISTORY, PROGRESS, BEST, STATUS)  # listed in DIR/runs/run_RRR/checksums.json
+RUN_FILES = (
+    RESERVOIRS,
+    HISTORY,
+    PROGRESS,
+    BEST,
+    STATUS,
+    OPTIMISER_STATE,
+    ARCHIVE,
+)  # listed in DIR/runs/run_RRR/checksums.json
 _root_lock = threading.Lock()  # runs under Dask checkpoint from threads; the first one writes config.toml
 
 
@@ -46,26 +57,38 @@ def run_path(out_dir: Path, run: int) -> Path:
 
 @dataclass(frozen=True)
 class History:
-    """Everything a run has evaluated: genomes (G, λ, L), fitness_reps (G, λ, reps), fitness (G, λ) = median."""
+    """Everything a run has evaluated: genomes (G, λ, L), fitness_reps (G, λ, reps), fitness (G, λ) = median,
+    and descriptors (G, λ, D): the mean over repetitions of the measures the optimiser needs (D = 0 for most)."""
 
     genomes: np.ndarray
     fitness_reps: np.ndarray
     fitness: np.ndarray
+    descriptors: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.descriptors is None:
+            object.__setattr__(self, "descriptors", np.empty(self.fitness.shape + (0,)))
 
     @classmethod
     def empty(cls, config: ExperimentConfig) -> History:
         lam, reps, length = config.optimiser.popsize, config.optimiser.reps, config.genome_length
-        return cls(np.empty((0, lam, length)), np.empty((0, lam, reps)), np.empty((0, lam)))
+        d = len(optimisers.measures(config))
+        return cls(np.empty((0, lam, length)), np.empty((0, lam, reps)), np.empty((0, lam)), np.empty((0, lam, d)))
 
     @property
     def generations(self) -> int:
         return self.genomes.shape[0]
 
-    def append(self, genomes: np.ndarray, fitness_reps: np.ndarray, fitness: np.ndarray) -> History:
+    def append(
+        self, genomes: np.ndarray, fitness_reps: np.ndarray, fitness: np.ndarray, descriptors: np.ndarray | None = None
+    ) -> History:
+        if descriptors is None:
+            descriptors = np.empty((fitness.shape[0], 0))
         return History(
             np.concatenate([self.genomes, genomes[None]]),
             np.concatenate([self.fitness_reps, fitness_reps[None]]),
             np.concatenate([self.fitness, fitness[None]]),
+            np.concatenate([self.descriptors, descriptors[None]]),
         )
 
     def best(self) -> tuple[int, int, float]:
@@ -78,24 +101,28 @@ class History:
 def check_history(data: dict, config: ExperimentConfig, where: str) -> History:
     """A History from loaded arrays, or UserError saying what is wrong with them."""
     lam, reps, length = config.optimiser.popsize, config.optimiser.reps, config.genome_length
+    d = len(optimisers.measures(config))
     genomes, reps_f, fit = (np.asarray(data[k]) for k in HISTORY_ARRAYS)
     g = genomes.shape[0] if genomes.ndim == 3 else -1
+    desc = np.asarray(data["descriptors"]) if "descriptors" in data else np.empty((max(g, 0), lam, 0))
     problems = []
     if genomes.shape != (g, lam, length) or reps_f.shape != (g, lam, reps) or fit.shape != (g, lam):
         problems.append(
             f"shapes {genomes.shape}, {reps_f.shape}, {fit.shape} do not fit λ={lam}, reps={reps}, genome length {length}"
         )
-    elif any(a.dtype != np.float64 for a in (genomes, reps_f, fit)):
+    elif desc.shape != (g, lam, d):
+        problems.append(f"its descriptors have shape {desc.shape}, not ({g}, {lam}, {d})")
+    elif any(a.dtype != np.float64 for a in (genomes, reps_f, fit, desc)):
         problems.append("arrays are not float64")
     elif g > config.optimiser.generations:
         problems.append(f"it has {g} generations, more than the {config.optimiser.generations} configured")
-    elif not (np.all(np.isfinite(genomes)) and np.all(np.isfinite(reps_f))):
+    elif not (np.all(np.isfinite(genomes)) and np.all(np.isfinite(reps_f)) and np.all(np.isfinite(desc))):
         problems.append("it holds NaN or infinite values")
     elif not np.array_equal(np.median(reps_f, axis=2), fit):
         problems.append("its fitness is not the median of its repetitions")
     if problems:
         raise UserError(f"{where} is corrupted: {problems[0]}; {RESTART_HINT}")
-    return History(genomes, reps_f, fit)
+    return History(genomes, reps_f, fit, desc)
 
 
 def load_history(path: Path, config: ExperimentConfig) -> History:
@@ -108,9 +135,10 @@ def load_history(path: Path, config: ExperimentConfig) -> History:
 
 def history_bytes(history: History) -> bytes:
     # uncompressed: rewritten every generation, and at paper scale under 1 MB (speed, §7 note)
-    return npz_bytes(
-        compressed=False, genomes=history.genomes, fitness_reps=history.fitness_reps, fitness=history.fitness
-    )
+    arrays = {"genomes": history.genomes, "fitness_reps": history.fitness_reps, "fitness": history.fitness}
+    if history.descriptors.shape[-1]:
+        arrays["descriptors"] = history.descriptors
+    return npz_bytes(compressed=False, **arrays)
 
 
 def genotype_sd(genomes: np.ndarray, n_groups: int) -> np.ndarray:
@@ -155,9 +183,17 @@ def controller_of(config: ExperimentConfig, networks: Networks, history: History
     return SavedController(history.genomes[g, c].copy(), networks, f, run, g, c, config.to_task())
 
 
-def checkpoint(run_dir: Path, config: ExperimentConfig, networks: Networks, history: History, run: int) -> None:
+def checkpoint(
+    run_dir: Path,
+    config: ExperimentConfig,
+    networks: Networks,
+    history: History,
+    run: int,
+    state: dict[str, bytes] | None = None,
+) -> None:
     """Write the history first (the truth), then what derives from it; each run's manifest with them.
 
+    `state`: the optimiser's own files (Optimiser.state_files), written in the same two-phase step.
     The first checkpoint of the directory also writes DIR/config.toml, and of a run its networks' fixed arrays.
     """
     run_dir = Path(run_dir)
@@ -169,6 +205,7 @@ def checkpoint(run_dir: Path, config: ExperimentConfig, networks: Networks, hist
     if not (run_dir / RESERVOIRS).exists():
         items[RESERVOIRS] = npz_bytes(**networks.fixed)  # as controller.save_networks writes them
     items[HISTORY] = history_bytes(history)
+    items.update(state or {})
     items[PROGRESS] = progress_table(history, config.controller.n_groups).encode("utf-8")
     if history.generations:
         items[BEST] = json_bytes(controller_of(config, networks, history, run).to_json())
@@ -181,6 +218,12 @@ def run_networks(config: ExperimentConfig, run: int) -> Networks:
     """The run's networks, their fixed arrays drawn from the run's seed (§5, §9)."""
     ctrl = config.controller
     return draw_networks(config.controller_kind, generator(config.seed, run, RESERVOIR_KEY), ctrl.n_groups, ctrl.hidden)
+
+
+def optimiser_files(out_dir: Path, run: int) -> dict[str, dict[str, np.ndarray]]:
+    """The optimiser's saved files of a run (name → arrays), as the last checkpoint wrote them."""
+    run_dir = run_path(out_dir, run)
+    return {name: load_npz(run_dir / name) for name in (OPTIMISER_STATE, ARCHIVE) if (run_dir / name).is_file()}
 
 
 def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Networks, History]:

@@ -1,0 +1,68 @@
+"""Optimisers by name (SPEC §7, issue 12): the registry of kinds, and the config's discriminated union.
+
+A kind is one module of this package (see `base.py` for what it defines); `KINDS` registers it by
+name, here and only here. `[optimiser] kind = "…"` in an experiment's TOML picks one; its options are
+validated by that kind's `Options` alone (a pydantic discriminated union on `kind`, "cma" if absent),
+so an option of another kind, or an unknown kind, is one line listing what is valid.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import TYPE_CHECKING, Annotated, Union
+
+from pydantic import Discriminator, Tag
+
+from hetswarm import limits
+from hetswarm.errors import UserError
+from hetswarm.evolve.optimisers import cma_es
+from hetswarm.evolve.optimisers.base import CommonOptions, Optimiser
+
+if TYPE_CHECKING:
+    from hetswarm.config import ExperimentConfig
+
+__all__ = ["DEFAULT", "KINDS", "CommonOptions", "Optimiser", "OptimiserOptions", "create", "optimiser_kind"]
+
+DEFAULT = cma_es.KIND
+KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es,)}
+
+
+def optimiser_kind(name) -> ModuleType:
+    """The registered kind's module called `name`, or one line listing the valid names."""
+    if not isinstance(name, str) or name not in KINDS:
+        raise UserError(f"unknown optimiser kind {limits.shown(name)}; valid: {', '.join(KINDS)}")
+    return KINDS[name]
+
+
+def _kind_of(value) -> str | None:
+    """The union's tag: `kind` of a table (the default kind when it has none) or of a validated section."""
+    if isinstance(value, dict):
+        kind = value.get("kind", DEFAULT)
+        return kind if isinstance(kind, str) else repr(kind)
+    return getattr(value, "kind", None)
+
+
+OptimiserOptions = Annotated[
+    Union[tuple(Annotated[m.Options, Tag(name)] for name, m in KINDS.items())],  # noqa: UP007 (built at runtime)
+    Discriminator(_kind_of),
+]
+
+
+def create(config: ExperimentConfig, run: int) -> Optimiser:
+    """Run `run`'s optimiser at generation 0, of the config's kind."""
+    return optimiser_kind(config.optimiser.kind).create(config, run)
+
+
+def label(config: ExperimentConfig) -> str:
+    """What the log and the report call the config's optimiser, e.g. 'CMA-ES (pycma 4.5.0, σ0 1)'."""
+    return optimiser_kind(config.optimiser.kind).label(config)
+
+
+def measures(config: ExperimentConfig) -> tuple[str, ...]:
+    """The episode measures (hetswarm.evolve.measures) the config's optimiser is told beside fitness."""
+    return optimiser_kind(config.optimiser.kind).measures(config)
+
+
+def check(config: ExperimentConfig) -> None:
+    """What only the kind's library can judge (a strategy's name, its hyper-parameters), before any write."""
+    optimiser_kind(config.optimiser.kind).check(config)
