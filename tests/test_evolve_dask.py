@@ -30,13 +30,27 @@ def same_results(a: Path, b: Path) -> None:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
+OPTIMISERS = {
+    "cma": {},
+    "evosax-Sep_CMA_ES": {"optimiser.kind": "evosax", "optimiser.strategy": "Sep_CMA_ES"},
+}
+
+
 @pytest.mark.slow
-def test_local_cluster_of_two_processes_is_bit_identical_to_local(tmp_path):
-    """§9: --dask local:2 splits generations in chunks over 2 worker processes; same numbers as local."""
-    config = load_config("smoke", {"runs": 2, "n_robots": 6, "duration": 10.0, "generations": 3, "seed": 5})
+@pytest.mark.parametrize("optimiser", list(OPTIMISERS))
+def test_local_cluster_of_two_processes_is_bit_identical_to_local(tmp_path, optimiser):
+    """§9, issue 12: --dask local:2 splits generations in chunks over 2 worker processes; the same
+    numbers as local, for every optimiser kind (the optimiser runs here, the episodes there)."""
+    config = load_config(
+        "smoke", {"runs": 2, "n_robots": 6, "duration": 10.0, "generations": 3, "seed": 5, **OPTIMISERS[optimiser]}
+    )
     run_experiment(config, tmp_path / "local", quiet=True)
     run_experiment(config, tmp_path / "dask", dask="local:2", quiet=True)
     same_results(tmp_path / "local", tmp_path / "dask")
+    for run in ("run_000", "run_001"):
+        state = [p.name for p in (tmp_path / "local" / "runs" / run).glob("*.npz") if p.name != "reservoirs.npz"]
+        for name in state:  # the optimiser's own files (its state, an archive) too
+            assert (tmp_path / "local/runs" / run / name).read_bytes() == (tmp_path / "dask/runs" / run / name).read_bytes()
 
 
 @pytest.mark.slow

@@ -36,12 +36,20 @@ def generations_done(out: Path, run: int) -> int:
         return 0
 
 
+EVOSAX = {"optimiser.kind": "evosax", "optimiser.strategy": "SNES", "optimiser.sigma0": 0.5}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("kind, fitness", [("reservoir", "light"), ("mlp", "flocking")])
-def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fitness):
+@pytest.mark.parametrize(
+    "kind, fitness, optimiser",
+    [("reservoir", "light", {}), ("mlp", "flocking", {}), ("reservoir", "light", EVOSAX)],
+    ids=["cma", "cma-mlp-flocking", "evosax-SNES"],
+)
+def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fitness, optimiser):
     """§7: kill -9 while a generation is being evaluated; running the same command again ends
     with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit —
-    for the paper's controller and fitness, and for another kind and fitness (issue 9)."""
+    for the paper's controller and fitness, for another kind and fitness (issue 9), and for an
+    evosax strategy, whose state is restored from optimiser.npz (issue 12)."""
     # a generation of 16 episodes × 3000 steps takes ~0.2 s here: the kill lands inside one
     config = load_config(
         "smoke",
@@ -55,6 +63,7 @@ def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fi
             "seed": 11,
             "controller.kind": kind,
             "task.fitness": fitness,
+            **optimiser,
         },
     )
     path = tmp_path / "killed.toml"
@@ -77,5 +86,6 @@ def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fi
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     assert "run 0: best fitness" in resumed.stdout
-    for name in COMPARED:
+    state = ["runs/run_000/optimiser.npz", "runs/run_001/optimiser.npz"] if optimiser else []
+    for name in [*COMPARED, *state]:
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name

@@ -102,7 +102,11 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
         "timings.json",
         "figures/ratios.png",
     } <= set(listed)
-    assert set(integrity.listed(made / "runs" / "run_000")) == set(rundir.RUN_FILES)
+    # a CMA-ES run writes no optimiser state (it resumes by replay) and no archive
+    assert set(integrity.listed(made / "runs" / "run_000")) == set(rundir.RUN_FILES) - {
+        rundir.OPTIMISER_STATE,
+        rundir.ARCHIVE,
+    }
     assert set(integrity.listed(made)) == {"config.toml", "best.json"}
     data = json.loads((made / integrity.FILE).read_text())
     assert data["format"] == "hetswarm-checksums" and data["version"] == 1

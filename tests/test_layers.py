@@ -28,6 +28,7 @@ LAYERS = {
     "hetswarm.limits": 0,
     "hetswarm.seeds": 0,
     "hetswarm.interrupt": 0,
+    "hetswarm.schema": 0,
     "hetswarm.model.*": 1,
     "hetswarm.io": 2,
     "hetswarm.integrity": 2,
@@ -35,6 +36,9 @@ LAYERS = {
     "hetswarm": 3,
     "hetswarm.config": 4,
     "hetswarm.controller": 4,
+    # the optimiser kinds and their options: the config's [optimiser] union is made of them, the loop runs them
+    "hetswarm.evolve.keys": 4,
+    "hetswarm.evolve.optimisers.*": 4,
     "hetswarm.evolve.*": 5,
     "hetswarm.experiments.*": 6,
     "hetswarm.report.*": 7,
@@ -134,8 +138,14 @@ def layer_problems(sources: dict[str, tuple[str, str]]) -> list[str]:
 
 
 def component(name: str) -> str:
-    """The node of the package-level graph a module belongs to: hetswarm.model.arenas → hetswarm.model."""
-    return ".".join(name.split(".")[:2])
+    """The node of the package-level graph a module belongs to: hetswarm.model.arenas → hetswarm.model;
+    a deeper entry of LAYERS is a node of its own (hetswarm.evolve.optimisers.cma_es → hetswarm.evolve.optimisers)."""
+    parts = name.split(".")
+    for n in range(len(parts), 2, -1):
+        prefix = ".".join(parts[:n])
+        if prefix in LAYERS or prefix + ".*" in LAYERS:
+            return prefix
+    return ".".join(parts[:2])
 
 
 def import_graph(sources: dict[str, tuple[str, str]]) -> dict[str, set[str]]:

@@ -9,22 +9,19 @@ so an option of another kind, or an unknown kind, is one line listing what is va
 from __future__ import annotations
 
 from types import ModuleType
-from typing import TYPE_CHECKING, Annotated, Union
+from typing import Annotated, Union
 
 from pydantic import Discriminator, Tag
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.evolve.optimisers import cma_es
+from hetswarm.evolve.optimisers import cma_es, evosax_es
 from hetswarm.evolve.optimisers.base import CommonOptions, Optimiser
-
-if TYPE_CHECKING:
-    from hetswarm.config import ExperimentConfig
 
 __all__ = ["DEFAULT", "KINDS", "CommonOptions", "Optimiser", "OptimiserOptions", "create", "optimiser_kind"]
 
 DEFAULT = cma_es.KIND
-KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es,)}
+KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es, evosax_es)}
 
 
 def optimiser_kind(name) -> ModuleType:
@@ -48,21 +45,21 @@ OptimiserOptions = Annotated[
 ]
 
 
-def create(config: ExperimentConfig, run: int) -> Optimiser:
+def create(config, run: int) -> Optimiser:
     """Run `run`'s optimiser at generation 0, of the config's kind."""
     return optimiser_kind(config.optimiser.kind).create(config, run)
 
 
-def label(config: ExperimentConfig) -> str:
+def label(config) -> str:
     """What the log and the report call the config's optimiser, e.g. 'CMA-ES (pycma 4.5.0, σ0 1)'."""
     return optimiser_kind(config.optimiser.kind).label(config)
 
 
-def measures(config: ExperimentConfig) -> tuple[str, ...]:
+def measures(config) -> tuple[str, ...]:
     """The episode measures (hetswarm.evolve.measures) the config's optimiser is told beside fitness."""
     return optimiser_kind(config.optimiser.kind).measures(config)
 
 
-def check(config: ExperimentConfig) -> None:
+def check(config) -> None:
     """What only the kind's library can judge (a strategy's name, its hyper-parameters), before any write."""
     optimiser_kind(config.optimiser.kind).check(config)

@@ -1,6 +1,8 @@
 """What every optimiser kind is: options shared by all kinds, and the ask / tell interface over explicit state.
 
 A kind is one module of this package with
+(`config` below is always a hetswarm.config.ExperimentConfig, which is made of these options, so the
+modules here name it without importing it.)
 - `KIND`, its name in `[optimiser] kind`;
 - `Options`, a `CommonOptions` subclass whose `kind` field is `Literal[KIND]` (one arm of the config's
   discriminated union);
@@ -18,7 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -26,9 +28,6 @@ from pydantic import Field, field_validator
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.schema import Section
-
-if TYPE_CHECKING:
-    from hetswarm.evolve.rundir import History
 
 MAX_SIGMA0 = 1e3  # step size; weights this far apart already saturate every tanh (§5)
 MAX_BOUND = 1e6  # |box bound| on a genome coordinate
@@ -56,6 +55,18 @@ class CommonOptions(Section):
         if not (math.isfinite(low) and math.isfinite(high) and -MAX_BOUND <= low < high <= MAX_BOUND):
             raise ValueError(f"bounds must be [low, high] with finite low < high, both within ±{MAX_BOUND:g}")
         return bounds
+
+
+class History(Protocol):
+    """What an optimiser reads of a run's record (hetswarm.evolve.rundir.History): per generation g,
+    genomes[g] (λ, L), fitness[g] (λ,) and descriptors[g] (λ, D)."""
+
+    genomes: np.ndarray
+    fitness: np.ndarray
+    descriptors: np.ndarray
+
+    @property
+    def generations(self) -> int: ...
 
 
 class Optimiser(ABC):

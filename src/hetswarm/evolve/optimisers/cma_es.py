@@ -6,19 +6,15 @@ again, and every replayed ask is checked against the recorded genomes.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import cma
 import numpy as np
 from pydantic import Field, field_validator
 
 from hetswarm.evolve.keys import MEAN_KEY, OPTIMISER_KEY
-from hetswarm.evolve.optimisers.base import MAX_SIGMA0, CommonOptions, Optimiser, finite, replay
+from hetswarm.evolve.optimisers.base import MAX_SIGMA0, CommonOptions, History, Optimiser, finite, replay
 from hetswarm.seeds import generator, seed_sequence
-
-if TYPE_CHECKING:
-    from hetswarm.config import ExperimentConfig
-    from hetswarm.evolve.rundir import History
 
 KIND = "cma"
 
@@ -35,12 +31,12 @@ class Options(CommonOptions):
         return finite(value, "sigma0")
 
 
-def initial_mean(config: ExperimentConfig, run: int) -> np.ndarray:
+def initial_mean(config, run: int) -> np.ndarray:
     """The run's initial mean, U[−1, 1]^L from the run's seed (§7)."""
     return generator(config.seed, run, MEAN_KEY).uniform(-1.0, 1.0, config.genome_length)
 
 
-def cma_options(config: ExperimentConfig, run: int) -> dict:
+def cma_options(config, run: int) -> dict:
     """pycma options: λ, box bounds through BoundTransform, and a private N(0, 1) stream (§7).
 
     pycma only seeds (and draws from) numpy's global RNG when `randn` is np.random.randn and `seed`
@@ -61,7 +57,7 @@ def cma_options(config: ExperimentConfig, run: int) -> dict:
     }
 
 
-def new_strategy(config: ExperimentConfig, run: int) -> cma.CMAEvolutionStrategy:
+def new_strategy(config, run: int) -> cma.CMAEvolutionStrategy:
     """A fresh CMA-ES for run `run`: σ0 and initial mean from the config and the run seed."""
     return cma.CMAEvolutionStrategy(initial_mean(config, run), config.optimiser.sigma0, cma_options(config, run))
 
@@ -87,17 +83,17 @@ class CMA(Optimiser):
         replay(self, history, where)
 
 
-def create(config: ExperimentConfig, run: int) -> CMA:
+def create(config, run: int) -> CMA:
     return CMA(new_strategy(config, run))
 
 
-def label(config: ExperimentConfig) -> str:
+def label(config) -> str:
     return f"CMA-ES (pycma {cma.__version__.split()[0]}, σ0 {config.optimiser.sigma0:g})"
 
 
-def measures(config: ExperimentConfig) -> tuple[str, ...]:
+def measures(config) -> tuple[str, ...]:
     return ()
 
 
-def check(config: ExperimentConfig) -> None:
+def check(config) -> None:
     """Nothing beyond the options' own validation."""
