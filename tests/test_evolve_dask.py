@@ -50,7 +50,9 @@ def test_local_cluster_of_two_processes_is_bit_identical_to_local(tmp_path, opti
     for run in ("run_000", "run_001"):
         state = [p.name for p in (tmp_path / "local" / "runs" / run).glob("*.npz") if p.name != "reservoirs.npz"]
         for name in state:  # the optimiser's own files (its state, an archive) too
-            assert (tmp_path / "local/runs" / run / name).read_bytes() == (tmp_path / "dask/runs" / run / name).read_bytes()
+            assert (tmp_path / "local/runs" / run / name).read_bytes() == (
+                tmp_path / "dask/runs" / run / name
+            ).read_bytes()
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import pytest
 from conftest import run_cli
 from hetswarm.config import load_config
 from hetswarm.errors import UserError
-from hetswarm.evolve import optimisers, rundir, run_experiment
+from hetswarm.evolve import optimisers, run_experiment, rundir
 from hetswarm.evolve.optimisers import evosax_es
 from hetswarm.io import load_npz
 
