@@ -29,24 +29,31 @@ def _groups(text: str) -> dict:
 def evolve(
     config: str | None = typer.Argument(None, help="Experiment TOML file, or a preset name (paper, quick, smoke)."),
     preset: str | None = typer.Option(None, help="Built-in preset: paper, quick or smoke."),
-    generations: int | None = typer.Option(None, help="CMA-ES generations per run."),
+    generations: int | None = typer.Option(None, help="Generations per run."),
     runs: int | None = typer.Option(None, help="Independent runs (seeds, reservoirs)."),
-    popsize: int | None = typer.Option(None, help="CMA-ES population size λ."),
+    popsize: int | None = typer.Option(None, help="Population size λ: genomes per generation."),
     reps: int | None = typer.Option(None, help="Episodes per candidate; its fitness is their median."),
     groups: str | None = typer.Option(None, help="Sub-groups: K (N split evenly) or robots per group, e.g. 10,10."),
     duration: float | None = typer.Option(None, help="Episode length in seconds."),
     seed: int | None = typer.Option(None, help="Experiment seed."),
-    controller: str | None = typer.Option(None, help="Controller kind ([controller] kind): reservoir, mlp, …"),
-    fitness: str | None = typer.Option(None, help="Fitness function ([task] fitness): light, flocking, …"),
+    controller: str | None = typer.Option(None, help="Controller kind (\\[controller] kind): reservoir, mlp, …"),
+    fitness: str | None = typer.Option(None, help="Fitness function (\\[task] fitness): light, flocking, …"),
     model: str | None = typer.Option(
-        None, help="Model ([model] name): paper, released, or paper+ASPECT+… (docs/fidelity.md)."
+        None, help="Model (\\[model] name): paper, released, or paper+ASPECT+… (docs/fidelity.md)."
+    ),
+    optimiser: str | None = typer.Option(
+        None,
+        "--optimiser",
+        help="Optimiser (\\[optimiser] kind): cma (the paper's), evosax, map-elites (docs/optimisers.md); "
+        "its other options come from the config file.",
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
     dask: str | None = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
     dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or log lines; one summary line per run."),
 ) -> None:
-    """Evolve swarm controllers with CMA-ES (SPEC §7); run again on the same --out to resume."""
+    """Evolve swarm controllers (SPEC §7; CMA-ES unless \\[optimiser] kind says otherwise); run again on the same
+    --out to resume."""
     from hetswarm.config import load_config
     from hetswarm.evolve.loop import run_experiment
 
@@ -65,6 +72,7 @@ def evolve(
         "controller.kind": controller,
         "task.fitness": fitness,
         "model.name": model,
+        "optimiser.kind": optimiser,
     }
     if groups is not None:
         overrides.update(_groups(groups))

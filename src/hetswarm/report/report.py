@@ -194,9 +194,15 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         )
     cfg = runs_dir / "config.toml"
     if cfg.is_file():
+        from hetswarm.evolve import optimisers
         from hetswarm.evolve.rundir import saved_config
 
-        saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
+        config = saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
+        opt = config.optimiser
+        body += (
+            f'- Optimiser: {optimisers.label(config)} (`[optimiser] kind = "{opt.kind}"`, docs/optimisers.md): '
+            f"{config.runs} run(s) × {opt.generations} generations × λ = {opt.popsize} × {opt.reps} episodes\n"
+        )
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
 
