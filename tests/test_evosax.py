@@ -156,3 +156,19 @@ def test_every_supported_strategy_of_the_registry_runs_and_resumes(tmp_path):
         if fresh.ask().tobytes() != live.ask().tobytes():
             failures.append(strategy)
     assert not failures
+
+
+def test_a_changed_saved_state_is_refused_before_anything_runs(tmp_path, capsys):
+    """Issue 8 for issue 12: optimiser.npz is in the run's checksums; a changed one stops the resume, untouched."""
+    cfg = config("SNES", **{"generations": 2, "duration": 2.0, "popsize": 4, "reps": 1})
+    path = tmp_path / "c.toml"
+    path.write_text(cfg.to_toml())
+    out = tmp_path / "run"
+    assert run_cli(capsys, "evolve", str(path), "--out", str(out), "--quiet")[0] == 0
+    state = out / "runs/run_000/optimiser.npz"
+    data = bytearray(state.read_bytes())
+    data[-30] ^= 1
+    state.write_bytes(bytes(data))
+    code, _, err = run_cli(capsys, "evolve", str(path), "--out", str(out), "--quiet")
+    assert code == 2 and "optimiser.npz' was changed after hetswarm wrote it" in err
+    assert state.read_bytes() == bytes(data)
