@@ -19,6 +19,7 @@ DOCUMENTS = (
     "README.md",
     "docs/model.md",
     "docs/evolution.md",
+    "docs/optimisers.md",
     "docs/validation.md",
     "docs/reproduce.md",
     "docs/viewer.md",
