@@ -101,6 +101,12 @@ def test_names_are_matched_loosely_and_the_label_names_the_strategy():
         ({"optimiser.params": {"lr": 0.1}}, "SNES has no hyper-parameter 'lr'; valid: lr_std_init, std_init, weights"),
         ({"optimiser.params": {"weights": [1.0, 2.0]}}, "hyper-parameter 'weights' of SNES has shape (8,), got (2,)"),
         ({"optimiser.options": {"foo": 1}}, "SNES takes no option 'foo'; valid: none"),
+        ({"optimiser.params": {"std_init": "big"}}, "'std_init' of SNES must be a number or a list of numbers"),
+        (
+            {"optimiser.strategy": "Open_ES", "optimiser.options": {"use_antithetic_sampling": 1}},
+            "option 'use_antithetic_sampling' of Open_ES must be bool, got 1",
+        ),
+        ({"optimiser.optimizer": {"name": "adam", "learning_rate": "x"}}, "optimizer.learning_rate must be a number"),
         ({"optimiser.optimizer": {"name": "nadamw2"}}, "optimizer.name must name an optax optimiser"),
         ({"optimiser.strategy": "Open_ES", "popsize": 7}, "Open_ES with popsize 7: Population size must be even"),
         ({"optimiser.strategy": "SV_CMA_ES"}, "SV_CMA_ES is not supported: it evolves several populations"),
@@ -172,3 +178,13 @@ def test_a_changed_saved_state_is_refused_before_anything_runs(tmp_path, capsys)
     code, _, err = run_cli(capsys, "evolve", str(path), "--out", str(out), "--quiet")
     assert code == 2 and "optimiser.npz' was changed after hetswarm wrote it" in err
     assert state.read_bytes() == bytes(data)
+
+
+def test_a_strategy_that_diverges_stops_with_one_line():
+    """A strategy whose state turns NaN asks non-finite genomes: one line, not a NaN episode."""
+    opt = optimisers.create(config("SNES"), 0)
+    opt.ask()
+    opt.tell(np.zeros(8))
+    opt.state = opt.state.replace(std=opt.state.std * np.inf)  # as an unstable learning rate would leave it
+    with pytest.raises(UserError, match="SNES asked non-finite genomes in generation 1 .it diverged."):
+        opt.ask()

@@ -104,6 +104,9 @@ def _optax(spec: dict):
     maker = getattr(optax, name, None) if isinstance(name, str) and not name.startswith("_") else None
     if not callable(maker):
         raise UserError(f"optimizer.name must name an optax optimiser (sgd, adam, adamw, …), got {name!r}")
+    for key, value in spec.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise UserError(f"optimizer.{key} must be a number, got {value!r}")
     try:
         return maker(**spec)
     except TypeError as exc:
@@ -123,6 +126,10 @@ def _constructor_kwargs(cls, opts: Options) -> dict:
             raise UserError(
                 f"evosax strategy {cls.__name__} takes no option {name!r}; valid: {', '.join(plain) or 'none'}"
             )
+        default = taken[name].default
+        want = int if default is inspect.Parameter.empty else type(default)
+        if not (type(value) is want or (want is float and type(value) is int)):
+            raise UserError(f"option {name!r} of {cls.__name__} must be {want.__name__}, got {value!r}")
         kwargs[name] = value
     if "std_schedule" in taken and "std_schedule" not in kwargs:  # Open_ES & co: σ0 is their constant std
         import optax
@@ -156,6 +163,8 @@ def _params(jnp, default, opts: Options, name: str):
                 f"evosax strategy {name} has no hyper-parameter {key!r}; valid: {', '.join(sorted(fields))}"
             )
         old = getattr(default, key)
+        if isinstance(value, str) or (isinstance(value, list) and not all(isinstance(v, int | float) for v in value)):
+            raise UserError(f"hyper-parameter {key!r} of {name} must be a number or a list of numbers, got {value!r}")
         new = jnp.asarray(value, dtype=jnp.asarray(old).dtype)
         if new.shape != jnp.shape(old):
             new = jnp.broadcast_to(new, jnp.shape(old)) if new.ndim == 0 else None
@@ -203,8 +212,14 @@ class Evosax(Optimiser):
             population, self.state = self.algo.ask(key, self.state, self.params)
         if population.shape != (self.lam, self.mean.shape[0]):
             raise UserError(f"evosax strategy {self.name} asked {population.shape} genomes, not ({self.lam}, L)")
+        genomes = np.asarray(population, dtype=np.float64)
+        if not np.all(np.isfinite(genomes)):
+            raise UserError(
+                f"evosax strategy {self.name} asked non-finite genomes in generation {self.generation} (it "
+                f"diverged); the generations before are kept: try a smaller sigma0 or learning rate in a new run"
+            )
         self._asked = population
-        return np.clip(np.asarray(population, dtype=np.float64), *self.bounds)
+        return np.clip(genomes, *self.bounds)
 
     def tell(self, fitness: np.ndarray, descriptors: np.ndarray | None = None) -> None:
         if self._asked is None:
