@@ -24,6 +24,8 @@ from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.evolve.optimisers import KINDS as OPTIMISERS
 from hetswarm.evolve.optimisers import OptimiserOptions
+from hetswarm.evolve.optimisers import complete as complete_optimiser
+from hetswarm.evolve.optimisers import validate as validate_optimiser
 from hetswarm.evolve.optimisers.cma_es import Options as CmaOptions
 from hetswarm.model.controllers import controller_kind
 from hetswarm.model.fidelity import Model
@@ -98,6 +100,14 @@ class ExperimentConfig(_Section):
     optimiser: OptimiserOptions = Field(default_factory=CmaOptions)  # [optimiser] kind: hetswarm.evolve.optimisers
     model: ModelConfig = Field(default_factory=ModelConfig)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _optimiser_defaults(cls, data):
+        # a kind's defaults may depend on the rest of the experiment (map-elites: its descriptors on K)
+        if isinstance(data, dict) and isinstance(data.get("optimiser"), dict):
+            data = {**data, "optimiser": complete_optimiser(data["optimiser"], data)}
+        return data
+
     @model_validator(mode="after")
     def _consistent(self) -> ExperimentConfig:
         if len(self.task.counts) != self.controller.n_groups:
@@ -124,6 +134,7 @@ class ExperimentConfig(_Section):
         )
         fixed = sum(math.prod(shape) for shape in controller_kind(self.controller_kind).fixed(k, h).values())
         limits.check_memory(f"the fixed arrays of {k} {self.controller_kind} networks of {h} units", 8.0 * fixed)
+        validate_optimiser(self)  # the kind's own checks against the whole experiment
         if opt.kind == "cma":
             limits.check_memory(
                 f"CMA-ES's covariance matrices for a genome of {self.genome_length:,} numbers",

@@ -28,6 +28,7 @@ from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
 from hetswarm.evolve import optimisers
+from hetswarm.evolve.archive import ARCHIVE
 from hetswarm.evolve.keys import RESERVOIR_KEY
 from hetswarm.io import ensure_dir, json_bytes, load_npz, npz_bytes, read_json
 from hetswarm.model.controllers import Networks, draw_networks
@@ -35,7 +36,7 @@ from hetswarm.seeds import generator
 
 CONFIG, BEST, RUNS, LOCK = "config.toml", "best.json", "runs", ".lock"
 HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progress.csv", "status.json"
-OPTIMISER_STATE, ARCHIVE = "optimiser.npz", "archive.npz"  # written by the kinds that need them
+OPTIMISER_STATE = "optimiser.npz"  # written by the kinds that need them; ARCHIVE by quality-diversity kinds
 HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")  # and "descriptors" for a kind with measures
 RESTART_HINT = "move the run's folder away to start that run over"
 ROOT_FILES = (CONFIG, BEST)  # listed in DIR/checksums.json

@@ -15,7 +15,7 @@ from pydantic import Discriminator, Tag
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.evolve.optimisers import cma_es
+from hetswarm.evolve.optimisers import cma_es, map_elites
 from hetswarm.evolve.optimisers.base import CommonOptions, Optimiser
 
 if TYPE_CHECKING:
@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT", "KINDS", "CommonOptions", "Optimiser", "OptimiserOptions", "create", "optimiser_kind"]
 
 DEFAULT = cma_es.KIND
-KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es,)}
+KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es, map_elites)}
 
 
 def optimiser_kind(name) -> ModuleType:
@@ -46,6 +46,22 @@ OptimiserOptions = Annotated[
     Union[tuple(Annotated[m.Options, Tag(name)] for name, m in KINDS.items())],  # noqa: UP007 (built at runtime)
     Discriminator(_kind_of),
 ]
+
+
+def complete(section: dict, experiment: dict) -> dict:
+    """The raw [optimiser] table with its kind's defaults that depend on the rest of the experiment (a
+    kind's optional `complete(section, experiment)`, e.g. map-elites' descriptors for K); else unchanged."""
+    kind = section.get("kind", DEFAULT)
+    fill = getattr(KINDS[kind], "complete", None) if isinstance(kind, str) and kind in KINDS else None
+    return fill(dict(section), experiment) if fill is not None else section
+
+
+def validate(config: ExperimentConfig) -> None:
+    """What a kind checks against the whole experiment (a kind's optional `validate(config)`, raising
+    ValueError), when the config is loaded: map-elites' descriptors for K."""
+    check_kind = getattr(optimiser_kind(config.optimiser.kind), "validate", None)
+    if check_kind is not None:
+        check_kind(config)
 
 
 def create(config: ExperimentConfig, run: int) -> Optimiser:
