@@ -1,4 +1,4 @@
-"""`hetswarm evolve` and `hetswarm plot evolution`."""
+"""`hetswarm evolve`, `hetswarm plot evolution` and `hetswarm plot archive`."""
 
 from __future__ import annotations
 
@@ -93,6 +93,25 @@ def plot_evolution_command(
     from hetswarm.report.evolution_figure import plot_evolution
 
     for path in plot_evolution(run_dir, out if out is not None else Path(run_dir) / "evolution"):
+        typer.echo(str(path))
+
+
+@plot_app.command("archive")
+def plot_archive_command(
+    run_dir: Path = typer.Argument(..., help="A run directory of a quality-diversity kind (map-elites)."),
+    run: int | None = typer.Option(None, help="Which run's archive (default: the run with the best elite)."),
+    generation: int | None = typer.Option(
+        None, help="The archive after this generation (0-based, as best.json counts; default the last)."
+    ),
+    out: Path | None = typer.Option(
+        None, "--out", "-o", help="Output STEM: writes STEM.png and STEM.pdf (default DIR/archive)."
+    ),
+) -> None:
+    """The archive as a heat-map over the behaviour descriptors: each cell its elite's fitness (issue 12)."""
+    from hetswarm.report.archive_figure import plot_archive
+
+    stem = out if out is not None else Path(run_dir) / "archive"
+    for path in plot_archive(run_dir, stem, run=run, generation=generation):
         typer.echo(str(path))
 
 

@@ -1,4 +1,5 @@
-"""Figure 5 of the paper: population fitness over generations (all runs), genotype sd of the best run."""
+"""Figure 5 of the paper: population fitness over generations (all runs), genotype sd of the best run;
+for a quality-diversity kind (map-elites) also the archive's coverage and QD-score over generations."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def evolution_curves(run_dir) -> dict[str, np.ndarray]:
         g = h.generations
         stats[0, i, :g], stats[1, i, :g], stats[2, i, :g] = h.fitness.mean(1), h.fitness.std(1), h.fitness.max(1)
     best_run = max(histories, key=lambda r: (histories[r].best()[2], -r))
-    return {
+    curves = {
         "generation": np.arange(1, longest + 1),
         "mean": np.nanmean(stats[0], axis=0),
         "sd": np.nanmean(stats[1], axis=0),
@@ -44,6 +45,22 @@ def evolution_curves(run_dir) -> dict[str, np.ndarray]:
         "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, config.controller.n_groups),
         "best_run": np.asarray(best_run),
     }
+    curves.update(archive_curves(run_dir, config, histories, longest))
+    return curves
+
+
+def archive_curves(run_dir, config, histories: dict, longest: int) -> dict[str, np.ndarray]:
+    """coverage and qd_score (G,) averaged over the runs that reached each generation, for a kind with an
+    archive (hetswarm.evolve.archive); none for the evolution strategies."""
+    from hetswarm.evolve.archive import has_archive, load_archive
+
+    if not has_archive(config):
+        return {}
+    stats = np.full((2, len(histories), longest), np.nan)
+    for i, run in enumerate(histories):
+        arch = load_archive(run_dir, run, config)
+        stats[0, i, : arch.generations], stats[1, i, : arch.generations] = arch.coverage, arch.qd_score
+    return {"coverage": np.nanmean(stats[0], axis=0), "qd_score": np.nanmean(stats[1], axis=0)}
 
 
 def plot_evolution(run_dir, stem) -> list[Path]:
@@ -58,7 +75,9 @@ def plot_evolution(run_dir, stem) -> list[Path]:
     import matplotlib.pyplot as plt
 
     gen, mean, sd = curves["generation"], curves["mean"], curves["sd"]
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.2, 5.2), sharex=True, constrained_layout=True)
+    qd = "coverage" in curves
+    fig, axes = plt.subplots(4 if qd else 2, 1, figsize=(7.2, 9.6 if qd else 5.2), sharex=True, constrained_layout=True)
+    top, bottom = axes[0], axes[1]
     n_runs = int(curves["runs"].max())
     top.fill_between(gen, mean - sd, mean + sd, color=style.SWARM_COLOUR, alpha=0.15, linewidth=0, label="± sd")
     top.plot(gen, mean, color=style.SWARM_COLOUR, label="population mean")
@@ -72,9 +91,17 @@ def plot_evolution(run_dir, stem) -> list[Path]:
         bottom.plot(g_best, gsd[:, k], color=style.group_colour(k), label=f"group {k}")
     bottom.plot(g_best, gsd[:, -1], color=style.SWARM_COLOUR, linestyle="--", label="all")
     bottom.set_ylabel("genotype sd")
-    bottom.set_xlabel("generation")
+    axes[-1].set_xlabel("generation")
     bottom.set_title(f"Genotype variation of the best run (run {int(curves['best_run'])})")
     bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    if qd:
+        runs_note = f"averaged over {n_runs} run{'s' if n_runs > 1 else ''}"
+        axes[2].plot(gen, 100 * curves["coverage"], color=style.SWARM_COLOUR)
+        axes[2].set_ylabel("coverage (% of cells)")
+        axes[2].set_title(f"Archive coverage, {runs_note}")
+        axes[3].plot(gen, curves["qd_score"], color=style.SWARM_COLOUR)
+        axes[3].set_ylabel("QD-score")
+        axes[3].set_title(f"QD-score (sum of the elites' fitness), {runs_note}")
     paths = style.save(fig, stem)
     plt.close(fig)
     return paths
