@@ -125,6 +125,12 @@ def validate(
         help="Comma-separated swarm sizes of the scalability experiment (§8.5), run in ascending order "
         "(default: the paper's 10,20,50); the spawn box grows with √N (§2).",
     ),
+    elite: str | None = typer.Option(
+        None,
+        help="Validate an elite of a map-elites run's final archive: its cell, one bin index per descriptor "
+        "(e.g. 3,7,2), or best; from the run whose elite there is best unless --run is given.",
+    ),
+    run: int | None = typer.Option(None, help="With --elite: the run whose archive the elite is taken from."),
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
     from hetswarm import limits
@@ -141,11 +147,21 @@ def validate(
             "--select reeval re-tests a run directory's best candidates, and --controller FILE has none "
             "to re-evaluate: drop one of the two options"
         )
+    check_elite_options(elite, run, controller, select)
     if model is not None:
         from hetswarm.model.fidelity import Model
 
         Model.parse(model)  # a bad name fails before the run directory is read
-    ctrl = load_controller(runs_dir, controller)
+    if elite is not None:
+        from hetswarm.evolve.archive import elite_controller
+
+        ctrl, cell = elite_controller(runs_dir, elite, run)
+        typer.echo(
+            f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
+            f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
+        )
+    else:
+        ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
@@ -157,10 +173,29 @@ def validate(
         "model": model,
         "sizes": swarm_sizes,
     }
-    if controller is None:
+    picked = controller is None and elite is None  # the run directory's pick, by --select
+    if picked:
         ctrl = select_controller(ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
-    validate_and_draw(ctrl, target, only=only, echo=echo, select=select if controller is None else None, **settings)
+    validate_and_draw(ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings)
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
+
+
+def check_elite_options(elite: str | None, run: int | None, controller, select: str) -> None:
+    """`--elite` picks the controller itself: not with --controller or --select reeval; --run only with it."""
+    if elite is None:
+        if run is not None:
+            raise UserError("--run chooses the archive of --elite: give --elite CELL too, or drop --run")
+        return
+    if controller is not None:
+        raise UserError(
+            "--elite picks an elite of the run directory's archive and --controller FILE gives another "
+            "controller: drop one of the two options"
+        )
+    if select == "reeval":
+        raise UserError(
+            "--elite picks the elite of an archive cell and --select reeval the best re-tested candidate: "
+            "drop one of the two options"
+        )
 
 
 def report(

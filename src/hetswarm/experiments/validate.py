@@ -177,6 +177,7 @@ class Validation:
         sizes=None,
         echo: Callable[[str], None] = print,
         select: str | None = None,
+        elite: str | None = None,
     ):
         if ctrl.networks.n_groups != 2:
             raise UserError(
@@ -198,6 +199,8 @@ class Validation:
         }
         if select is not None:  # recorded, not compared: another pick is refused by controller_sha256
             self.settings["select"] = select
+        if elite is not None:  # the archive cell `--elite` picked (recorded, not compared, like select)
+            self.settings["elite"] = elite
         self._check_manifest()
 
     # ---- settings and resume -------------------------------------------------------------
@@ -464,6 +467,7 @@ def run_validation(
     sizes=None,
     echo=print,
     select: str | None = None,
+    elite: str | None = None,
 ) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
 
@@ -482,4 +486,5 @@ def run_validation(
         sizes=sizes,
         echo=echo,
         select=select,
+        elite=elite,
     ).run(only)

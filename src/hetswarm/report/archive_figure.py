@@ -63,8 +63,7 @@ def plot_archive(out_dir, stem, run: int | None = None, generation: int | None =
     style.apply()
     import matplotlib.pyplot as plt
 
-    cmap = plt.get_cmap(ARCHIVE_CMAP).copy()
-    cmap.set_bad("white")
+    cmap = plt.get_cmap(ARCHIVE_CMAP).with_extremes(bad="white")  # empty cells
     filled = grid[~np.isnan(grid)]
     vmin, vmax = (float(filled.min()), float(filled.max())) if filled.size else (0.0, 1.0)
     vmax = vmax if vmax > vmin else vmin + 1e-9
