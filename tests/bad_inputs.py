@@ -221,6 +221,11 @@ CHEAP_CONFIG = {  # one generation of 2 candidates × 1 episode of 0.5 s with 4 
     "controller": {"kind": "reservoir", "n_groups": 2, "hidden": 9},
     "optimiser": {"popsize": 2, "sigma0": 1.0, "bounds": [-5.0, 5.0], "generations": 1, "reps": 1},
 }
+# the same, evolved with MAP-Elites (issue 12): its own options instead of CMA-ES's sigma0
+CHEAP_QD_CONFIG = {
+    **CHEAP_CONFIG,
+    "optimiser": {"kind": "map-elites", "popsize": 2, "bounds": [-5.0, 5.0], "generations": 1, "reps": 1},
+}
 _huge = st.sampled_from([10**12, 10**30, 2**63, -(2**63) - 1, 10**400, HUGE])
 _special = st.sampled_from([math.nan, math.inf, -math.inf, -1, 0, -0.0, 1e300, -1e300])
 wrong_type = st.one_of(
@@ -249,6 +254,13 @@ CONFIG_VALUES = {  # per key: cheap valid values, and values that are wrong for 
     "optimiser.bounds": st.sampled_from([[-5.0, 5.0], [5.0, -5.0], [math.nan, 1.0], [1.0], [-1e300, 1e300], [0, 0]]),
     "optimiser.generations": st.sampled_from([1, 0, 10**12, 100_001]),
     "optimiser.reps": st.sampled_from([1, 0, 10**12, 100_001]),
+    # map-elites' options (refused for cma, an option of another kind)
+    "optimiser.descriptors": st.sampled_from([["order"], ["order", "light_g1"], [], ["light_g2"], ["order"] * 2, [1]]),
+    "optimiser.cells": st.sampled_from([[3], [3, 4], [0], [10**9], [], [2.0]]),
+    "optimiser.ranges": st.sampled_from([[[0.0, 1.0]], [[1.0, 0.0]], [[0.0, math.inf]], [[0.0]], []]),
+    "optimiser.emitter": st.sampled_from(["gaussian", "iso-line", "cma-me", "", "CMA-ME", "cma"]),
+    "optimiser.emitters": st.sampled_from([1, 2, 0, 3, 10**9]),
+    "optimiser.sigma": st.sampled_from([0.5, 0.0, -1.0, math.nan, 1e10]),
 }
 
 
@@ -280,7 +292,7 @@ def toml_text(config: dict) -> str:
 @st.composite
 def configs(draw) -> bytes:
     """A cheap valid config with some values replaced, unknown keys added, and the bytes damaged."""
-    config = json.loads(json.dumps(CHEAP_CONFIG))
+    config = json.loads(json.dumps(CHEAP_QD_CONFIG if draw(st.integers(0, 2)) == 0 else CHEAP_CONFIG))
     for key in draw(st.lists(st.sampled_from(sorted(CONFIG_VALUES)), unique=True, max_size=4)):
         value = draw(
             st.one_of(CONFIG_VALUES[key], wrong_type, _huge, _special) if draw(st.booleans()) else CONFIG_VALUES[key]

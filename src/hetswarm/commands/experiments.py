@@ -156,7 +156,7 @@ def validate(
         from hetswarm.evolve.archive import elite_controller
 
         ctrl, cell = elite_controller(runs_dir, elite, run)
-        typer.echo(
+        (typer.echo if not quiet else (lambda _: None))(
             f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
             f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
         )

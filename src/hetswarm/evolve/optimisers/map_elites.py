@@ -107,7 +107,10 @@ class Options(CommonOptions):
                 f"popsize / emitters genomes; choose a divisor of {self.popsize}"
             )
         if self.emitter == "cma-me" and self.popsize // self.emitters < 2:
-            raise ValueError(f"cma-me needs at least 2 genomes per emitter (popsize / emitters), got {self.popsize}")
+            raise ValueError(
+                f"cma-me needs at least 2 genomes per emitter, got popsize {self.popsize} / emitters "
+                f"{self.emitters} = {self.popsize // self.emitters}"
+            )
         return self
 
 
