@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -199,6 +200,60 @@ def test_every_emitter_is_deterministic_given_its_seed(tmp_path, emitter):
         fitness, measures = rng.random(8), rng.random((8, 3))
         for opt in (a, b, other):
             opt.tell(fitness, measures)
+
+
+@pytest.mark.parametrize("kind", list(optimisers.KINDS))
+def test_every_registered_kind_resumes_from_its_record_bit_for_bit(tmp_path, kind):
+    """§7 for every optimiser kind: a fresh optimiser resumed from two recorded generations (and the
+    files its state_files wrote) asks next what the uninterrupted one asks next."""
+    raw = copy.deepcopy(SMOKE)
+    raw["optimiser"] = {"kind": kind, "popsize": 8, "reps": 1, "generations": 3}
+    path = tmp_path / "kind.toml"
+    path.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    config = load_config(path)
+    live, history, rng = optimisers.create(config, 0), rundir.History.empty(config), np.random.default_rng(1)
+    for _ in range(2):
+        genomes = live.ask()
+        fitness = rng.random((8, 1))
+        descriptors = rng.random((8, len(live.measures))) if live.measures else None
+        live.tell(np.median(fitness, axis=1), descriptors)
+        history = history.append(genomes, fitness, np.median(fitness, axis=1), descriptors)
+    saved = {name: load_npz_bytes(data) for name, data in live.state_files(history).items()}
+    fresh = optimisers.create(config, 0)
+    fresh.resume(history, saved, "test")
+    assert fresh.state_files(history) == live.state_files(history)
+    assert fresh.ask().tobytes() == live.ask().tobytes()
+
+
+def load_npz_bytes(data: bytes) -> dict[str, np.ndarray]:
+    import io
+
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        return {name: npz[name] for name in npz.files}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d.pop("coverage"), "it lacks coverage"),
+        (lambda d: d.update(popsize=np.int64(9)), "it is not the archive of this history"),
+        (lambda d: d.update(row=d["row"] + 10**6), "its insertion log points outside the grid or the history"),
+        (lambda d: d.update(cell=-d["cell"] - 1), "its insertion log points outside"),
+        (lambda d: d.update(generation=d["generation"][::-1].copy()), "its insertion log points outside"),
+        (lambda d: d.update(best=d["best"][:1]), "its statistics do not cover the history's 3 generations"),
+        (lambda d: d.update(ranges=d["ranges"][:1]), "its grid (descriptors, cells, ranges) is malformed"),
+    ],
+)
+def test_a_damaged_archive_file_is_one_line_naming_what_is_wrong(evolved, change, message):
+    """Issue 8 behind the checksums: archive.npz's arrays are checked against the history they point into."""
+    from hetswarm.evolve.archive import read_archive
+
+    config, out, _ = evolved
+    _, history = rundir.open_run(out, config, 0)
+    data = load_npz(rundir.run_path(out, 0) / ARCHIVE)
+    change(data)
+    with pytest.raises(UserError, match=re.escape(f"archive.npz is corrupted: {message}")):
+        read_archive(data, history, "archive.npz")
 
 
 # ---- plot archive, plot evolution ---------------------------------------------------------------

@@ -116,7 +116,7 @@ class Archive:
 
     def _generation(self, generation: int | None) -> int:
         g = self.generations - 1 if generation is None else generation
-        if not (isinstance(g, int) and 0 <= g < self.generations):
+        if not (isinstance(g, (int, np.integer)) and 0 <= g < self.generations):
             raise UserError(
                 f"generation {generation!r} is not in run {self.run}'s archive: it has generations 0 to {self.generations - 1}"
             )
@@ -228,15 +228,17 @@ def load_archive(out_dir, run: int = 0, config=None) -> Archive:
     path = rundir.run_path(out_dir, run) / ARCHIVE
     if not history.generations or not path.is_file():
         raise UserError(f"run {run} of {str(out_dir)!r} has no generation recorded yet: its archive is empty")
-    return read_archive(load_npz(path), history, repr(str(path)), run)
+    arch = read_archive(load_npz(path), history, repr(str(path)), run)
+    opt = config.optimiser
+    if arch.descriptors != tuple(opt.descriptors) or arch.cells != tuple(opt.cells):
+        raise UserError(f"{str(path)!r} is corrupted: its grid is not the config's ({', '.join(opt.descriptors)})")
+    return arch
 
 
-def recorded_runs(out_dir, config, finished: bool = False) -> list[int]:
-    """The runs of `out_dir` that have an archive (≥ 1 generation), or only the finished ones."""
+def recorded_runs(out_dir, config) -> list[int]:
+    """The runs of `out_dir` that have an archive (≥ 1 generation)."""
     from hetswarm.evolve import rundir
 
-    if finished:
-        return rundir.finished_runs(out_dir, config)
     return [r for r in range(config.runs) if (rundir.run_path(out_dir, r) / ARCHIVE).is_file()]
 
 
