@@ -299,6 +299,14 @@ def test_plot_evolution_of_map_elites_adds_coverage_and_qd_score(evolved, tmp_pa
     assert code == 0 and (tmp_path / "evo.png").is_file()
 
 
+def test_plot_evolution_of_cma_keeps_its_two_panels(tmp_path):
+    """The evolution strategies' figure is unchanged: no archive numbers for kind cma."""
+    config = load_config("smoke", {"n_robots": 6, "duration": 10.0, "popsize": 4, "generations": 2, "reps": 1})
+    run_experiment(config, tmp_path / "cma", quiet=True)
+    curves = evolution_curves(tmp_path / "cma")
+    assert "coverage" not in curves and "qd_score" not in curves and curves["mean"].shape == (2,)
+
+
 def run_cli_code(argv) -> int:
     from hetswarm.cli import main
 
@@ -408,7 +416,7 @@ def generations_done(out: Path, run: int) -> int:
 def test_resume_after_sigkill_is_bit_identical_for_map_elites(tmp_path):
     """Issue 12, §7: kill -9 `hetswarm evolve` of a map-elites run after its second generation; the same
     command again ends with the files of an uninterrupted run, archive.npz included, bit for bit."""
-    path = qd_toml(tmp_path, name="killed", runs=2, generations=6, emitter="cma-me", emitters=2)
+    path = qd_toml(tmp_path, name="killed", runs=2, generations=8, emitter="cma-me", emitters=2)
     reference = tmp_path / "reference"
     run_experiment(load_config(path), reference, quiet=True)
     out = tmp_path / "killed"
@@ -420,7 +428,7 @@ def test_resume_after_sigkill_is_bit_identical_for_map_elites(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
-    assert 2 <= generations_done(out, 0) < 6, "the kill must interrupt the run before it finished"
+    assert 2 <= generations_done(out, 0) < 8, "the kill must interrupt the run before it finished"
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     for name in COMPARED:

@@ -217,7 +217,10 @@ class MapElites(Optimiser):
 def create(config: ExperimentConfig, run: int) -> MapElites:
     ribs = _ribs()
     opt, length = config.optimiser, config.genome_length
-    keys = lambda i: seed_sequence(config.seed, run, OPTIMISER_KEY, i)  # noqa: E731 (§9: 0 archive, 1 + i emitter i)
+
+    def keys(i: int):  # §9: child 0 the archive's sampling, child 1 + i emitter i
+        return seed_sequence(config.seed, run, OPTIMISER_KEY, i)
+
     grid = ribs.archives.GridArchive(
         solution_dim=length,
         dims=list(opt.cells),
