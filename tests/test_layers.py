@@ -38,6 +38,7 @@ LAYERS = {
     "hetswarm.controller": 4,
     # the optimiser kinds and their options: the config's [optimiser] union is made of them, the loop runs them
     "hetswarm.evolve.keys": 4,
+    "hetswarm.evolve.measures": 4,
     "hetswarm.evolve.optimisers.*": 4,
     "hetswarm.evolve.*": 5,
     "hetswarm.experiments.*": 6,

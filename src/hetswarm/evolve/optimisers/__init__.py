@@ -15,13 +15,13 @@ from pydantic import Discriminator, Tag
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.evolve.optimisers import cma_es, evosax_es
+from hetswarm.evolve.optimisers import cma_es, evosax_es, map_elites
 from hetswarm.evolve.optimisers.base import CommonOptions, Optimiser
 
 __all__ = ["DEFAULT", "KINDS", "CommonOptions", "Optimiser", "OptimiserOptions", "create", "optimiser_kind"]
 
 DEFAULT = cma_es.KIND
-KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es, evosax_es)}
+KINDS: dict[str, ModuleType] = {m.KIND: m for m in (cma_es, evosax_es, map_elites)}
 
 
 def optimiser_kind(name) -> ModuleType:
@@ -43,6 +43,22 @@ OptimiserOptions = Annotated[
     Union[tuple(Annotated[m.Options, Tag(name)] for name, m in KINDS.items())],  # noqa: UP007 (built at runtime)
     Discriminator(_kind_of),
 ]
+
+
+def complete(section: dict, experiment: dict) -> dict:
+    """The raw [optimiser] table with its kind's defaults that depend on the rest of the experiment (a
+    kind's optional `complete(section, experiment)`, e.g. map-elites' descriptors for K); else unchanged."""
+    kind = section.get("kind", DEFAULT)
+    fill = getattr(KINDS[kind], "complete", None) if isinstance(kind, str) and kind in KINDS else None
+    return fill(dict(section), experiment) if fill is not None else section
+
+
+def validate(config) -> None:
+    """What a kind checks against the whole experiment (a kind's optional `validate(config)`, raising
+    ValueError), when the config is loaded: map-elites' descriptors for K."""
+    check_kind = getattr(optimiser_kind(config.optimiser.kind), "validate", None)
+    if check_kind is not None:
+        check_kind(config)
 
 
 def create(config, run: int) -> Optimiser:
