@@ -71,7 +71,7 @@ def figure(results: dict, stem: Path) -> list[Path]:
     ax.set_xlabel("episodes evaluated")
     ax.set_ylabel("best fitness so far (median of its episodes)")
     ax.set_title("Equal budgets on the quick task: median over runs, band = lowest to highest run")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left")
     return style.save(fig, stem)
 
 
