@@ -33,6 +33,7 @@ def same_results(a: Path, b: Path) -> None:
 OPTIMISERS = {
     "cma": {},
     "evosax-Sep_CMA_ES": {"optimiser.kind": "evosax", "optimiser.strategy": "Sep_CMA_ES"},
+    "map-elites": {"optimiser.kind": "map-elites"},
 }
 
 

@@ -37,19 +37,31 @@ def generations_done(out: Path, run: int) -> int:
 
 
 EVOSAX = {"optimiser.kind": "evosax", "optimiser.strategy": "SNES", "optimiser.sigma0": 0.5}
+CMA_ME = {"optimiser.kind": "map-elites", "optimiser.emitter": "cma-me", "optimiser.emitters": 2}
+
+
+def optimiser_files(out: Path) -> list[str]:
+    """The optimiser's own files of each run (an evosax state, an archive): compared as well."""
+    return sorted(str(p.relative_to(out)) for p in out.glob("runs/run_*/*.npz") if p.name != "reservoirs.npz")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "kind, fitness, optimiser",
-    [("reservoir", "light", {}), ("mlp", "flocking", {}), ("reservoir", "light", EVOSAX)],
-    ids=["cma", "cma-mlp-flocking", "evosax-SNES"],
+    [
+        ("reservoir", "light", {}),
+        ("mlp", "flocking", {}),
+        ("reservoir", "light", EVOSAX),
+        ("reservoir", "light", CMA_ME),
+    ],
+    ids=["cma", "cma-mlp-flocking", "evosax-SNES", "map-elites-CMA-ME"],
 )
 def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fitness, optimiser):
     """§7: kill -9 while a generation is being evaluated; running the same command again ends
     with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit —
     for the paper's controller and fitness, for another kind and fitness (issue 9), and for an
-    evosax strategy, whose state is restored from optimiser.npz (issue 12)."""
+    evosax strategy, whose state is restored from optimiser.npz, and for MAP-Elites (CMA-ME), whose
+    archive.npz is rebuilt by replay (issue 12)."""
     # a generation of 16 episodes × 3000 steps takes ~0.2 s here: the kill lands inside one
     config = load_config(
         "smoke",
@@ -86,6 +98,7 @@ def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fi
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     assert "run 0: best fitness" in resumed.stdout
-    state = ["runs/run_000/optimiser.npz", "runs/run_001/optimiser.npz"] if optimiser else []
+    state = optimiser_files(reference)
+    assert len(state) == (4 if optimiser else 2)  # history.npz of each run, and the kind's own file
     for name in [*COMPARED, *state]:
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name

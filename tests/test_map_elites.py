@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import re
-import signal
-import subprocess
 import sys
-import time
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -30,7 +26,6 @@ from hetswarm.io import load_npz
 from hetswarm.report.archive_figure import plot_archive, projection
 from hetswarm.report.evolution_figure import evolution_curves
 
-HETSWARM = Path(sys.executable).with_name("hetswarm")
 SMOKE = tomllib.loads((resources.files("hetswarm") / "presets" / "smoke.toml").read_text(encoding="utf-8"))
 TINY = {"kind": "map-elites", "popsize": 8, "reps": 1, "generations": 3}
 
@@ -391,58 +386,3 @@ def test_resuming_a_validation_with_another_elite_is_refused(evolved, tmp_path, 
     assert manifest["elite"] == ",".join(map(str, cells[0]))
     code, _, err = run_cli(capsys, "validate", str(out), "--elite", ",".join(map(str, cells[1])), *common)
     assert code == 2 and "holds a validation with other settings (controller_sha256 differ)" in err, err
-
-
-# ---- resume after SIGKILL, Dask -------------------------------------------------------------------
-
-COMPARED = (
-    "config.toml",
-    "best.json",
-    "runs/run_000/history.npz",
-    "runs/run_000/archive.npz",
-    "runs/run_000/best.json",
-    "runs/run_000/progress.csv",
-    "runs/run_001/history.npz",
-    "runs/run_001/archive.npz",
-)
-
-
-def generations_done(out: Path, run: int) -> int:
-    try:
-        return json.loads((out / "runs" / f"run_{run:03d}" / "status.json").read_text())["generations_done"]
-    except (OSError, ValueError, KeyError):
-        return 0
-
-
-@pytest.mark.slow
-def test_resume_after_sigkill_is_bit_identical_for_map_elites(tmp_path):
-    """Issue 12, §7: kill -9 `hetswarm evolve` of a map-elites run after its second generation; the same
-    command again ends with the files of an uninterrupted run, archive.npz included, bit for bit."""
-    path = qd_toml(tmp_path, name="killed", runs=2, generations=8, emitter="cma-me", emitters=2)
-    reference = tmp_path / "reference"
-    run_experiment(load_config(path), reference, quiet=True)
-    out = tmp_path / "killed"
-    cmd = [str(HETSWARM), "evolve", str(path), "--out", str(out), "--quiet"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while generations_done(out, 0) < 2 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.002)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
-    assert 2 <= generations_done(out, 0) < 8, "the kill must interrupt the run before it finished"
-    resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert resumed.returncode == 0, resumed.stderr
-    for name in COMPARED:
-        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
-
-
-@pytest.mark.slow
-def test_a_local_cluster_of_two_processes_gives_the_local_archive(tmp_path):
-    """Issue 12, §9: --dask local:2 evaluates the same episodes: the same histories and archives, bit for bit."""
-    config = load_config(qd_toml(tmp_path, runs=2))
-    run_experiment(config, tmp_path / "local", quiet=True)
-    run_experiment(config, tmp_path / "dask", dask="local:2", quiet=True)
-    for name in COMPARED[1:]:
-        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
-    assert load_npz(tmp_path / "dask" / "runs/run_001/archive.npz")["descriptors"].dtype.kind == "U"
