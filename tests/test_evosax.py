@@ -188,3 +188,19 @@ def test_a_strategy_that_diverges_stops_with_one_line():
     opt.state = opt.state.replace(std=opt.state.std * np.inf)  # as an unstable learning rate would leave it
     with pytest.raises(UserError, match="SNES asked non-finite genomes in generation 1 .it diverged."):
         opt.ask()
+
+
+def test_without_evosax_evolving_is_one_line_naming_the_extra_and_reading_is_not(tmp_path, monkeypatch, capsys):
+    """Issue 12: evosax is an optional extra; without it a config of its kind loads (a finished run can be
+    read, plotted and reported) and evolving it is one line naming the install command."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "evosax", None)  # `import evosax…` raises ImportError
+    monkeypatch.setitem(sys.modules, "evosax.algorithms", None)
+    cfg = config("SNES")
+    assert cfg.optimiser.strategy == "SNES" and optimisers.label(cfg).startswith("SNES (evosax")
+    path = tmp_path / "c.toml"
+    path.write_text(cfg.to_toml())
+    code, _, err = run_cli(capsys, "evolve", str(path), "--out", str(tmp_path / "out"), "--quiet")
+    assert code == 2 and "needs the optional extra: pip install 'hetswarm[evosax]'" in err.strip().splitlines()[-1]
+    assert not (tmp_path / "out").exists()
