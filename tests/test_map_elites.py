@@ -386,3 +386,19 @@ def test_resuming_a_validation_with_another_elite_is_refused(evolved, tmp_path, 
     assert manifest["elite"] == ",".join(map(str, cells[0]))
     code, _, err = run_cli(capsys, "validate", str(out), "--elite", ",".join(map(str, cells[1])), *common)
     assert code == 2 and "holds a validation with other settings (controller_sha256 differ)" in err, err
+
+
+def test_the_report_names_the_optimiser_the_elite_and_shows_the_archive(evolved, tmp_path, capsys):
+    """Issue 12: the report of a map-elites run names its optimiser and the validated elite, and draws the archive."""
+    import shutil
+
+    _, out, _ = evolved
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    code, _, err = run_cli(capsys, "validate", str(run), "--elite", "best", "--reps", "2", "--duration", "2", "-q")
+    assert code == 0, err
+    assert run_cli(capsys, "report", str(run))[0] == 0
+    md = (run / "report.md").read_text()
+    assert "- Optimiser: MAP-Elites (pyribs " in md and '`[optimiser] kind = "map-elites"`' in md
+    assert "the elite `--elite best` of the archive" in md
+    assert "](validation/figures/archive.png)" in md and (run / "validation/figures/archive.png").is_file()

@@ -84,6 +84,19 @@ def evolution_figure(runs_dir: Path, stem: Path) -> list[Path]:
     return [p for p in paths if p.is_file()]
 
 
+def archive_figure(runs_dir: Path, stem: Path) -> list[Path]:
+    """The quality-diversity archive as a heat-map (hetswarm plot archive), for a kind that keeps one."""
+    from hetswarm.evolve import archive, rundir
+    from hetswarm.report.archive_figure import plot_archive
+
+    if not (runs_dir / rundir.CONFIG).is_file():
+        return []
+    config = rundir.saved_config(runs_dir)
+    if not (archive.has_archive(config) and archive.recorded_runs(runs_dir, config)):
+        return []
+    return [Path(p) for p in plot_archive(runs_dir, stem)]
+
+
 def _img(path: Path, base: Path, caption: str) -> str:
     return f"![{caption}]({path.relative_to(base).as_posix()})\n\n*{caption}*\n\n"
 
@@ -133,6 +146,9 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
     for p in ev_figs:
         if p.suffix == ".png":
             ev_body += _img(p, runs_dir, "Figure 5: best fitness and genotype variation over generations")
+    for p in archive_figure(runs_dir, figs / "archive") if figs.is_dir() else []:
+        if p.suffix == ".png":
+            ev_body += _img(p, runs_dir, "The archive of behaviours: each cell's elite fitness (hetswarm plot archive)")
     if evo:
         ev_body += markdown_table(
             [
@@ -171,6 +187,8 @@ def _configuration(runs_dir: Path, val: Path) -> str:
             if isinstance(c.get("run"), int) and c.get("run") >= 0
             else "a controller file, not from a recorded run"
         )
+        if isinstance(manifest.get("elite"), str):
+            where += f", the elite `--elite {manifest['elite']}` of the archive"
         body += (
             f"- Controller validated: {where}{fit}\n"
             f"- Training task: arena `{t.get('arena')}`, N = {t.get('n_robots')}, counts {t.get('counts')}, "
