@@ -218,15 +218,7 @@ def simulate_states(
         regulator.period_steps(task.robot.control_dt) if regulator else 0,
         np.ascontiguousarray(draws, dtype=np.float64),
     )
-    world = World(
-        np.ascontiguousarray(task.field.grid, dtype=np.float64),
-        float(task.field.cell),
-        task.fidelity.light_ceil,
-        robot_vector(task.robot),
-        steps,
-        networks.hidden,
-        grid_from(neighbours),
-    )
+    world = task_world(task, networks.hidden, neighbours)
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
     st = spawned_state(pos0, head0, task.groups, k)
     ctrl, kernel = networks.kernel_arrays(weights), kernel_for(networks.spec)
@@ -240,6 +232,19 @@ def simulate_states(
             task, regulator, every, result, tr.pos, tr.head, tr.network, tr.light, tr.lt, tr.phi
         )
     return result
+
+
+def task_world(task: Task, hidden: int, neighbours: str = "auto") -> World:
+    """The kernel's `World` of a task: its light grid and lookup rule, robot constants, T, hidden units."""
+    return World(
+        np.ascontiguousarray(task.field.grid, dtype=np.float64),
+        float(task.field.cell),
+        task.fidelity.light_ceil,
+        robot_vector(task.robot),
+        task.n_steps,
+        hidden,
+        grid_from(neighbours),
+    )
 
 
 def _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace_every) -> BatchResult:

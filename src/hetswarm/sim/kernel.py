@@ -9,7 +9,8 @@ controller, fitness or trace array changes one record, not every signature:
 
 - `ctrl`: the arrays the controller kind's numba step reads (`ControllerKind`; one kernel per kind);
 - `World`: the arena's light grid, its cell and lookup rule, the robot constants, T and the networks' hidden units;
-- `State`: what an episode carries between chunks (positions, headings, networks, running sums);
+- `State`: what an episode carries between chunks (positions, headings, networks, running sums, and
+  the last sensing: the inputs, light and φ the next control period starts from);
 - `Switching`: the adaptive controller of §8.4 (period 0: off);
 - `Trace`: the frames and per-period metrics of §6 (every 0: off);
 - `Means`: the outputs, the §6 means that `hetswarm.model.fitness` turns into fitness.
@@ -23,6 +24,7 @@ import re
 import threading
 from collections import namedtuple
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit, prange
@@ -40,7 +42,7 @@ NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`
 GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
 
 World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from", defaults=(GRID_FROM,))
-State = namedtuple("State", "x y h network acc g_acc g_steps")
+State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi sensed")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
 Means = namedtuple("Means", "light order group_light group_order")
@@ -48,8 +50,8 @@ Means = namedtuple("Means", "light order group_light group_order")
 
 def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_groups: int) -> State:
     """The `State` of E episodes at their spawn: positions (E, N, 2), headings (E, N), each robot
-    expressing its own group's network (§5), running sums at zero."""
-    e = pos0.shape[0]
+    expressing its own group's network (§5), running sums at zero, nothing sensed yet."""
+    e, n = pos0.shape[0], pos0.shape[1]
     return State(
         pos0[:, :, 0].copy(),
         pos0[:, :, 1].copy(),
@@ -58,6 +60,10 @@ def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_gro
         np.zeros((e, 2)),
         np.zeros((e, n_groups, 2)),
         np.zeros((e, n_groups), dtype=np.int64),
+        np.zeros((e, n, N_INPUTS)),
+        np.zeros((e, n)),
+        np.zeros((e, n)),
+        np.zeros(e, dtype=np.bool_),
     )
 
 
@@ -529,8 +535,11 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     """Control periods t0 … t1 − 1 of episode e, from and back into its state `st`.
 
     The state after a chunk is exactly the state the one-call loop would hold at t1: positions,
-    headings, expressed networks and the running sums of §6. The inputs of step t0 are sensed
-    anew from that state, which gives the very numbers the previous chunk's last sensing gave.
+    headings, expressed networks and the running sums of §6, and the chunk's last sensing (§4
+    inputs, §1 light, §6 φ of the state after the last move: what step t1 starts from, and what the
+    step API hands out). A chunk starts from that sensing where `st.sensed[e]` says it holds (the
+    numbers a new sensing would give: it is a function of x, y, h only); through the grid it senses
+    anew, since the sensing also lists the collision partners the moves read.
     """
     n = st.x.shape[1]
     k = st.g_steps.shape[1]
@@ -544,11 +553,11 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     y = st.y[e]
     h = st.h[e]
     network = st.network[e]
-    inputs = np.empty((n, N_INPUTS))
+    inputs = st.inputs[e]
     outputs = np.empty((n, 2))
     work = _WORK(world.hidden)  # the kind's scratch, once per episode
-    light = np.empty(n)
-    phi = np.empty(n)
+    light = st.light[e]
+    phi = st.phi[e]
     cos_h = np.empty(n)
     sin_h = np.empty(n)
     for i in range(n):  # from here on the arcs keep them (`_arcs`)
@@ -568,7 +577,10 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     contact = 2.0 * p[RADIUS]
     light_acc = st.acc[e, 0]
     phi_acc = st.acc[e, 1]
-    listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
+    listed = False  # all-pairs collisions until a sensing through the grid lists the partners
+    if gridded or not st.sensed[e]:
+        listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
+        st.sensed[e] = True
     frame = 0
     if tr.every > 0:
         if t0 == 0:
@@ -646,8 +658,9 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     `_ACT(ctrl, e, inputs, network, outputs, work)` is the controller kind's step (`ControllerKind`),
     `ctrl` the arrays it reads. State `st` (a `State`), updated in place: x, y, h (E, N) positions
     and headings, network (E, N) the network each robot expresses, acc (E, 2) running sums of l_t
-    and Φ_t, g_acc (E, K, 2) and g_steps (E, K) the per-group sums and their step counts. Start from
-    the spawn, network = each robot's group (§5), zeros. `sw.period` > 0 switches on the adaptive
+    and Φ_t, g_acc (E, K, 2) and g_steps (E, K) the per-group sums and their step counts, inputs
+    (E, N, 9), light and phi (E, N) the last sensing and sensed (E,) whether it holds. Start from
+    the spawn, network = each robot's group (§5), zeros, nothing sensed (`spawned_state`). `sw.period` > 0 switches on the adaptive
     controller with `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
     and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
@@ -698,6 +711,31 @@ def kernel_for(kind):
         if known is None or known[0] is not kind.act:
             known = _kernels[kind.name] = (kind.act, _new_kernel(kind))
         return known[1]
+
+
+# ---- the step API's act (`hetswarm.sim.step`): the outputs come from outside ----------------------
+# Not a controller kind (it has no genome and no NumPy forward pass, so it is not in the registry):
+# the kernel of these two functions is `_episode` once more, its act copying in the caller's (v, w).
+@njit(cache=True)
+def _given_act(arrays, e, inputs, network, out, work):
+    """§3: the outputs (v, w) of episode e as the caller gave them, arrays[0] (E, N, 2), checked before."""
+    given = arrays[0]
+    for i in range(out.shape[0]):
+        out[i, 0] = given[e, i, 0]
+        out[i, 1] = given[e, i, 1]
+
+
+@njit(cache=True)
+def _no_work(hidden):
+    return np.empty(0)
+
+
+GIVEN_ACTIONS = SimpleNamespace(name="given-actions", act=_given_act, work=_no_work)
+
+
+def step_kernel():
+    """The kernel whose outputs (v, w) come from `ctrl = (actions,)`, actions (E, N, 2) (the step API)."""
+    return kernel_for(GIVEN_ACTIONS)
 
 
 def _new_kernel(kind):
