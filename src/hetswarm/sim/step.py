@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numba
 import numpy as np
 
 from hetswarm import limits
@@ -44,6 +45,8 @@ class SwarmBatch:
     `step` as `network`). `clip_actions`: clip actions outside [−1, 1] instead of refusing them.
     `copy`: return new arrays every call (False: views of buffers the next call overwrites).
     `record`: keep every frame, for `trace()` and the environments' pictures (E × T × N memory).
+    `threads`: numba threads of each step (default: numba's setting). One control period is little
+    work per call: on a busy machine one thread can beat two (docs/rl.md, benchmarks/bench_rl.py).
     """
 
     def __init__(
@@ -55,6 +58,7 @@ class SwarmBatch:
         clip_actions: bool = False,
         copy: bool = True,
         record: bool = False,
+        threads: int | None = None,
         neighbours: str = "auto",
     ):
         if not isinstance(task, Task):
@@ -65,6 +69,9 @@ class SwarmBatch:
         self.task, self.n_episodes, self.n_robots, self.n_networks = task, int(n_episodes), task.n_robots, int(k)
         self.n_steps = task.n_steps
         self.clip_actions, self.copy, self.record = bool(clip_actions), bool(copy), bool(record)
+        if threads is not None:
+            limits.check_count("numba threads", threads, 1, numba.config.NUMBA_NUM_THREADS)
+        self.threads = threads
         e, n = self.n_episodes, self.n_robots
         self._world = task_world(task, 0, neighbours)  # no hidden units: the act step has no network
         self._kernel = step_kernel()
@@ -184,7 +191,15 @@ class SwarmBatch:
 
     # ---- inside -------------------------------------------------------------------------------
     def _call(self, t0: int, t1: int) -> None:
-        self._kernel(self._ctrl, self._world, self._st, self._sw, self._tr, self._out, t0, t1)
+        if self.threads is None:
+            self._kernel(self._ctrl, self._world, self._st, self._sw, self._tr, self._out, t0, t1)
+            return
+        before = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            self._kernel(self._ctrl, self._world, self._st, self._sw, self._tr, self._out, t0, t1)
+        finally:
+            numba.set_num_threads(before)
 
     def _started(self) -> None:
         if self._st is None:
