@@ -42,6 +42,9 @@ LAYERS = {
     "hetswarm.evolve.*": 5,
     "hetswarm.experiments.*": 6,
     "hetswarm.report.*": 7,
+    # the Gymnasium and PettingZoo environments: adapters of the step API (sim) that draw their
+    # `render` with the video's painter (report), and that nothing of the package imports
+    "hetswarm.envs.*": 7,
     "hetswarm.commands.*": 8,
     "hetswarm.cli": 8,
     "hetswarm.__main__": 8,

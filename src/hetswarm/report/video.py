@@ -122,6 +122,11 @@ class _Renderer:
         return np.array(image[: self.size, : self.size])  # a copy: the buffer is reused
 
 
+def frame_image(view: EpisodeView, frame: int, size: int = 720) -> np.ndarray:
+    """One frame as the videos draw it: (size, size, 3) uint8 RGB (the environments' `render`)."""
+    return _Renderer(view, int(size)).rgb(int(frame))
+
+
 def gif_palette():
     """A fixed 256-colour palette: the group colours exactly, greys, and the field's colour map.
 
