@@ -42,7 +42,7 @@ NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`
 GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
 
 World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from", defaults=(GRID_FROM,))
-State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi sensed")
+State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi cos_h sin_h sensed")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
 Means = namedtuple("Means", "light order group_light group_order")
@@ -61,6 +61,8 @@ def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_gro
         np.zeros((e, n_groups, 2)),
         np.zeros((e, n_groups), dtype=np.int64),
         np.zeros((e, n, N_INPUTS)),
+        np.zeros((e, n)),
+        np.zeros((e, n)),
         np.zeros((e, n)),
         np.zeros((e, n)),
         np.zeros(e, dtype=np.bool_),
@@ -140,28 +142,41 @@ Grid = namedtuple("Grid", "cx cy key start fill order done rows cand bx by buf b
 
 @njit(cache=True)
 def new_grid(n):
-    """The scratch of the neighbour search for a swarm of n robots (a hash table of 2^k ≥ 2n buckets)."""
+    """The scratch of the neighbour search for a swarm of n robots (a hash table of 2^k ≥ 2n buckets).
+
+    Carved out of one buffer per dtype (slices of a C array stay C arrays): every episode of every
+    kernel call makes one, and four allocations cost less than seventeen (the step API calls the
+    kernel once per control period).
+    """
     n_buckets = 2
     while n_buckets < 2 * n:
         n_buckets *= 2
+    wide = 2 + PARTNERS  # per robot: the count, the partners, a spill slot
+    ints = np.empty(7 * n + 2 * n_buckets + 1 + n * wide, dtype=np.int64)
+    floats = np.empty(5 * n)
+    at = 7 * n + 2 * n_buckets + 1
+    partners = ints[at : at + n * wide].reshape(n, wide)
+    partners[:] = 0
+    moved = floats[2 * n : 3 * n]
+    moved[:] = 0.0
     return Grid(
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n_buckets + 1, dtype=np.int64),
-        np.empty(n_buckets, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
+        ints[0:n],
+        ints[n : 2 * n],
+        ints[2 * n : 3 * n],
+        ints[7 * n : 7 * n + n_buckets + 1],
+        ints[7 * n + n_buckets + 1 : at],
+        ints[3 * n : 4 * n],
         np.empty(n, dtype=np.bool_),
-        np.empty(n, dtype=np.int64),
-        np.empty(n, dtype=np.int64),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n, dtype=np.int64),
+        ints[4 * n : 5 * n],
+        ints[5 * n : 6 * n],
+        floats[0:n],
+        floats[n : 2 * n],
+        ints[6 * n : 7 * n],
         np.empty(n // 64 + 1, dtype=np.uint64),
-        np.zeros((n, 2 + PARTNERS), dtype=np.int64),  # per robot: the count, the partners, a spill slot
-        np.zeros(n),
-        np.empty(n),
-        np.empty(n),
+        partners,
+        moved,
+        floats[3 * n : 4 * n],
+        floats[4 * n : 5 * n],
     )
 
 
@@ -537,9 +552,10 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     The state after a chunk is exactly the state the one-call loop would hold at t1: positions,
     headings, expressed networks and the running sums of §6, and the chunk's last sensing (§4
     inputs, §1 light, §6 φ of the state after the last move: what step t1 starts from, and what the
-    step API hands out). A chunk starts from that sensing where `st.sensed[e]` says it holds (the
-    numbers a new sensing would give: it is a function of x, y, h only); through the grid it senses
-    anew, since the sensing also lists the collision partners the moves read.
+    step API hands out), with cos h and sin h. A chunk starts from that sensing where `st.sensed[e]`
+    says it holds (the numbers a new sensing would give: it is a function of x, y, h only; the arcs
+    leave cos_h, sin_h exactly cos h, sin h); through the grid it senses anew, since the sensing
+    also lists the collision partners the moves read.
     """
     n = st.x.shape[1]
     k = st.g_steps.shape[1]
@@ -558,11 +574,8 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     work = _WORK(world.hidden)  # the kind's scratch, once per episode
     light = st.light[e]
     phi = st.phi[e]
-    cos_h = np.empty(n)
-    sin_h = np.empty(n)
-    for i in range(n):  # from here on the arcs keep them (`_arcs`)
-        cos_h[i] = math.cos(h[i])
-        sin_h[i] = math.sin(h[i])
+    cos_h = st.cos_h[e]  # cos h, sin h: the arcs keep them (`_arcs`), and the state carries them
+    sin_h = st.sin_h[e]
     u = np.empty(n)
     omega = np.empty(n)
     cells = new_grid(n)
@@ -579,6 +592,9 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     phi_acc = st.acc[e, 1]
     listed = False  # all-pairs collisions until a sensing through the grid lists the partners
     if gridded or not st.sensed[e]:
+        for i in range(n):
+            cos_h[i] = math.cos(h[i])
+            sin_h[i] = math.sin(h[i])
         listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         st.sensed[e] = True
     frame = 0
@@ -659,7 +675,7 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     `ctrl` the arrays it reads. State `st` (a `State`), updated in place: x, y, h (E, N) positions
     and headings, network (E, N) the network each robot expresses, acc (E, 2) running sums of l_t
     and Φ_t, g_acc (E, K, 2) and g_steps (E, K) the per-group sums and their step counts, inputs
-    (E, N, 9), light and phi (E, N) the last sensing and sensed (E,) whether it holds. Start from
+    (E, N, 9), light, phi, cos_h, sin_h (E, N) the last sensing and sensed (E,) whether it holds. Start from
     the spawn, network = each robot's group (§5), zeros, nothing sensed (`spawned_state`). `sw.period` > 0 switches on the adaptive
     controller with `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
     and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
