@@ -218,3 +218,20 @@ def test_bad_pettingzoo_actions_are_user_errors():
 def test_bad_environment_settings_are_user_errors(make, message):
     with pytest.raises(UserError, match=message):
         make()
+
+
+def test_the_example_runs_every_interface_to_run_batch_fitness(capsys):
+    """examples/rl_random_and_evolved.py: each evolved line prints run_batch's fitness (docs/rl.md)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "rl_random_and_evolved.py"
+    spec = importlib.util.spec_from_file_location("rl_example", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--duration", "1", "--episodes", "2", "--seed", "3"])
+    out = capsys.readouterr().out
+    want = out.splitlines()[0].split(":")[-1].strip()
+    evolved_lines = [line for line in out.splitlines() if "evolved" in line]
+    assert len(evolved_lines) == 4
+    assert want.strip("[]").split()[0] in evolved_lines[0]
