@@ -94,6 +94,18 @@ def test_an_evolved_controller_through_the_step_api_reproduces_run_batch(counts)
     assert_same_result(batch.result(), run_batch(task, networks, genomes, SEEDS), team, task.n_steps)
 
 
+def test_the_neighbour_grid_path_reproduces_run_batch():
+    """§4: through the kernel's grid (which senses anew each call, for its collision lists) the
+    step API gives run_batch's numbers too."""
+    task = short_task()
+    networks = hs.draw_reservoirs(generator(1, 2), 2)
+    genomes = generator(2).uniform(-2, 2, (2, networks.genome_length))
+    batch = SwarmBatch(task, 2, neighbours="grid")
+    team = drive(batch, networks, [networks.weights(g) for g in genomes], SEEDS[:2])
+    want = run_batch(task, networks, genomes, SEEDS[:2], neighbours="grid")
+    assert_same_result(batch.result(), want, team, task.n_steps)
+
+
 def test_another_controller_kind_reproduces_run_batch():
     """§5: any kind's NumPy forward pass (here `mlp`) drives the step API to run_batch's numbers."""
     task = short_task(controller="mlp")

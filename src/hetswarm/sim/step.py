@@ -73,6 +73,11 @@ class SwarmBatch:
             limits.check_count("numba threads", threads, 1, numba.config.NUMBA_NUM_THREADS)
         self.threads = threads
         e, n = self.n_episodes, self.n_robots
+        if self.record:
+            limits.check_memory(
+                f"the recorded frames of {e:,} episodes × {n:,} robots × {self.n_steps:,} control periods",
+                limits.trace_bytes(e, n, self.n_steps, 1, k),
+            )
         self._world = task_world(task, 0, neighbours)  # no hidden units: the act step has no network
         self._kernel = step_kernel()
         self._actions = np.zeros((e, n, N_ACTIONS))
@@ -85,6 +90,7 @@ class SwarmBatch:
         with np.errstate(invalid="ignore", divide="ignore"):  # §6: an empty group's mean is NaN
             self._group_weights = members / members.sum(axis=0)
         self._st = None
+        self._network_given = False
         self.t = 0
         self.seeds: list[np.random.SeedSequence] = []
 
