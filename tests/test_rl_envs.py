@@ -186,10 +186,27 @@ def test_bad_actions_and_order_of_calls_are_clear_errors():
         vec.reset(seed=[1])
 
 
+def test_bad_seeds_are_clear_errors():
+    """§9: a seed is a non-negative integer: gymnasium's own error for SwarmEnv (its reset seeds
+    `np_random` first), one UserError for the vector and PettingZoo envs."""
+    with pytest.raises((gymnasium.error.Error, UserError)):
+        SwarmEnv(**SHORT).reset(seed=-1)
+    with pytest.raises(UserError, match="non-negative"):
+        parallel_env(**SHORT).reset(seed=-1)
+    with pytest.raises(UserError, match="non-negative"):
+        SwarmVectorEnv(2, **SHORT).reset(seed=[1, -1])
+
+
 def test_bad_pettingzoo_actions_are_user_errors():
-    env = parallel_env(**SHORT)
+    env = parallel_env(duration=0.2)
     with pytest.raises(UserError, match="call reset"):
         env.step({})
+    env.reset(seed=1)
+    for _ in range(2):
+        env.step({f"robot_{i}": np.zeros(2) for i in range(20)})
+    assert env.agents == []
+    with pytest.raises(UserError, match="episode is over"):
+        env.step({f"robot_{i}": np.zeros(2) for i in range(20)})
     env.reset(seed=1)
     good = {f"robot_{i}": np.zeros(2) for i in range(20)}
     for bad, message in (

@@ -103,7 +103,7 @@ class SwarmVectorEnv(VectorEnv):
     T control periods, so all end together; the step after they end resets every episode (next-step
     autoreset) and ignores its actions. `reset(seed=s)` seeds episode i with s + i, as
     `gymnasium.vector.SyncVectorEnv` of `SwarmEnv`s does, and each episode then runs the same seed
-    chain as that `SwarmEnv` (docs/rl.md). `threads`: numba threads per step (default all).
+    chain as that `SwarmEnv` (docs/rl.md). `threads`: numba threads per step (default 1, see `SwarmBatch`).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -117,7 +117,7 @@ class SwarmVectorEnv(VectorEnv):
         render_size: int = 720,
         clip_actions: bool = False,
         dtype=np.float64,
-        threads: int | None = None,
+        threads: int | None = 1,
         **settings,
     ):
         limits.check_count("num_envs", num_envs, 1, limits.MAX_EPISODES)

@@ -45,8 +45,10 @@ class SwarmBatch:
     `step` as `network`). `clip_actions`: clip actions outside [−1, 1] instead of refusing them.
     `copy`: return new arrays every call (False: views of buffers the next call overwrites).
     `record`: keep every frame, for `trace()` and the environments' pictures (E × T × N memory).
-    `threads`: numba threads of each step (default: numba's setting). One control period is little
-    work per call: on a busy machine one thread can beat two (docs/rl.md, benchmarks/bench_rl.py).
+    `threads`: numba threads of each step (default 1; None: numba's setting, all cores). One control
+    period is little work per call, and each call's threads must all be scheduled before it ends: on
+    an idle machine two threads double the throughput, on a busy one (an RL learner's own threads
+    beside it) they can lose several times over, while one thread holds (docs/rl.md).
     """
 
     def __init__(
@@ -58,7 +60,7 @@ class SwarmBatch:
         clip_actions: bool = False,
         copy: bool = True,
         record: bool = False,
-        threads: int | None = None,
+        threads: int | None = 1,
         neighbours: str = "auto",
     ):
         if not isinstance(task, Task):
