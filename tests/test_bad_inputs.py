@@ -467,7 +467,7 @@ def test_regulator_files(scale):
         (["simulate", "--robots", "99999999999999999999"], "10,000"),
         (["simulate", "--r-dist", "1e17"], "r_dist"),
         (["simulate", "--reps", "1000000000000"], "--reps"),
-        (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "540 GB"),
+        (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "1.33 TB"),
         (["simulate", "--seed", "99999999999999999999"], "--seed"),
         (["bench", "--threads", "0"], "--threads"),
         (["simulate", "--duration", "86400", "--trace", "/proc/version/t.npz"], "is a file"),
@@ -586,5 +586,5 @@ def test_limits_are_named_in_messages():
         limits.check_count("--reps", 10**400, 1, limits.MAX_REPS)
     with pytest.raises(hs.UserError, match="finite"):
         limits.check_number("duration", math.nan, 0, limits.MAX_DURATION)
-    with pytest.raises(hs.UserError, match=r"1\.\d+ TB"):
+    with pytest.raises(hs.UserError, match=r"3\.\d+ TB"):
         limits.check_memory("a batch of 1e9 episodes × 20 robots", limits.batch_bytes(10**9, 20))

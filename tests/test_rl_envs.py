@@ -48,6 +48,8 @@ def test_registration_and_spaces():
     assert vec.single_observation_space.shape == (20, 9) and vec.observation_space.shape == (3, 20, 9)
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert gymnasium.make(ENV_ID, dtype=np.float32, **SHORT).reset(seed=1)[0].dtype == np.float32
+    assert isinstance(gymnasium.make_vec(ENV_ID, num_envs=2, **SHORT), SwarmVectorEnv)  # the default mode
+    assert isinstance(gymnasium.make(f"hetswarm.envs:{ENV_ID}", **SHORT).unwrapped, SwarmEnv)
 
 
 def test_an_episode_seeded_s_is_run_batch_episode_s():

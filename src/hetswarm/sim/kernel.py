@@ -10,7 +10,7 @@ controller, fitness or trace array changes one record, not every signature:
 - `ctrl`: the arrays the controller kind's numba step reads (`ControllerKind`; one kernel per kind);
 - `World`: the arena's light grid, its cell and lookup rule, the robot constants, T and the networks' hidden units;
 - `State`: what an episode carries between chunks (positions, headings, networks, running sums, and
-  the last sensing: the inputs, light and φ the next control period starts from);
+  the last sensing: the inputs, light and φ the next control period starts from, with cos h, sin h);
 - `Switching`: the adaptive controller of §8.4 (period 0: off);
 - `Trace`: the frames and per-period metrics of §6 (every 0: off);
 - `Means`: the outputs, the §6 means that `hetswarm.model.fitness` turns into fitness.
@@ -675,9 +675,10 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     `ctrl` the arrays it reads. State `st` (a `State`), updated in place: x, y, h (E, N) positions
     and headings, network (E, N) the network each robot expresses, acc (E, 2) running sums of l_t
     and Φ_t, g_acc (E, K, 2) and g_steps (E, K) the per-group sums and their step counts, inputs
-    (E, N, 9), light, phi, cos_h, sin_h (E, N) the last sensing and sensed (E,) whether it holds. Start from
-    the spawn, network = each robot's group (§5), zeros, nothing sensed (`spawned_state`). `sw.period` > 0 switches on the adaptive
-    controller with `sw.draws` (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
+    (E, N, 9), light, phi, cos_h, sin_h (E, N) the last sensing and sensed (E,) whether it holds.
+    Start from the spawn, network = each robot's group (§5), zeros, nothing sensed
+    (`spawned_state`). `sw.period` > 0 switches on the adaptive controller with `sw.draws`
+    (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
     and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
     for e in prange(st.x.shape[0]):
