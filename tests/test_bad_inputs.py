@@ -467,7 +467,7 @@ def test_regulator_files(scale):
         (["simulate", "--robots", "99999999999999999999"], "10,000"),
         (["simulate", "--r-dist", "1e17"], "r_dist"),
         (["simulate", "--reps", "1000000000000"], "--reps"),
-        (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "1.33 TB"),
+        (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "1.48 TB"),
         (["simulate", "--seed", "99999999999999999999"], "--seed"),
         (["bench", "--threads", "0"], "--threads"),
         (["simulate", "--duration", "86400", "--trace", "/proc/version/t.npz"], "is a file"),

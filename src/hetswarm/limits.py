@@ -131,9 +131,9 @@ def check_max_mb(value, option: str = "--max-mb") -> float:
 
 def batch_bytes(n_episodes: int, n_robots: int, n_groups: int = 2, hidden: int = 9) -> float:
     """Bytes of the arrays one batch holds per its episodes: spawns (E, N, 3), W_out, metrics, and
-    the kernel state's last sensing (E, N, 9 + 2)."""
+    the kernel state's last sensing (E, N, 9 + 4)."""
     e, n = float(n_episodes), float(n_robots)
-    return e * n * 24.0 + e * n_groups * (2 * hidden * 8.0 + 16.0) + e * 16.0 + e * n * (36.0 + 88.0)  # + spawn work
+    return e * n * 24.0 + e * n_groups * (2 * hidden * 8.0 + 16.0) + e * 16.0 + e * n * (36.0 + 104.0)  # + spawn work
 
 
 def trace_bytes(n_episodes: int, n_robots: int, n_steps: int, every: int, n_groups: int) -> float:
