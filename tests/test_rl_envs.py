@@ -114,6 +114,9 @@ def test_pettingzoo_agents_groups_and_spaces():
     obs, infos = env.reset(seed=3)
     assert env.agents == [f"robot_{i}" for i in range(20)]
     assert [infos[a]["group"] for a in env.agents] == [0] * 5 + [1] * 15
+    light = np.array([infos[a]["light"] for a in env.agents])
+    assert infos["robot_0"]["group_light"] == pytest.approx(light[:5].mean() / 255, rel=1e-14)
+    assert infos["robot_7"]["group_light"] == pytest.approx(light[5:].mean() / 255, rel=1e-14)
     assert env.observation_space("robot_3").shape == (9,) and env.action_space("robot_3").shape == (2,)
     assert env.observation_space("robot_3") is env.observation_space("robot_3")
     assert obs["robot_0"].shape == (9,)

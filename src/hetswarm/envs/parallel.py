@@ -3,8 +3,8 @@
 Agents `robot_0` … `robot_{N−1}` in the robot index order of §5 (so the first n_1 are group 0). Each
 observes its own (9,) §4 inputs and sends its (2,) §3 outputs (v, w) ∈ [−1, 1]. Its reward is its own
 light / 255 after the move (§6), or the team reward l_t / 255 with `shared_reward=True`; its info
-holds its group (§5), the network it expresses, its light and φ, and the swarm's team reward and
-Φ_t. The episode truncates every agent at the duration T (`agents` is then empty); nothing
+holds its group (§5), the network it expresses, its light and φ, its group's light / 255 and
+order, and the swarm's team reward and Φ_t. The episode truncates every agent at the duration T (`agents` is then empty); nothing
 terminates. Seeds as in `SwarmEnv` (hetswarm.envs.common).
 """
 
@@ -137,6 +137,7 @@ class SwarmParallelEnv(ParallelEnv):
     def _infos(self, info) -> dict:
         team, order = float(info["team_reward"][0]), float(info["order"][0])
         light, phi, network = info["light"][0].tolist(), info["phi"][0].tolist(), info["network"][0].tolist()
+        group_light, group_order = info["group_light"][0].tolist(), info["group_order"][0].tolist()
         return {
             agent: {
                 "group": self._groups[i],
@@ -145,6 +146,8 @@ class SwarmParallelEnv(ParallelEnv):
                 "phi": phi[i],
                 "team_reward": team,
                 "order": order,
+                "group_light": group_light[network[i]],  # §6: its group's mean light / 255 and order
+                "group_order": group_order[network[i]],
             }
             for i, agent in enumerate(self.possible_agents)
         }
