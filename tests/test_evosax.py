@@ -150,9 +150,11 @@ def test_a_missing_or_foreign_saved_state_refuses_to_resume(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.registry
 def test_every_supported_strategy_of_the_registry_runs_and_resumes(tmp_path):
     """Issue 12 (evosax's own habit: one smoke test over the whole registry): every strategy runs
-    two generations and resumes exactly from its saved state."""
+    two generations and resumes exactly from its saved state. About 2 min of JAX compiling, so it is
+    run on demand (`pytest -m registry`), and on a new evosax version; the handful above run always."""
     failures = []
     for strategy in evosax_es.strategies():
         cfg = config(strategy)
