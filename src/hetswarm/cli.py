@@ -34,6 +34,7 @@ COMMAND_MODULES = [
     "hetswarm.commands.view",  # view, video
     "hetswarm.commands.evolve",  # evolve, plot evolution
     "hetswarm.commands.experiments",  # validate, report, reproduce, check
+    "hetswarm.commands.replicate",  # replicate
 ]
 
 
@@ -55,7 +56,7 @@ def fail(message: str) -> None:
 
 
 # commands whose output directory resumes where an interrupted call stopped
-RESUMABLE = ("evolve", "validate", "reproduce")
+RESUMABLE = ("evolve", "validate", "reproduce", "replicate")
 BUG_HINT = (
     "this is a bug in hetswarm, not a mistake in what you typed: please report it with the command "
     "line and the traceback above"

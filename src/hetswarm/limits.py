@@ -167,3 +167,6 @@ def float_array(what: str, value, max_size: int = 10_000_000) -> np.ndarray:
         return np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):  # ragged nested lists
         raise UserError(f"{what} must be a rectangular array of numbers") from None
+
+
+MAX_REPLICATES = 100  # evolution seeds of one `replicate` (each a whole `reproduce`: 100 quick runs ≈ 4 h on 2 cores)

@@ -215,6 +215,9 @@ def reproduce(
     scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 5 min) or paper (SPEC's values everywhere)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
     seed: int = typer.Option(0, help="Validation seed."),
+    evolution_seed: int | None = typer.Option(
+        None, help="Evolution seed (default: the scale's, e.g. 2024); `replicate` runs several (docs/replication.md)."
+    ),
     model: str = typer.Option("paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
     select: str = typer.Option("training", help="Which controller is validated: training or reeval (see validate)."),
@@ -233,7 +236,8 @@ def reproduce(
     swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
-    config = load_config(scale, {"model.name": model})
+    overrides = {"model.name": model} | ({"seed": evolution_seed} if evolution_seed is not None else {})
+    config = load_config(scale, overrides)  # the evolution seed is the config's (SPEC §9), validated there
     reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps, sizes=swarm_sizes)
     start = time.perf_counter()
     _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet, sizes=swarm_sizes)
