@@ -374,8 +374,13 @@ def _scopes(directory: Path) -> list:
     from hetswarm import integrity
     from hetswarm.evolve import rundir
     from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
+    from hetswarm.experiments.replication import SETTINGS as REPLICATION_SETTINGS
     from hetswarm.experiments.validate import MANIFEST
     from hetswarm.report.ablation import FILES as ABLATION_FILES
+    from hetswarm.report.replication import FIGURE
+    from hetswarm.report.replication import FILES as REPLICATION_FILES
+
+    REPLICATION_FIGURES = (f"{FIGURE}.png", f"{FIGURE}.pdf")
 
     if not directory.is_dir():
         raise UserError(f"{str(directory)!r} is not a directory")
@@ -391,6 +396,12 @@ def _scopes(directory: Path) -> list:
         )
 
     found = []
+    if (directory / REPLICATION_SETTINGS).is_file():  # a replication: its own files, then each seed's run directory
+        found.append((directory, named(directory, (REPLICATION_SETTINGS, *REPLICATION_FILES, *REPLICATION_FIGURES))))
+        for child in sorted(directory.glob("seed-*")):
+            if child.is_dir():
+                found += _scopes(child)
+        return found
     if (directory / ABLATION_TABLE).is_file():  # an ablation: its own files, then each variant's run directory
         found.append((directory, named(directory, ABLATION_FILES)))
         for child in sorted(directory.iterdir()):
