@@ -244,3 +244,58 @@ def test_replicate_smoke_two_seeds_equals_reproduce_per_seed_and_resumes_after_c
     assert data["summary"]["pooled"]["adaptive_training"]["k"] == 2
     assert (out / "figures" / "forest.png").is_file() and (out / "replication.html").is_file()
     assert run_cli(capsys, "check", str(out))[0] == 0
+
+
+@pytest.mark.parametrize("value", ["0", "1,1", "x"])
+def test_ablate_with_bad_seeds_exits_2_writing_nothing(capsys, tmp_path, value):
+    code, _, err = run_cli(capsys, "ablate", "--scale", "smoke", "--seeds", value, "--out", str(tmp_path / "a"))
+    assert code == 2 and err.count("\n") == 1 and "--seeds" in err
+    assert not (tmp_path / "a").exists()
+
+
+def test_the_seeds_ablation_table_shows_k_of_n_and_pooled_effects():
+    """`ablate --seeds`: per variant the pooled effect with its interval and I², per finding 'k of n'."""
+    from hetswarm.experiments.ablation import seeds_table_markdown
+
+    pooled = {"mean": 0.012, "low": -0.004, "high": 0.028, "i2": 0.31}
+    rows = [
+        {
+            "model": "paper",
+            "report": "paper/replication.html",
+            "pooled": {"adaptive_training": pooled},
+            "holds": {"adaptive_training": [1, 3, True], "mixed_far": [3, 3, False]},
+        },
+        {
+            "model": "released",
+            "report": "released/replication.html",
+            "pooled": {},
+            "holds": {"adaptive_training": [0, 3, False]},
+        },
+    ]
+    text = seeds_table_markdown(rows)
+    assert "+0.012 [-0.004, +0.028], I² 31 %" in text and "[released](released/replication.html)" in text
+    assert "| 1 of 3 (fragile) | 0 of 3 |" in text and "| 3 of 3 | – |" in text
+
+
+@pytest.mark.slow
+def test_ablate_seeds_runs_each_variant_over_the_same_seeds(capsys, tmp_path):
+    """Each variant a replication over seeds 2024 and 1; the table says k of n; `check` is intact; the
+    paper variant's seed directories equal `replicate`'s (the same seeds, §9)."""
+    out = tmp_path / "abl"
+    code, _, err = run_cli(
+        capsys, "ablate", "--scale", "smoke", "--aspects", "light_cell", "--seeds", "2024,1", "--out", str(out), "-q"
+    )
+    assert code == 0, err
+    table = json.loads((out / "ablation.json").read_text())
+    assert [r["model"] for r in table["variants"]] == ["paper", "paper+light_cell"]
+    assert all(r["seeds"] == [2024, 1] and r["holds"]["adaptive_training"][1] == 2 for r in table["variants"])
+    md = (out / "ablation.md").read_text()
+    assert "finding: holds in" in md and "[paper+light_cell](paper+light_cell/replication.html)" in md
+    assert (out / "paper+light_cell" / "seed-1" / "report.html").is_file()
+    assert run_cli(capsys, "check", str(out))[0] == 0
+    rep = tmp_path / "rep"
+    code, _, err = run_cli(capsys, "replicate", "--scale", "smoke", "--seeds", "2024,1", "--out", str(rep), "-q")
+    assert code == 0, err
+    for s in ("seed-2024", "seed-1"):
+        name = "validation/adaptive/episodes.csv"
+        assert (out / "paper" / s / name).read_bytes() == (rep / s / name).read_bytes()

@@ -207,3 +207,61 @@ def read_table(out_dir) -> list[dict] | None:
     if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("verdicts"), dict) for r in rows):
         raise UserError(f"{str(out / TABLE)!r} is damaged: not the ablation table hetswarm writes")
     return rows
+
+
+# `ablate --seeds` (issue 14): each variant is a replication directory (OUT/<model>/seed-<s>), and the
+# table shows per variant "holds in k of n" and the pooled effects, so that a difference between
+# variants is read against the spread between seeds (docs/replication.md)
+SEED_EFFECTS = {
+    "adaptive_training": "adaptive − fixed at training",
+    "aggregate": "aggregate of 6: adaptive − fixed",
+    "order_g0_g1": "group order, green − red",
+    "light_g0_g1": "group light, green − red",
+    "mixed_far": "best mixed − better extreme, r_dist 1",
+}
+
+
+def replication_row(out_dir, model: str) -> dict:
+    """One variant's replication (its replication.json): per finding k of n and a verdict over the seeds
+    (holds when it holds for every seed, does not hold for none, partly otherwise); pooled effects."""
+    from hetswarm.experiments.replication import read_table as read_replication
+
+    data = read_replication(variant_dir(out_dir, model))
+    if data is None:
+        raise UserError(f"{str(variant_dir(out_dir, model))!r} holds no replication.json: run the same command again")
+    found = data["summary"]["findings"]
+    verdicts = {
+        k: HOLDS if f["holds"] == f["n"] else FAILS if f["holds"] == 0 else PARTLY
+        for k, f in found.items()
+        if k in FINDINGS and f["n"]
+    }
+    return {
+        "model": model,
+        "report": f"{model}/replication.html",
+        "seeds": [r["seed"] for r in data["seeds"]],
+        "verdicts": verdicts,
+        "holds": {k: [f["holds"], f["n"], f["fragile"]] for k, f in found.items()},
+        "pooled": {k: data["summary"]["pooled"][k] for k in SEED_EFFECTS if k in data["summary"]["pooled"]},
+    }
+
+
+def _pooled_cell(p: dict | None) -> str:
+    if not p or not math.isfinite(p.get("mean", math.nan)):
+        return "–"
+    i2 = f", I² {100 * p['i2']:.0f} %" if math.isfinite(p.get("i2", math.nan)) else ""
+    return f"{p['mean']:+.3f} [{p['low']:+.3f}, {p['high']:+.3f}]{i2}"
+
+
+def seeds_table_markdown(rows: list[dict]) -> str:
+    """`ablate --seeds`: pooled effects per variant, then findings × variants as 'k of n' (fragile marked)."""
+    from hetswarm.experiments.tidy import markdown_table
+
+    body = [[f"[{r['model']}]({r['report']})", *(_pooled_cell(r["pooled"].get(k)) for k in SEED_EFFECTS)] for r in rows]
+    text = markdown_table(["variant (its replication)", *SEED_EFFECTS.values()], body)
+
+    def cell(r, key):
+        h = r["holds"].get(key)
+        return "–" if not h else f"{h[0]} of {h[1]}" + (" (fragile)" if h[2] else "")
+
+    verdict_rows = [[claim, *(cell(r, key) for r in rows)] for key, claim in FINDINGS.items()]
+    return text + "\n" + markdown_table(["finding: holds in", *(r["model"] for r in rows)], verdict_rows)

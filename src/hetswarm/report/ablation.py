@@ -27,6 +27,8 @@ def ablation_markdown(rows: list[dict], settings: dict) -> str:
         "candidate (`--select`; their count in brackets). "
         "A verdict uses the rule of docs/validation.md for that finding.\n\n"
     )
+    if settings.get("seeds"):
+        return text + _seeds_part(rows, settings)
     text += table_markdown(rows)
     text += (
         "\nA finding that holds under the paper's model but not under one aspect's variant moves with that "
@@ -37,6 +39,22 @@ def ablation_markdown(rows: list[dict], settings: dict) -> str:
         "Findings followed: " + "; ".join(f"`{k}`: {v}" for k, v in FINDINGS.items()) + ".\n"
     )
     return text
+
+
+def _seeds_part(rows: list[dict], settings: dict) -> str:
+    from hetswarm.experiments.ablation import seeds_table_markdown
+
+    return (
+        f"Every variant ran over the evolution seeds {', '.join(map(str, settings['seeds']))} (`--seeds`): "
+        "each row links to the variant's replication page, whose seed directories are whole `reproduce` runs. "
+        "Effects are random-effects means over the seeds (DerSimonian–Laird, Hartung–Knapp 95 % interval; "
+        "docs/replication.md), I² the share of their spread that lies between seeds; a finding reads "
+        "'holds in k of n' seeds, fragile when the seeds disagree.\n\n"
+        + seeds_table_markdown(rows)
+        + "\nA difference between two variants means something only where it is larger than the spread between "
+        "seeds of one variant: overlapping pooled intervals, or a finding fragile under both, is no evidence "
+        "that the aspect moves it.\n"
+    )
 
 
 def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
