@@ -22,6 +22,7 @@ DOCUMENTS = (
     "docs/optimisers.md",
     "docs/validation.md",
     "docs/reproduce.md",
+    "docs/replication.md",
     "docs/viewer.md",
     "docs/reliability.md",
     "docs/performance.md",
@@ -57,6 +58,8 @@ def scaled_down(command: str) -> list[str]:
     words = [w for w in words if w != "--open"]  # no browser here
     if name == "reproduce":
         words = _set(words, "--scale", "smoke")
+    elif name == "replicate":
+        words = _set(_set(words, "--scale", "smoke"), "--seeds", "2")
     elif name == "evolve":
         if "--preset" in words:
             preset = words[words.index("--preset") + 1]

@@ -59,9 +59,9 @@ def forest_figure(records: list[dict], pooled: dict, stem) -> list[Path]:
                 handles.append(h)
                 names.append(lab)
     if handles:
-        fig.legend(handles, names, loc="lower right", fontsize=8)
+        fig.legend(handles, names, loc="upper right", fontsize=8)
     fig.suptitle("Effects across evolution seeds: estimate and 95 % interval (pooled: DerSimonian–Laird, HK)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     paths = style.save(fig, stem)
     plt.close(fig)
     return paths
