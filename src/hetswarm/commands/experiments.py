@@ -347,7 +347,9 @@ def ablate(
     target = out if out is not None else Path("runs") / f"ablate-{scale}"
     writable_dir(target)
     if seeds is not None:
-        return _ablate_seeds(target, names, scale, seeds, seed, select, reeval_reps, quiet=quiet, dask=dask)
+        from hetswarm.commands.replicate import ablate_seeds
+
+        return ablate_seeds(target, names, scale, seeds, seed, select, reeval_reps, quiet=quiet, dask=dask)
     configs = {m: load_config(scale, {"model.name": m}) for m in names}
     reeval = {m: _check_pipeline(configs[m], variant_dir(target, m), scale, seed, select, reeval_reps) for m in names}
     start = time.perf_counter()
@@ -358,27 +360,6 @@ def ablate(
         )
     table = write_ablation(target, names, {"scale": scale, "seed": seed, "select": select})
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {table}")
-
-
-def _ablate_seeds(target: Path, names, scale, seeds, seed, select, reeval_reps, *, quiet=False, dask=None) -> None:
-    """`ablate --seeds`: one replication directory per variant (OUT/<model>/seed-<s>, all checked before
-    anything is written), then the ablation table of pooled effects and 'holds in k of n' (issue 14)."""
-    from hetswarm.commands.replicate import check_replication, replication_settings, run_replication
-    from hetswarm.config import load_config
-    from hetswarm.experiments.ablation import replication_row, variant_dir
-    from hetswarm.experiments.replication import parse_seeds
-    from hetswarm.report.ablation import write_ablation_report
-
-    chosen = parse_seeds(seeds, load_config(scale).seed)
-    settings = {m: replication_settings(scale, m, chosen, seed, select) for m in names}
-    plans = {m: check_replication(variant_dir(target, m), settings[m], reeval_reps) for m in names}
-    start = time.perf_counter()
-    for i, m in enumerate(names):
-        typer.echo(f"== variant {i + 1}/{len(names)}: model {m}, evolution seeds {', '.join(map(str, chosen))}")
-        run_replication(variant_dir(target, m), settings[m], *plans[m], quiet=quiet, dask=dask, prefix="  ")
-    rows = [replication_row(target, m) for m in names]
-    page = write_ablation_report(target, rows, {"scale": scale, "seed": seed, "select": select, "seeds": list(chosen)})
-    typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {page}")
 
 
 def write_ablation(target: Path, names: list[str], settings: dict) -> Path:

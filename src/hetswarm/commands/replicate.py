@@ -105,5 +105,25 @@ def replicate(
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; replication: {page}")
 
 
+def ablate_seeds(target: Path, names, scale, seeds, seed, select, reeval_reps, *, quiet=False, dask=None) -> None:
+    """`ablate --seeds`: one replication directory per variant (OUT/<model>/seed-<s>, all checked before
+    anything is written), then the ablation table of pooled effects and 'holds in k of n' (issue 14)."""
+    from hetswarm.config import load_config
+    from hetswarm.experiments.ablation import replication_row, variant_dir
+    from hetswarm.experiments.replication import parse_seeds
+    from hetswarm.report.ablation import write_ablation_report
+
+    chosen = parse_seeds(seeds, load_config(scale).seed)
+    settings = {m: replication_settings(scale, m, chosen, seed, select) for m in names}
+    plans = {m: check_replication(variant_dir(target, m), settings[m], reeval_reps) for m in names}
+    start = time.perf_counter()
+    for i, m in enumerate(names):
+        typer.echo(f"== variant {i + 1}/{len(names)}: model {m}, evolution seeds {', '.join(map(str, chosen))}")
+        run_replication(variant_dir(target, m), settings[m], *plans[m], quiet=quiet, dask=dask, prefix="  ")
+    rows = [replication_row(target, m) for m in names]
+    page = write_ablation_report(target, rows, {"scale": scale, "seed": seed, "select": select, "seeds": list(chosen)})
+    typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {page}")
+
+
 def register(app: typer.Typer) -> None:
     app.command()(replicate)
