@@ -243,6 +243,7 @@ def test_replicate_smoke_two_seeds_equals_reproduce_per_seed_and_resumes_after_c
     assert [r["seed"] for r in data["seeds"]] == [2024, 1] and data["settings"]["seeds"] == [2024, 1]
     assert data["summary"]["pooled"]["adaptive_training"]["k"] == 2
     assert (out / "figures" / "forest.png").is_file() and (out / "replication.html").is_file()
+    assert "| across the evolution seeds |" in (out / "seed-1" / "report.md").read_text()  # each seed's report
     assert run_cli(capsys, "check", str(out))[0] == 0
 
 

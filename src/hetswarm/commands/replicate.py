@@ -67,11 +67,15 @@ def run_replication(target: Path, settings: dict, configs, reeval, *, quiet=Fals
 
 def write_replication(target: Path, settings: dict) -> Path:
     """OUT/replication.json, .md, .html and the forest plot from the seeds' validations."""
-    from hetswarm.experiments.replication import seed_record, summarise
+    from hetswarm.experiments.replication import seed_dir, seed_record, summarise
     from hetswarm.report.replication import write_replication_report
+    from hetswarm.report.report import write_report
 
     records = [seed_record(target, s) for s in settings["seeds"]]
-    return write_replication_report(target, records, summarise(records), settings)
+    page = write_replication_report(target, records, summarise(records), settings)
+    for s in settings["seeds"]:  # each seed's report again, now with "holds in k of n" per finding
+        write_report(seed_dir(target, s))
+    return page
 
 
 def replicate(

@@ -123,8 +123,10 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
     parts += _selection_section(val)
     found = findings(val, runs_dir)
     if found:
-        across = _ablation_lines(runs_dir)
-        header = ["finding (paper)", "paper", "this run", "holds?"] + (["across the ablation"] if across else [])
+        across, title = _ablation_lines(runs_dir), "across the ablation"
+        if not across:
+            across, title = _replication_lines(runs_dir), "across the evolution seeds"
+        header = ["finding (paper)", "paper", "this run", "holds?"] + ([title] if across else [])
         body = markdown_table(
             header,
             [
@@ -232,6 +234,16 @@ def _ablation_lines(runs_dir: Path) -> dict[str, str]:
 
     rows = read_table(Path(runs_dir).parent)
     return holds_under(rows) if rows else {}
+
+
+def _replication_lines(runs_dir: Path) -> dict[str, str]:
+    """Per finding key, "holds in k of n (fragile)" when `runs_dir` is a seed of a replication
+    (`hetswarm replicate` writes its table beside the seeds, docs/replication.md); {} otherwise."""
+    from hetswarm.experiments.replication import read_table
+
+    data = read_table(Path(runs_dir).parent)
+    found = data["summary"].get("findings", {}) if data else {}
+    return {k: f["text"] + (", **fragile**" if f["fragile"] else "") for k, f in found.items()}
 
 
 def _model_words(name) -> str:
