@@ -35,7 +35,8 @@ def ablation_markdown(rows: list[dict], settings: dict) -> str:
         "difference. `paper` and `paper+regulator` evolve the very same controller (the regulator acts in "
         "validation only), so what differs between their rows is the regulator's doing alone. Each row is one "
         "evolution seed: a verdict near its threshold can change with the seed (`seed` in the TOML, "
-        "`evolve --seed`), so read a single flip as a lead, not a result.\n\n"
+        "`evolve --seed`), so read a single flip as a lead, not a result; `ablate --seeds N` runs every variant over "
+        "N evolution seeds (docs/replication.md).\n\n"
         "Findings followed: " + "; ".join(f"`{k}`: {v}" for k, v in FINDINGS.items()) + ".\n"
     )
     return text
