@@ -74,6 +74,19 @@ def test_dersimonian_laird_against_a_direct_evaluation_of_its_formulas():
     assert p.low == pytest.approx(mu - stats.t.ppf(0.975, 4) * math.sqrt(var), rel=1e-12)
 
 
+@pytest.mark.parametrize("draw", range(5))
+def test_the_pooled_mean_ignores_the_seed_order_and_lies_among_the_seeds(draw):
+    """Random effects over any 3–8 seeds: a permutation changes nothing; μ lies within [min y, max y];
+    τ² ≥ 0, 0 ≤ I² < 1; the interval is never narrower than the fixed-effect one (the HK correction)."""
+    rng = np.random.default_rng(np.random.SeedSequence([14, draw]))
+    k = int(rng.integers(3, 9))
+    y, s = rng.normal(0.0, 0.05, k), rng.uniform(0.005, 0.04, k)
+    p, q = meta.random_effects(y, s), meta.random_effects(y[::-1], s[::-1])
+    assert (p.mean, p.se, p.tau2) == (pytest.approx(q.mean), pytest.approx(q.se), pytest.approx(q.tau2))
+    assert y.min() <= p.mean <= y.max() and p.tau2 >= 0 and 0 <= p.i2 < 1
+    assert p.se >= math.sqrt(1 / np.sum(1 / s**2)) - 1e-15
+
+
 def test_one_seed_pools_to_itself_and_missing_seeds_are_left_out():
     p = meta.random_effects([0.1, float("nan")], [0.02, 0.03])
     assert p.k == 1 and p.mean == 0.1 and p.low == pytest.approx(0.1 - 1.959963985 * 0.02)
