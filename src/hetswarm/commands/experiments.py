@@ -215,6 +215,9 @@ def reproduce(
     scale: str = typer.Option("quick", help="smoke (≤ 1 min), quick (≈ 5 min) or paper (SPEC's values everywhere)."),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/reproduce-<scale>)."),
     seed: int = typer.Option(0, help="Validation seed."),
+    evolution_seed: int | None = typer.Option(
+        None, help="Evolution seed (default: the scale's, e.g. 2024); `replicate` runs several (docs/replication.md)."
+    ),
     model: str = typer.Option("paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
     select: str = typer.Option("training", help="Which controller is validated: training or reeval (see validate)."),
@@ -233,7 +236,8 @@ def reproduce(
     swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
-    config = load_config(scale, {"model.name": model})
+    overrides = {"model.name": model} | ({"seed": evolution_seed} if evolution_seed is not None else {})
+    config = load_config(scale, overrides)  # the evolution seed is the config's (SPEC §9), validated there
     reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps, sizes=swarm_sizes)
     start = time.perf_counter()
     _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet, sizes=swarm_sizes)
@@ -323,6 +327,11 @@ def ablate(
     ),
     dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
+    seeds: str | None = typer.Option(
+        None,
+        help="Run every variant over several evolution seeds (a count, or a list such as 1,2,7; see `replicate`): "
+        "the table then shows per variant 'holds in k of n' and the pooled effects (docs/replication.md).",
+    ),
 ) -> None:
     """Which difference from the authors' released code moves which finding (docs/fidelity.md).
 
@@ -337,6 +346,10 @@ def ablate(
     names = variants(parse_aspects(aspects))
     target = out if out is not None else Path("runs") / f"ablate-{scale}"
     writable_dir(target)
+    if seeds is not None:
+        from hetswarm.commands.replicate import ablate_seeds
+
+        return ablate_seeds(target, names, scale, seeds, seed, select, reeval_reps, quiet=quiet, dask=dask)
     configs = {m: load_config(scale, {"model.name": m}) for m in names}
     reeval = {m: _check_pipeline(configs[m], variant_dir(target, m), scale, seed, select, reeval_reps) for m in names}
     start = time.perf_counter()
@@ -370,8 +383,13 @@ def _scopes(directory: Path) -> list:
     from hetswarm import integrity
     from hetswarm.evolve import rundir
     from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
+    from hetswarm.experiments.replication import SETTINGS as REPLICATION_SETTINGS
     from hetswarm.experiments.validate import MANIFEST
     from hetswarm.report.ablation import FILES as ABLATION_FILES
+    from hetswarm.report.replication import FIGURE
+    from hetswarm.report.replication import FILES as REPLICATION_FILES
+
+    REPLICATION_FIGURES = (f"{FIGURE}.png", f"{FIGURE}.pdf")
 
     if not directory.is_dir():
         raise UserError(f"{str(directory)!r} is not a directory")
@@ -387,6 +405,12 @@ def _scopes(directory: Path) -> list:
         )
 
     found = []
+    if (directory / REPLICATION_SETTINGS).is_file():  # a replication: its own files, then each seed's run directory
+        found.append((directory, named(directory, (REPLICATION_SETTINGS, *REPLICATION_FILES, *REPLICATION_FIGURES))))
+        for child in sorted(directory.glob("seed-*")):
+            if child.is_dir():
+                found += _scopes(child)
+        return found
     if (directory / ABLATION_TABLE).is_file():  # an ablation: its own files, then each variant's run directory
         found.append((directory, named(directory, ABLATION_FILES)))
         for child in sorted(directory.iterdir()):
