@@ -62,6 +62,24 @@ def spaces(task: Task, dtype):
     return Box(low.astype(dtype), high.astype(dtype), dtype=dtype), Box(-1.0, 1.0, (N_ACTIONS,), dtype=dtype)
 
 
+def configure(env, task: Task | None, settings: dict, render_mode, render_size, dtype) -> None:
+    """What every environment checks the same way, set on `env`: task, render_mode, render_size, dtype."""
+    env.task = make_task(task, settings)
+    env.render_mode = check_render_mode(render_mode)
+    env.render_size = check_size(render_size)
+    env.dtype = check_dtype(dtype)
+
+
+def swarm_spaces(task: Task, dtype):
+    """(observation, action) Box spaces of the whole swarm: (N, 9) and (N, 2), one robot's bounds per row."""
+    from gymnasium.spaces import Box
+
+    one_obs, _ = spaces(task, dtype)
+    n = task.n_robots
+    observations = Box(np.tile(one_obs.low, (n, 1)), np.tile(one_obs.high, (n, 1)), dtype=dtype)
+    return observations, Box(-1.0, 1.0, (n, N_ACTIONS), dtype=dtype)
+
+
 class EpisodeSeeds:
     """The seed chain of one environment (see the module docstring)."""
 

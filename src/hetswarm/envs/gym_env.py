@@ -20,12 +20,9 @@ from hetswarm.envs.common import (
     RENDER_FPS,
     RENDER_MODES,
     EpisodeSeeds,
-    check_dtype,
-    check_render_mode,
-    check_size,
-    make_task,
+    configure,
     pictures,
-    spaces,
+    swarm_spaces,
 )
 from hetswarm.errors import UserError
 from hetswarm.model.task import Task
@@ -56,16 +53,8 @@ class SwarmEnv(gym.Env):
         dtype=np.float64,
         **settings,
     ):
-        self.task = make_task(task, settings)
-        self.render_mode = check_render_mode(render_mode)
-        self.render_size = check_size(render_size)
-        self.dtype = check_dtype(dtype)
-        n = self.task.n_robots
-        one_obs, one_act = spaces(self.task, dtype)
-        self.observation_space = gym.spaces.Box(
-            np.tile(one_obs.low, (n, 1)), np.tile(one_obs.high, (n, 1)), dtype=dtype
-        )
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (n, 2), dtype=dtype)
+        configure(self, task, settings, render_mode, render_size, dtype)
+        self.observation_space, self.action_space = swarm_spaces(self.task, dtype)
         # one episode is little work per step: one thread spares the cost of waking a second
         self.batch = SwarmBatch(self.task, 1, clip_actions=clip_actions, record=render_mode is not None, threads=1)
         self._seeds = EpisodeSeeds()
@@ -121,17 +110,9 @@ class SwarmVectorEnv(VectorEnv):
         **settings,
     ):
         limits.check_count("num_envs", num_envs, 1, limits.MAX_EPISODES)
-        self.task = make_task(task, settings)
+        configure(self, task, settings, render_mode, render_size, dtype)
         self.num_envs = int(num_envs)
-        self.render_mode = check_render_mode(render_mode)
-        self.render_size = check_size(render_size)
-        self.dtype = check_dtype(dtype)
-        n = self.task.n_robots
-        one_obs, _ = spaces(self.task, dtype)
-        self.single_observation_space = gym.spaces.Box(
-            np.tile(one_obs.low, (n, 1)), np.tile(one_obs.high, (n, 1)), dtype=dtype
-        )
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (n, 2), dtype=dtype)
+        self.single_observation_space, self.single_action_space = swarm_spaces(self.task, dtype)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.batch = SwarmBatch(

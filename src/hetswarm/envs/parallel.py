@@ -18,10 +18,7 @@ from hetswarm.envs.common import (
     RENDER_FPS,
     RENDER_MODES,
     EpisodeSeeds,
-    check_dtype,
-    check_render_mode,
-    check_size,
-    make_task,
+    configure,
     pictures,
     spaces,
 )
@@ -51,10 +48,7 @@ class SwarmParallelEnv(ParallelEnv):
         dtype=np.float64,
         **settings,
     ):
-        self.task = make_task(task, settings)
-        self.render_mode = check_render_mode(render_mode)
-        self.render_size = check_size(render_size)
-        self.dtype = check_dtype(dtype)
+        configure(self, task, settings, render_mode, render_size, dtype)
         self.shared_reward = bool(shared_reward)
         n = self.task.n_robots
         self.possible_agents = [f"robot_{i}" for i in range(n)]

@@ -68,14 +68,21 @@ def _paired(a: np.ndarray, b: np.ndarray) -> float:
     return float(_scipy.ttest_rel(a, b).pvalue) if a.size > 1 and np.ptp(a - b) > 0 else 1.0
 
 
+def regulator_label(val: Path) -> str:
+    """The label of the regulator a validation directory used (its manifest), or one line if it names none."""
+    manifest = read_json(Path(val) / "manifest.json")
+    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
+    if not isinstance(label, str):
+        raise UserError(f"{str(Path(val) / 'manifest.json')!r} is damaged: it names no regulator")
+    return label
+
+
 def variant_row(out_dir, model: str) -> dict:
     """One variant's numbers and verdicts from its run directory (verified by the readers)."""
     run = variant_dir(out_dir, model)
     val = run / "validation"
+    label = regulator_label(val)
     manifest = read_json(val / "manifest.json")
-    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
-    if not isinstance(label, str):
-        raise UserError(f"{str(val / 'manifest.json')!r} is damaged: it names no regulator")
     row: dict = {"model": model, "regulator": label, "report": f"{model}/report.html"}
     row["best_training_fitness"] = SavedController.load(run / "best.json").fitness
     adaptive = summaries.adaptive(read_rows(val / "adaptive" / "episodes.csv")).facts

@@ -16,6 +16,7 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.experiments import meta, paper, summaries
+from hetswarm.experiments.ablation import regulator_label
 from hetswarm.experiments.findings import FAILS, HOLDS, findings
 from hetswarm.experiments.stats import ALPHA
 from hetswarm.experiments.tidy import column, read_rows
@@ -187,10 +188,7 @@ def seed_record(out_dir, seed: int) -> dict:
 
     run = seed_dir(out_dir, seed)
     val = run / "validation"
-    manifest = read_json(val / "manifest.json")
-    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
-    if not isinstance(label, str):
-        raise UserError(f"{str(val / 'manifest.json')!r} is damaged: it names no regulator")
+    label = regulator_label(val)
     effects, extra = _adaptive_effects(val, label)
     more, ratio_extra = _ratio_effects(val)
     effects |= more

@@ -60,16 +60,11 @@ def _seeds_part(rows: list[dict], settings: dict) -> str:
 
 def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
     """Write the table's numbers (ablation.json), its Markdown and its HTML page, each checksummed."""
-    from hetswarm.report.report import markdown_to_html
+    from hetswarm.report.report import wide_page
 
     out = Path(out_dir)
     md = ablation_markdown(rows, settings)
-    # the report's page shell, its own title first and wider: the table has nine columns
-    page = (
-        markdown_to_html(md, out)
-        .replace("<title>", f"<title>{TITLE} — ", 1)
-        .replace("max-width:60rem", "max-width:96rem", 1)
-    )
+    page = wide_page(md, out, TITLE)  # the report's page shell, its own title first and wider: wide tables
     integrity.write_files(
         out,
         {

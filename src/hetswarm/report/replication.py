@@ -122,7 +122,7 @@ def replication_markdown(records: list[dict], summary: dict, settings: dict, fig
 def write_replication_report(out_dir, records: list[dict], summary: dict, settings: dict) -> Path:
     """Write the forest plot, replication.json, .md and .html (each checksummed); return the HTML page."""
     from hetswarm.report.forest import forest_figure
-    from hetswarm.report.report import markdown_to_html
+    from hetswarm.report.report import wide_page
 
     out = Path(out_dir)
     figure = None
@@ -131,11 +131,7 @@ def write_replication_report(out_dir, records: list[dict], summary: dict, settin
             forest_figure(records, summary["pooled"], out / FIGURE)
         figure = f"{FIGURE}.png"
     md = replication_markdown(records, summary, settings, figure)
-    page = (
-        markdown_to_html(md, out)
-        .replace("<title>", f"<title>{TITLE} — ", 1)
-        .replace("max-width:60rem", "max-width:96rem", 1)
-    )
+    page = wide_page(md, out, TITLE)  # the report's page shell, its own title first and wider: wide tables
     integrity.write_files(
         out,
         {

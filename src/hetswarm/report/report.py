@@ -389,6 +389,12 @@ padding:0.25rem 0.55rem;text-align:left}th{background:#f2f2f2}img{max-width:100%
 overflow-x:auto;font-size:0.8rem}em{color:#444}"""
 
 
+def wide_page(text: str, base: Path, title: str) -> str:
+    """`markdown_to_html` with `title` first in the page's title and a wider column, for wide tables."""
+    page = markdown_to_html(text, base)
+    return page.replace("<title>", f"<title>{title} — ", 1).replace("max-width:60rem", "max-width:96rem", 1)
+
+
 def markdown_to_html(text: str, base: Path) -> str:
     """A self-contained HTML page of the Markdown report (no scripts, no network, images inline)."""
     from markdown_it import MarkdownIt
