@@ -59,7 +59,8 @@ def scaled_down(command: str) -> list[str]:
     if name == "reproduce":
         words = _set(words, "--scale", "smoke")
     elif name == "replicate":
-        words = _set(_set(words, "--scale", "smoke"), "--seeds", "2")
+        # one seed: that the command runs as documented (two seeds and their pooling: tests/test_replicate.py)
+        words = _set(_set(words, "--scale", "smoke"), "--seeds", "1")
     elif name == "evolve":
         if "--preset" in words:
             preset = words[words.index("--preset") + 1]

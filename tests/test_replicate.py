@@ -294,7 +294,7 @@ def test_the_seeds_ablation_table_shows_k_of_n_and_pooled_effects():
 @pytest.mark.slow
 def test_ablate_seeds_runs_each_variant_over_the_same_seeds(capsys, tmp_path):
     """Each variant a replication over seeds 2024 and 1; the table says k of n; `check` is intact; the
-    paper variant's seed directories equal `replicate`'s (the same seeds, §9)."""
+    paper variant's seed 1 is `reproduce --evolution-seed 1`'s, as replicate's is (the same seeds, §9)."""
     out = tmp_path / "abl"
     code, _, err = run_cli(
         capsys, "ablate", "--scale", "smoke", "--aspects", "light_cell", "--seeds", "2024,1", "--out", str(out), "-q"
@@ -307,9 +307,8 @@ def test_ablate_seeds_runs_each_variant_over_the_same_seeds(capsys, tmp_path):
     assert "finding: holds in" in md and "[paper+light_cell](paper+light_cell/replication.html)" in md
     assert (out / "paper+light_cell" / "seed-1" / "report.html").is_file()
     assert run_cli(capsys, "check", str(out))[0] == 0
-    rep = tmp_path / "rep"
-    code, _, err = run_cli(capsys, "replicate", "--scale", "smoke", "--seeds", "2024,1", "--out", str(rep), "-q")
+    single = tmp_path / "single"  # replicate's seed directories are single reproduces (the test above)
+    code, _, err = run_cli(capsys, "reproduce", "--scale", "smoke", "--evolution-seed", "1", "--out", str(single), "-q")
     assert code == 0, err
-    for s in ("seed-2024", "seed-1"):
-        name = "validation/adaptive/episodes.csv"
-        assert (out / "paper" / s / name).read_bytes() == (rep / s / name).read_bytes()
+    name = "validation/adaptive/episodes.csv"
+    assert (out / "paper" / "seed-1" / name).read_bytes() == (single / name).read_bytes()
