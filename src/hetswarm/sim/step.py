@@ -119,7 +119,7 @@ class SwarmBatch:
                 lt=np.zeros((e, steps, k + 1), np.float32),
                 phi=np.zeros((e, steps, k + 1), np.float32),
             )
-            self._keep_frame()
+            self._keep_frame(None)
         return self._observation(), self._info()
 
     def step(self, actions, network=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -145,9 +145,9 @@ class SwarmBatch:
             self._network_given = True
         self._call(self.t, self.t + 1)
         self.t += 1
-        if self.record:
-            self._keep_frame()
         obs, info = self._observation(), self._info()
+        if self.record:
+            self._keep_frame(info)  # the frame's metrics are this step's info: computed once
         rewards = info["light"] / G_MAX  # the robot's own light, in [0, 1] (§6)
         terminated = np.zeros(self.n_episodes, dtype=bool)
         truncated = np.full(self.n_episodes, self.t == self.n_steps)
@@ -274,7 +274,8 @@ class SwarmBatch:
             "network": st.network.copy(),
         }
 
-    def _keep_frame(self) -> None:
+    def _keep_frame(self, info: dict | None) -> None:
+        """Record the state now as frame t; `info` (this step's `_info`) gives the metrics of period t − 1."""
         f, st, t = self._frames, self._st, self.t
         f.pos[:, t, :, 0] = st.x
         f.pos[:, t, :, 1] = st.y
@@ -282,7 +283,6 @@ class SwarmBatch:
         f.network[:, t] = st.network
         f.light[:, t] = st.light
         if t > 0:
-            info = self._info()
             f.lt[:, t - 1, 0] = info["team_reward"] * G_MAX
             f.lt[:, t - 1, 1:] = info["group_light"] * G_MAX
             f.phi[:, t - 1, 0] = info["order"]
