@@ -1,9 +1,11 @@
-"""The paper's path is bit-identical to before the extension points (issue 9): values recorded then.
+"""The paper's path is bit-identical to the recorded one: the kernel's batch and the smoke evolution.
 
 tests/data/golden_paper_path.json holds SHA-256 digests of the float64 bytes of the benchmark
 batch (one CMA-ES generation of the paper: 90 episodes × 20 robots × 600 s, `hetswarm bench`'s
-first workload) and of the smoke preset's evolution history, as computed by commit 1fd50ce. A
-change that moves any of these numbers by one bit fails here.
+first workload; unchanged since the extension points) and of the smoke preset's evolution history
+(recorded when the optimisers' arithmetic moved to fixed order, SPEC §9; `recorded_with` says
+where). A change that moves any of these numbers by one bit fails here; tests/test_cross_cpu.py
+checks the same digests under other BLAS kernels, SIMD dispatch and thread counts.
 """
 
 import hashlib

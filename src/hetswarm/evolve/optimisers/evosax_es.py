@@ -19,8 +19,13 @@ are evaluated (and recorded clipped); the strategy is told about the population 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import inspect
 import os
+import platform
+import threading
+import types
+from contextlib import contextmanager
 from typing import Literal
 
 import numpy as np
@@ -28,6 +33,7 @@ from pydantic import Field, field_validator
 
 from hetswarm.errors import UserError
 from hetswarm.evolve.keys import OPTIMISER_KEY
+from hetswarm.evolve.optimisers import fixed_order
 from hetswarm.evolve.optimisers.base import MAX_SIGMA0, CommonOptions, History, Optimiser, finite
 from hetswarm.evolve.optimisers.cma_es import initial_mean
 from hetswarm.io import npz_bytes
@@ -57,9 +63,28 @@ class Options(CommonOptions):
         return finite(value, "sigma0")
 
 
+# XLA compiles for the processor it runs on: with AVX2 it fuses multiplies and adds (FMA) and takes
+# wider vectors, and the same strategy evolves other genomes than on a processor without (measured:
+# SNES and CMA_ES digests differ between --xla_cpu_max_isa=AVX and AVX2). Every x86-64 processor of
+# the last 15 years has SSE4.2; compiled for it, the bits are the same on all of them (§9).
+XLA_ISA_FLAG = "--xla_cpu_max_isa=SSE4_2"
+# evosax modules whose jnp.linalg.eigh goes to LAPACK, whose BLAS kernels depend on the processor
+EIGH_MODULES = ("evosax.algorithms.distribution_based.cma_es",)
+
+
+def _pin_xla_isa() -> None:
+    """XLA_FLAGS gains XLA_ISA_FLAG on x86-64 (before JAX starts its CPU backend), unless the user set an ISA."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_max_isa" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {XLA_ISA_FLAG}".strip()
+
+
 def _libraries():
     """jax (CPU, 64-bit floats) and evosax's algorithms, or one line saying how to install them."""
     os.environ.setdefault("JAX_PLATFORMS", "cpu")  # before jax is first imported: the CPU backend, no probing
+    _pin_xla_isa()
     try:
         import evosax.algorithms as algorithms  # noqa: I001 (jax first: its platform is set above)
         import jax
@@ -67,6 +92,47 @@ def _libraries():
         raise UserError(f"optimiser kind 'evosax' needs the optional extra: {EXTRA} ({exc})") from None
     jax.config.update("jax_enable_x64", True)  # genomes and state in float64, as pycma's
     return jax, algorithms
+
+
+class _Jnp(types.ModuleType):
+    """jax.numpy with `linalg.eigh` computed by fixed_order.eigh on the host (a pure callback)."""
+
+    def __init__(self, jax, jnp):
+        super().__init__("jax.numpy")
+
+        def eigh(matrix, *args, **kwargs):
+            shapes = (
+                jax.ShapeDtypeStruct(matrix.shape[-1:], matrix.dtype),
+                jax.ShapeDtypeStruct(matrix.shape, matrix.dtype),
+            )
+            values, vectors = jax.pure_callback(
+                lambda m: tuple(np.asarray(a, dtype=m.dtype) for a in fixed_order.eigh(m)), shapes, matrix
+            )
+            return values, vectors
+
+        self._jnp = jnp
+        self.linalg = types.SimpleNamespace(**{**vars(jnp.linalg), "eigh": eigh})
+
+    def __getattr__(self, name):
+        return getattr(self._jnp, name)
+
+
+_eigh_lock = threading.RLock()
+
+
+@contextmanager
+def _fixed_order_eigh(jax):
+    """Within this block (where evosax traces ask and tell), evosax's eigh runs in fixed order (§9)."""
+    with _eigh_lock:
+        modules = [importlib.import_module(name) for name in EIGH_MODULES]
+        saved = [module.jnp for module in modules]
+        for module in modules:
+            module.jnp = _Jnp(jax, saved[0])
+        try:
+            yield
+        finally:
+            for module, original in zip(modules, saved):
+                module.jnp = original
 
 
 # registry entries one run of one population cannot drive, and why
@@ -196,8 +262,13 @@ class Evosax(Optimiser):
         self.bounds, self.sigma0, self.lam = opts.bounds, opts.sigma0, lam
         self.seed, self.run, self.generation = config.seed, run, 0
         self.mean = jnp.asarray(initial_mean(config, run))
-        self.state = None if self.population_based else self.algo.init(self._key(0), self.mean, self.params)
+        self.state = None if self.population_based else self._algo("init", self._key(0), self.mean, self.params)
         self._asked = None
+
+    def _algo(self, method: str, *args):
+        """The strategy's init / ask / tell, traced and run with the fixed-order eigh."""
+        with _fixed_order_eigh(self.jax):
+            return getattr(self.algo, method)(*args)
 
     def _key(self, *path: int):
         words = seed_sequence(self.seed, self.run, OPTIMISER_KEY, *path).generate_state(2, dtype=np.uint32)
@@ -209,7 +280,7 @@ class Evosax(Optimiser):
             z = self.jax.random.normal(key, (self.lam, self.mean.shape[0]))
             population = self.mean + self.sigma0 * z
         else:
-            population, self.state = self.algo.ask(key, self.state, self.params)
+            population, self.state = self._algo("ask", key, self.state, self.params)
         if population.shape != (self.lam, self.mean.shape[0]):
             raise UserError(f"evosax strategy {self.name} asked {population.shape} genomes, not ({self.lam}, L)")
         genomes = np.asarray(population, dtype=np.float64)
@@ -226,9 +297,9 @@ class Evosax(Optimiser):
             raise RuntimeError("tell() before ask()")
         key, f = self._key(1 + self.generation, 1), -self.jnp.asarray(fitness, dtype=self.jnp.float64)
         if self.state is None:
-            self.state = self.algo.init(key, self._asked, f, self.params)
+            self.state = self._algo("init", key, self._asked, f, self.params)
         else:
-            self.state, _ = self.algo.tell(key, self._asked, f, self.state, self.params)
+            self.state, _ = self._algo("tell", key, self._asked, f, self.state, self.params)
         self._asked, self.generation = None, self.generation + 1
 
     # --- the state, saved and restored exactly -------------------------------------------------------
@@ -240,9 +311,9 @@ class Evosax(Optimiser):
     def _template(self):
         """A state of the right structure (the values are replaced on restore)."""
         if not self.population_based:
-            return self.algo.init(self._key(0), self.mean, self.params)
+            return self._algo("init", self._key(0), self.mean, self.params)
         population = self.jnp.zeros((self.lam, self.mean.shape[0]))
-        return self.algo.init(self._key(0), population, self.jnp.zeros(self.lam), self.params)
+        return self._algo("init", self._key(0), population, self.jnp.zeros(self.lam), self.params)
 
     def state_files(self, history: History) -> dict[str, bytes]:
         if self.state is None:

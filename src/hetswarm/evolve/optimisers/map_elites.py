@@ -28,6 +28,7 @@ from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.evolve import measures as episode_measures
 from hetswarm.evolve.keys import OPTIMISER_KEY
+from hetswarm.evolve.optimisers import fixed_order
 from hetswarm.evolve.optimisers import qd_archive as archive_file
 from hetswarm.evolve.optimisers.base import MAX_SIGMA0, CommonOptions, History, Optimiser, finite, replay
 from hetswarm.evolve.optimisers.cma_es import initial_mean
@@ -176,7 +177,8 @@ class MapElites(Optimiser):
         return len(self._stats)
 
     def ask(self) -> np.ndarray:
-        return np.array(self.scheduler.ask(), dtype=np.float64)
+        with fixed_order.fixed_order():  # CMA-ME's emitters run pycma
+            return np.array(self.scheduler.ask(), dtype=np.float64)
 
     def tell(self, fitness: np.ndarray, descriptors: np.ndarray | None = None) -> None:
         if descriptors is None:
@@ -184,7 +186,8 @@ class MapElites(Optimiser):
         g = self.generations
         rows = g * self.popsize + np.arange(self.popsize, dtype=np.int64)
         fitness = np.asarray(fitness, dtype=np.float64)
-        self.scheduler.tell(fitness, np.asarray(descriptors, dtype=np.float64), **{ROW: rows})
+        with fixed_order.fixed_order():
+            self.scheduler.tell(fitness, np.asarray(descriptors, dtype=np.float64), **{ROW: rows})
         data = self.grid.data(["index", ROW, "objective"])
         now = np.full(self.n_cells, -1, dtype=np.int64)
         now[data["index"]] = data[ROW]
@@ -238,8 +241,16 @@ def create(config, run: int) -> MapElites:
                 grid, iso_sigma=opt.sigma, line_sigma=opt.line_sigma, seed=keys(1 + i), **common
             )
         else:  # CMA-ME (Fontaine et al. 2020): CMA-ES emitters ranked by improvement of the archive
+            # pycma, not pyribs' own CMA-ES (which multiplies through BLAS): its arithmetic runs in
+            # fixed order (fixed_order), so the emitters propose the same genomes on every CPU (§9)
             emitter = ribs.emitters.EvolutionStrategyEmitter(
-                grid, sigma0=opt.sigma, ranker="2imp", es="cma_es", seed=keys(1 + i), **common
+                grid,
+                sigma0=opt.sigma,
+                ranker="2imp",
+                es="pycma_es",
+                es_kwargs={"opts": {"CMA_eigenmethod": fixed_order.eigh, "verb_log": 0, "verb_disp": 0}},
+                seed=keys(1 + i),
+                **common,
             )
         emitters.append(emitter)
     geometry = {"descriptors": list(opt.descriptors), "cells": list(opt.cells), "ranges": opt.ranges}
