@@ -7,7 +7,6 @@ import pytest
 import hetswarm as h
 from hetswarm import integrity
 from hetswarm.cli import main
-from hetswarm.commands.experiments import draw_validation, validate_and_draw
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import registry
@@ -15,6 +14,7 @@ from hetswarm.experiments.registry import EXPERIMENTS, parse_only, with_needs
 from hetswarm.experiments.tidy import COLUMNS, read_rows
 from hetswarm.experiments.validate import Validation, run_validation
 from hetswarm.seeds import generator, seed_label, seed_sequence
+from hetswarm.studies.validation import draw_validation, validate_and_draw
 
 TASK = {"arena": "circle", "n_robots": 20, "counts": [10, 10], "r_dist": 1.0, "duration": 3.0}
 REPS = 2
@@ -293,8 +293,8 @@ def test_retest_writes_trace_replay_video_and_figures(validated):
         assert (out / "figures" / f"{stem}.png").is_file() and (out / "figures" / f"{stem}.pdf").is_file()
 
 
-def test_validation_writes_results_and_the_command_layer_draws_them(tmp_path):
-    """Issue 9: run_validation simulates and writes results only; draw_validation (the command layer)
+def test_validation_writes_results_and_the_study_draws_them(tmp_path):
+    """Layers: run_validation simulates and writes results only; draw_validation (hetswarm.studies)
     then writes the re-test's replay and video once, and the figures, each recorded in checksums.json."""
     out = tmp_path / "v"
     run_validation(controller(), out, reps=REPS, seed=5, only="retest", echo=lambda s: None)

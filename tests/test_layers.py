@@ -1,4 +1,4 @@
-"""The package's layers run one way (issue 9, the table LAYERS below): no module imports a higher layer.
+"""The package's layers run one way (docs/architecture.md; the table LAYERS below): no module imports a higher layer.
 
 Every `import` in src/hetswarm is read with `ast`, function-level ones included, so an import moved
 into a function to dodge a cycle is still a dependency. The same parse gives the package-level
@@ -46,11 +46,13 @@ LAYERS = {
     # the Gymnasium and PettingZoo environments: adapters of the step API (sim) that draw their
     # `render` with the video's painter (report), and that nothing of the package imports
     "hetswarm.envs.*": 7,
-    "hetswarm.commands.*": 8,
-    "hetswarm.cli": 8,
-    "hetswarm.__main__": 8,
+    # the pipelines that span layers (evolve, select, validate, draw, report), below the commands
+    "hetswarm.studies.*": 8,
+    "hetswarm.commands.*": 9,
+    "hetswarm.cli": 9,
+    "hetswarm.__main__": 9,
 }
-LAYER_NAMES = ("base", "model", "files", "sim", "setup", "evolve", "experiments", "report", "commands")
+LAYER_NAMES = ("base", "model", "files", "sim", "setup", "evolve", "experiments", "report", "studies", "commands")
 GUARDS = {"ImportError", "ModuleNotFoundError"}
 
 
@@ -182,6 +184,38 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+def module_graph(sources: dict[str, tuple[str, str]]) -> dict[str, set[str]]:
+    """{module: the package's modules it imports}, function-level imports included, self-imports left out.
+
+    An import of a package is an edge to its __init__.py only (hetswarm.evolve, not the modules it loads).
+    """
+    return {
+        module: {name for _, name, _ in imports(source, module, sources) if name != module}
+        for module, (_, source) in sources.items()
+    }
+
+
+def sibling_command_imports(sources: dict[str, tuple[str, str]]) -> list[str]:
+    """One line per import, in a module of hetswarm.commands, of another module of hetswarm.commands."""
+    return [
+        f"{path}:{line} imports {name}"
+        for module, (path, source) in sources.items()
+        if module.startswith("hetswarm.commands.")
+        for line, name, _ in imports(source, module, sources)
+        if name.startswith("hetswarm.commands.") and name != module
+    ]
+
+
+def _is_import_call(node: ast.AST) -> bool:
+    """`importlib.import_module(name)` or `__import__(name)`: an import, whatever its argument (a literal
+    hetswarm name among them is caught by `imports`)."""
+    return (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, (ast.Name, ast.Attribute))
+        and getattr(node.func, "id", getattr(node.func, "attr", None)) in ("import_module", "__import__")
+    )
+
+
 def import_guards(source: str, module: str, modules) -> list[tuple[int, str]]:
     """(line, why) for each try block that catches ImportError around hetswarm's own modules.
 
@@ -201,7 +235,7 @@ def import_guards(source: str, module: str, modules) -> list[tuple[int, str]]:
             continue
         body = ast.Module(body=node.body, type_ignores=[])
         own = [name for _, name, _ in imports(ast.unparse(body), module, modules)]
-        anything = any(isinstance(n, (ast.Import, ast.ImportFrom)) for n in ast.walk(body))
+        anything = any(isinstance(n, (ast.Import, ast.ImportFrom)) or _is_import_call(n) for n in ast.walk(body))
         if own:
             found.append((node.lineno, f"guards an import of {', '.join(own)}"))
         elif not anything:
@@ -215,7 +249,7 @@ def import_guards(source: str, module: str, modules) -> list[tuple[int, str]]:
 
 
 def test_every_module_imports_only_its_own_layer_or_lower():
-    """Issue 9: a module imports its own layer or lower ones, at the top of a file or inside a function."""
+    """docs/architecture.md: a module imports its own layer or lower ones, at the top of a file or inside a function."""
     problems = layer_problems(package_sources())
     assert not problems, (
         "imports against the layers (lowest first: " + ", ".join(LAYER_NAMES) + "):\n" + "\n".join(problems)
@@ -223,13 +257,27 @@ def test_every_module_imports_only_its_own_layer_or_lower():
 
 
 def test_package_import_graph_has_no_cycle():
-    """Issue 9: the graph of packages and top-level modules is acyclic (it follows from the layers, checked apart)."""
+    """The graph of packages and top-level modules is acyclic (it follows from the layers, checked apart)."""
     found = cycles(import_graph(package_sources()))
     assert not found, "import cycles:\n" + "\n".join(" → ".join(c) for c in found)
 
 
+def test_no_import_cycle_between_modules():
+    """No module imports, even inside a function, a module that imports it back, however far round:
+    a circle means neither module can be read, tested or moved without the other."""
+    found = cycles(module_graph(package_sources()))
+    assert not found, "import cycles between modules:\n" + "\n".join(" → ".join(c) for c in found)
+
+
+def test_no_command_module_imports_another():
+    """A command module parses options and prints (docs/architecture.md): what two commands share lives
+    in a lower layer (hetswarm.studies for the pipelines), not in one command module imported by another."""
+    found = sibling_command_imports(package_sources())
+    assert not found, "command modules importing one another:\n" + "\n".join(found)
+
+
 def test_no_import_error_guard_around_own_modules():
-    """Issue 9: hetswarm's own modules are always there; `except ImportError` is for third-party ones only."""
+    """hetswarm's own modules are always there; `except ImportError` is for third-party ones only."""
     sources = package_sources()
     problems = [
         f"{path}:{line} {why}"
@@ -247,7 +295,8 @@ def test_every_module_of_the_package_is_found():
         "hetswarm.errors",
         "hetswarm.model.arenas",
         "hetswarm.experiments.validate",
-        "hetswarm.commands.experiments",
+        "hetswarm.studies.reproduction",
+        "hetswarm.commands.studies",
         "hetswarm.cli",
     } <= set(sources)
     assert sum(len(imports(src, m, sources)) for m, (_, src) in sources.items()) > 100
@@ -364,6 +413,22 @@ def test_a_cycle_between_packages_is_reported():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == [["a", "b", "c", "a"]]
 
 
+def test_a_cycle_between_modules_is_reported():
+    """A cycle of function-level imports inside one package is a cycle too (the package graph misses it)."""
+    sources = fake("hetswarm.experiments.validate", "def f():\n    from hetswarm.experiments import ablation\n")
+    sources["hetswarm.experiments.ablation"] = ("", "from hetswarm.experiments.validate import MANIFEST\n")
+    assert cycles(import_graph(sources)) == []
+    assert cycles(module_graph(sources)) == [
+        ["hetswarm.experiments.ablation", "hetswarm.experiments.validate", "hetswarm.experiments.ablation"]
+    ]
+
+
+def test_a_command_module_importing_another_is_reported():
+    sources = fake("hetswarm.commands.studies", "def f():\n    from hetswarm.commands.validate import report\n")
+    sources["hetswarm.commands.validate"] = ("hetswarm/commands/validate.py", "from hetswarm.studies import x\n")
+    assert sibling_command_imports(sources) == ["hetswarm/commands/studies.py:2 imports hetswarm.commands.validate"]
+
+
 @pytest.mark.parametrize(
     "source, line",
     [
@@ -389,6 +454,7 @@ def test_an_import_error_guard_around_own_modules_is_reported(source, line):
         "try:\n    from typer._click.exceptions import ClickException\nexcept ImportError:\n    ClickException = None\n",
         "try:\n    from hetswarm import io\nexcept ValueError:\n    pass\n",
         "try:\n    x = int('1')\nexcept ValueError:\n    pass\n",
+        "for name in MODULES:\n    try:\n        importlib.import_module(name)\n    except ImportError:\n        continue\n",
     ],
 )
 def test_other_try_blocks_pass(source):

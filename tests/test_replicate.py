@@ -224,23 +224,23 @@ def test_replicate_smoke_two_seeds_equals_reproduce_per_seed_and_resumes_after_c
     numbers); Ctrl-C in the second seed, then the same command finishes it and skips the first."""
     import signal
 
-    import hetswarm.commands.replicate as cmd
     from hetswarm.interrupt import Interrupted
+    from hetswarm.studies.reproduction import Reproduction
 
     out = tmp_path / "rep"
-    real, calls = cmd._pipeline, []
+    real, calls = Reproduction.run, []
 
-    def interrupted_at_second(config, target, *args, **kwargs):
-        calls.append(target.name)
+    def interrupted_at_second(study, **kwargs):
+        calls.append(study.target.name)
         if len(calls) == 2:
             raise Interrupted(signal.SIGINT)  # what the Ctrl-C handler raises (hetswarm.interrupt)
-        return real(config, target, *args, **kwargs)
+        return real(study, **kwargs)
 
-    monkeypatch.setattr(cmd, "_pipeline", interrupted_at_second)
+    monkeypatch.setattr(Reproduction, "run", interrupted_at_second)
     argv = ["replicate", "--scale", "smoke", "--seeds", "2", "--out", str(out), "-q"]
     code, _, err = run_cli(capsys, *argv)
     assert code == 130 and "run the same command again to resume" in err
-    monkeypatch.setattr(cmd, "_pipeline", real)
+    monkeypatch.setattr(Reproduction, "run", real)
     code, stdout, err = run_cli(capsys, *argv[:-1])  # not quiet: the skipped stages say so
     assert code == 0, err
     assert "done earlier, skipped" in stdout and sorted(p.name for p in out.glob("seed-*")) == ["seed-1", "seed-2024"]

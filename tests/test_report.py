@@ -6,11 +6,11 @@ import pytest
 
 import hetswarm as h
 from hetswarm.cli import main
-from hetswarm.commands.experiments import validate_and_draw
 from hetswarm.controller import SavedController
 from hetswarm.experiments.findings import FAILS, HOLDS, fixed_vs_adaptive_findings, ratio_findings, specialisation
 from hetswarm.report.report import write_report
 from hetswarm.seeds import generator
+from hetswarm.studies.validation import validate_and_draw
 
 TASK = {"arena": "circle", "n_robots": 20, "counts": [10, 10], "r_dist": 1.0, "duration": 2.0}
 

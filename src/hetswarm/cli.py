@@ -30,11 +30,13 @@ app = typer.Typer(
 
 # modules with a `register(app)` function; one line each, in the order they appear in --help
 COMMAND_MODULES = [
-    "hetswarm.commands.simulate",  # simulate, bench
+    "hetswarm.commands.simulate",  # simulate
+    "hetswarm.commands.bench",  # bench
     "hetswarm.commands.view",  # view, video
     "hetswarm.commands.evolve",  # evolve, plot evolution
-    "hetswarm.commands.experiments",  # validate, report, reproduce, check
-    "hetswarm.commands.replicate",  # replicate
+    "hetswarm.commands.validate",  # validate, report
+    "hetswarm.commands.studies",  # reproduce, ablate, replicate
+    "hetswarm.commands.check",  # check
 ]
 
 

@@ -17,7 +17,8 @@ from scipy import stats as _scipy
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import summaries
-from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings
+from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings, regulator_label
+from hetswarm.experiments.replication import read_table as read_replication
 from hetswarm.experiments.stats import ALPHA, fmt_p
 from hetswarm.experiments.tidy import column, read_rows
 from hetswarm.io import read_json
@@ -66,15 +67,6 @@ def _adaptive_key(facts: dict, label: str) -> str | None:
 
 def _paired(a: np.ndarray, b: np.ndarray) -> float:
     return float(_scipy.ttest_rel(a, b).pvalue) if a.size > 1 and np.ptp(a - b) > 0 else 1.0
-
-
-def regulator_label(val: Path) -> str:
-    """The label of the regulator a validation directory used (its manifest), or one line if it names none."""
-    manifest = read_json(Path(val) / "manifest.json")
-    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
-    if not isinstance(label, str):
-        raise UserError(f"{str(Path(val) / 'manifest.json')!r} is damaged: it names no regulator")
-    return label
 
 
 def variant_row(out_dir, model: str) -> dict:
@@ -231,8 +223,6 @@ SEED_EFFECTS = {
 def replication_row(out_dir, model: str) -> dict:
     """One variant's replication (its replication.json): per finding k of n and a verdict over the seeds
     (holds when it holds for every seed, does not hold for none, partly otherwise); pooled effects."""
-    from hetswarm.experiments.replication import read_table as read_replication
-
     data = read_replication(variant_dir(out_dir, model))
     if data is None:
         raise UserError(f"{str(variant_dir(out_dir, model))!r} holds no replication.json: run the same command again")

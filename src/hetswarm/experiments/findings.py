@@ -8,15 +8,27 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as _scipy
 
+from hetswarm.errors import UserError
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.stats import ALPHA, fmt_p
 from hetswarm.experiments.tidy import column, read_rows
+from hetswarm.io import read_json
 
 HOLDS, FAILS, PARTLY = "holds", "does not hold", "partly"
 
 
 def _verdict(ok: int, total: int) -> str:
     return HOLDS if ok == total else FAILS if ok == 0 else PARTLY
+
+
+def regulator_label(val: Path) -> str:
+    """The label of the main regulator a validation directory used (its manifest), the one whose findings
+    an ablation and a replication follow; one line if it names none."""
+    manifest = read_json(Path(val) / "manifest.json")
+    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
+    if not isinstance(label, str):
+        raise UserError(f"{str(Path(val) / 'manifest.json')!r} is damaged: it names no regulator")
+    return label
 
 
 def _rows(val: Path, exp: str) -> list[dict]:

@@ -16,8 +16,7 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.experiments import meta, paper, summaries
-from hetswarm.experiments.ablation import regulator_label
-from hetswarm.experiments.findings import FAILS, HOLDS, findings
+from hetswarm.experiments.findings import FAILS, HOLDS, findings, regulator_label
 from hetswarm.experiments.stats import ALPHA
 from hetswarm.experiments.tidy import column, read_rows
 from hetswarm.io import read_json

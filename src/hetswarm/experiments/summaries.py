@@ -8,9 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hetswarm.experiments import paper
-from hetswarm.experiments.regulator import best_ratio
+from hetswarm.experiments.regulator import BAND_R_DIST, best_ratio
 from hetswarm.experiments.stats import ALPHA, bonferroni, describe, fmt_p, stars, ttest
 from hetswarm.experiments.tidy import column, markdown_table
+from hetswarm.model.regulator import Regulator
 
 
 @dataclass
@@ -383,3 +384,36 @@ def retest(rows: list[dict]) -> Summary:
         ],
     )
     return Summary(header, body, md, dict(r))
+
+
+def regulator_summary(reg: Regulator, picks: list[int], labels: list[str]) -> Summary:
+    """§8.3: one row per light band: its range, the r_dist it stands for, the best ratio and P_green."""
+    edges = (math.inf,) + reg.thresholds + (-math.inf,)
+    header = ["band", "light_above", "light_at_most", "r_dist", "best_ratio", "p_green", "paper_p_green"]
+    body = [
+        [b, edges[b + 1], edges[b], BAND_R_DIST[b], labels[picks[b]], reg.p_green[b], paper.REGULATOR_P_GREEN[b]]
+        for b in range(len(picks))
+    ]
+    md_body = [
+        [
+            b,
+            _band_text(edges[b + 1], edges[b]),
+            f"{BAND_R_DIST[b]:g}{'+' if b == len(picks) - 1 else ''}",
+            labels[picks[b]],
+            f"{reg.p_green[b]:.2f}",
+            f"{paper.REGULATOR_P_GREEN[b]:.2f}",
+        ]
+        for b in range(len(picks))
+    ]
+    md = markdown_table(
+        ["band", "light ℓ", "r_dist", "best ratio (ours)", "P_green (ours)", "P_green (paper)"], md_body
+    )
+    return Summary(header, body, md, {"regulator": reg, "picks": picks})
+
+
+def _band_text(low: float, high: float) -> str:
+    if math.isinf(high):
+        return f"ℓ > {low:g}"
+    if math.isinf(low):
+        return f"ℓ ≤ {high:g}"
+    return f"{low:g} < ℓ ≤ {high:g}"

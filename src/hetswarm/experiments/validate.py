@@ -1,7 +1,7 @@
 """Run the validation experiments of SPEC §8 on a saved controller, resumably, into a directory.
 
 This writes results only (episodes, summaries, the re-test's trace); the figures, replay and video
-drawn from them are the command layer's (hetswarm.commands.experiments), above the report.
+drawn from them are hetswarm.studies.validation's, above the report.
 
 Integrity (issue 8): every file hetswarm writes in the directory is listed in its checksums.json
 (hetswarm.integrity), and a resumed validation verifies them before it reads any. manifest.json holds
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,17 +21,16 @@ from hetswarm import integrity, limits
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best
-from hetswarm.experiments import paper, summaries
+from hetswarm.experiments import summaries
 from hetswarm.experiments.registry import EXPERIMENTS, SWARM_SIZES, Condition, check_sizes, parse_only, with_needs
 from hetswarm.experiments.regulator import (
-    BAND_R_DIST,
     derive_regulator,
     load_regulator,
     regulator_toml,
     resolve_regulator,
     training_thresholds,
 )
-from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, markdown_table, read_rows, rows_text
+from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, read_rows, rows_text
 from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
 from hetswarm.model.fidelity import Model
 from hetswarm.model.regulator import Regulator, regulator_preset
@@ -393,7 +391,7 @@ class Validation:
             self.echo(f"  trace {trace_path}")
         else:
             self.echo("  done earlier, skipped")
-        self._summarise(exp, summaries.retest(rows))  # its replay and video: hetswarm.commands.experiments
+        self._summarise(exp, summaries.retest(rows))  # its replay and video: hetswarm.studies.validation
 
     def _run_regulator(self, exp: str) -> None:
         rows = read_rows(self.path("ratios"))
@@ -407,7 +405,7 @@ class Validation:
         (self.out / exp).mkdir(exist_ok=True)
         comment = f"derived from {self.path('ratios')} by the rule of SPEC §8.3 (seed {self.seed}, {self.reps} reps)"
         self.write(f"{exp}/regulator.toml", regulator_toml(reg, comment).encode("utf-8"))
-        summary = regulator_summary(reg, picks, table["labels"])
+        summary = summaries.regulator_summary(reg, picks, table["labels"])
         self._summarise(exp, summary)
 
     def _run_aggregate(self, exp: str) -> None:
@@ -419,39 +417,6 @@ class Validation:
 
 def _reg_dict(reg: Regulator) -> dict:
     return {"thresholds": list(reg.thresholds), "p_green": list(reg.p_green), "period": reg.period}
-
-
-def regulator_summary(reg: Regulator, picks: list[int], labels: list[str]) -> summaries.Summary:
-    """§8.3: one row per light band: its range, the r_dist it stands for, the best ratio and P_green."""
-    edges = (math.inf,) + reg.thresholds + (-math.inf,)
-    header = ["band", "light_above", "light_at_most", "r_dist", "best_ratio", "p_green", "paper_p_green"]
-    body = [
-        [b, edges[b + 1], edges[b], BAND_R_DIST[b], labels[picks[b]], reg.p_green[b], paper.REGULATOR_P_GREEN[b]]
-        for b in range(len(picks))
-    ]
-    md_body = [
-        [
-            b,
-            _band_text(edges[b + 1], edges[b]),
-            f"{BAND_R_DIST[b]:g}{'+' if b == len(picks) - 1 else ''}",
-            labels[picks[b]],
-            f"{reg.p_green[b]:.2f}",
-            f"{paper.REGULATOR_P_GREEN[b]:.2f}",
-        ]
-        for b in range(len(picks))
-    ]
-    md = markdown_table(
-        ["band", "light ℓ", "r_dist", "best ratio (ours)", "P_green (ours)", "P_green (paper)"], md_body
-    )
-    return summaries.Summary(header, body, md, {"regulator": reg, "picks": picks})
-
-
-def _band_text(low: float, high: float) -> str:
-    if math.isinf(high):
-        return f"ℓ > {low:g}"
-    if math.isinf(low):
-        return f"ℓ ≤ {high:g}"
-    return f"{low:g} < ℓ ≤ {high:g}"
 
 
 def run_validation(
@@ -472,7 +437,7 @@ def run_validation(
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
 
     Results only: `hetswarm validate` then draws the figures, replay and video
-    (hetswarm.commands.experiments.draw_validation).
+    (hetswarm.studies.validation.draw_validation).
     """
     parse_only(only)  # unknown names fail before anything is written
     return Validation(

@@ -1,5 +1,6 @@
-"""`hetswarm bench --scaling`: the cost per robot-control-period against N and threads, as a table,
-scaling.json, scaling.csv and scaling.png (docs/performance.md)."""
+"""`hetswarm bench`: the kernel's and the reference's throughput on fixed workloads; with --scaling, the
+cost per robot-control-period against N and threads, as a table, scaling.json, scaling.csv and
+scaling.png (docs/performance.md)."""
 
 from __future__ import annotations
 
@@ -124,3 +125,78 @@ def bench_scaling(
         return
     print_table(report)
     typer.echo(f"written to {out}/: {', '.join(FILES)}")
+
+
+def bench(
+    repeats: int = typer.Option(3, help="Timed runs per workload (or per --scaling point); the median is reported."),
+    reference_steps: int | None = typer.Option(
+        None, help="Control periods of the one reference episode timed per workload (default 300)."
+    ),
+    threads: int | None = typer.Option(
+        None, help="numba threads (default: all cores); with --scaling, time this count only."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+    scaling: bool = typer.Option(
+        False, "--scaling", help="Time the cost per robot-control-period against N and threads (docs/performance.md)."
+    ),
+    sizes: str | None = typer.Option(None, help="--scaling: swarm sizes, e.g. 10,20,50 (default 10,20,…,2000)."),
+    threads_list: str | None = typer.Option(
+        None, "--threads-list", help="--scaling: thread counts, e.g. 1,2 (default 1, 2, 4, … up to the cores)."
+    ),
+    min_seconds: float | None = typer.Option(
+        None, "--min-seconds", help="--scaling: each point's timed batch runs at least this long (default 1)."
+    ),
+    duration: float | None = typer.Option(
+        None, help="--scaling: episode seconds of every point (default: chosen, 10 to 600 s)."
+    ),
+    out: Path | None = typer.Option(
+        None, help="--scaling: folder of scaling.json, scaling.csv and scaling.png (default runs/bench-scaling)."
+    ),
+) -> None:
+    """Throughput of the kernel and of the NumPy reference, in robot-control-periods per second; with
+    --scaling, the kernel's cost per robot-control-period against the swarm size and the threads."""
+    from hetswarm.sim.bench import check_threads, run_benchmarks
+
+    limits.check_count("--repeats", repeats, 1, 1_000)
+    scaling_only = {"--sizes": sizes, "--threads-list": threads_list, "--min-seconds": min_seconds}
+    scaling_only |= {"--duration": duration, "--out": out}
+    if scaling:
+        if reference_steps is not None:
+            raise UserError("--reference-steps times the fixed workloads; leave it out with --scaling")
+        bench_scaling(sizes, threads_list, threads, min_seconds, duration, repeats, out, as_json)
+        return
+    given = [name for name, value in scaling_only.items() if value is not None]
+    if given:
+        raise UserError(f"{given[0]} is an option of --scaling; add --scaling or leave it out")
+    reference_steps = 300 if reference_steps is None else reference_steps
+    limits.check_count("--reference-steps", reference_steps, 1, 6_000, "the NumPy reference is slow: 600 s at most")
+    if threads is not None:
+        check_threads((threads,), "--threads")
+    report = run_benchmarks(repeats=repeats, reference_steps=reference_steps, threads=threads)
+    if as_json:
+        typer.echo(json.dumps(report, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"hetswarm bench: 600 s episodes, {report['threads']} numba threads, median of {repeats}")
+    for col in ("workload", "kernel s", "kernel Mrcp/s", "reference Mrcp/s", "speed-up"):
+        table.add_column(col, justify="right" if col != "workload" else "left")
+    for row in report["workloads"]:
+        table.add_row(
+            row["name"],
+            f"{row['kernel_seconds']:.2f}",
+            f"{row['kernel_rate'] / 1e6:.2f}",
+            f"{row['reference_rate'] / 1e6:.4f}",
+            f"{row['speedup']:.0f}×",
+        )
+    console = Console()
+    console.print(table)
+    console.print(
+        f"first kernel call (compile or cache load): {report['warmup_seconds']:.2f} s; "
+        f"traced 600 s episode of 20 robots: {report['trace_megabytes']:.2f} MB in memory"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(bench)

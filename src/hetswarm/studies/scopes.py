@@ -1,0 +1,83 @@
+"""The checksum lists of every directory a study writes (`hetswarm check`, docs/reliability.md).
+
+A run directory has one at its root (ROOT_FILES), one per run (RUN_FILES) and one per validation
+inside it; a validation directory lists every file in it; an ablation and a replication list their
+own tables and pages, then hold one run directory per variant or seed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from hetswarm.errors import UserError
+
+Scope = tuple[Path, Callable[[], list[str]]]
+
+
+def checksum_scopes(directory: Path) -> list[Scope]:
+    """(folder, files) for every checksum list a directory has or should have: the run directory's
+    root, each run, each validation inside (or the validation directory itself); `files()` lists
+    the files hetswarm writes there (what --accept records)."""
+    from hetswarm import integrity
+    from hetswarm.evolve import rundir
+    from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
+    from hetswarm.experiments.replication import SETTINGS as REPLICATION_SETTINGS
+    from hetswarm.experiments.validate import MANIFEST
+    from hetswarm.report.ablation import FILES as ABLATION_FILES
+    from hetswarm.report.replication import FIGURE
+    from hetswarm.report.replication import FILES as REPLICATION_FILES
+
+    REPLICATION_FIGURES = (f"{FIGURE}.png", f"{FIGURE}.pdf")
+
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise UserError(f"{str(directory)!r} is not a directory")
+
+    def named(root: Path, names):
+        return lambda: [n for n in names if (root / n).is_file()]
+
+    def everything(root: Path):
+        return lambda: sorted(
+            p.relative_to(root).as_posix()
+            for p in root.rglob("*")
+            if p.is_file() and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp"))
+        )
+
+    found = []
+    if (directory / REPLICATION_SETTINGS).is_file():  # a replication: its own files, then each seed's run directory
+        found.append((directory, named(directory, (REPLICATION_SETTINGS, *REPLICATION_FILES, *REPLICATION_FIGURES))))
+        for child in sorted(directory.glob("seed-*")):
+            if child.is_dir():
+                found += checksum_scopes(child)
+        return found
+    if (directory / ABLATION_TABLE).is_file():  # an ablation: its own files, then each variant's run directory
+        found.append((directory, named(directory, ABLATION_FILES)))
+        for child in sorted(directory.iterdir()):
+            if child.is_dir() and ((child / rundir.CONFIG).exists() or (child / integrity.FILE).exists()):
+                found += checksum_scopes(child)
+        return found
+    if (directory / MANIFEST).is_file():
+        found.append((directory, everything(directory)))
+    elif (
+        (directory / rundir.CONFIG).exists()
+        or (directory / rundir.RUNS).is_dir()
+        or (directory / integrity.FILE).exists()
+    ):
+        found.append((directory, named(directory, rundir.ROOT_FILES)))
+        for run in sorted((directory / rundir.RUNS).glob("run_*")):
+            if run.is_dir():
+                found.append((run, named(run, rundir.RUN_FILES)))
+        for child in sorted(directory.iterdir()):
+            if child.is_dir() and (child / MANIFEST).is_file():
+                found.append((child, everything(child)))
+    if not found:
+        raise UserError(
+            f"{str(directory)!r} is not a hetswarm run or validation directory "
+            f"(it has no {rundir.CONFIG}, {rundir.RUNS}/ or {MANIFEST})"
+        )
+    known = {root.resolve() for root, _ in found}
+    for extra in sorted(directory.rglob(integrity.FILE)):  # any other checksum list (e.g. a --out inside)
+        if extra.parent.resolve() not in known:
+            found.append((extra.parent, lambda root=extra.parent: integrity.listed(root)))
+    return found
