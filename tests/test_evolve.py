@@ -15,6 +15,7 @@ from hetswarm.cli import main
 from hetswarm.config import load_config
 from hetswarm.controller import SavedController
 from hetswarm.evolve import finished_best, run_experiment, rundir
+from hetswarm.evolve.directory import RunDirectory
 from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, parse_dask
 from hetswarm.evolve.loop import evaluate_generation
 from hetswarm.evolve.optimisers import cma_es as cmaes
@@ -497,7 +498,7 @@ def test_evolution_figure_needs_a_generation(tmp_path):
     with pytest.raises(UserError, match="no generation recorded yet"):
         from hetswarm.report.evolution_figure import plot_evolution
 
-        plot_evolution(tmp_path / "e", tmp_path / "fig")
+        plot_evolution(RunDirectory.open(tmp_path / "e"), tmp_path / "fig")
 
 
 def test_evolution_curves_average_over_runs(finished):
@@ -505,7 +506,7 @@ def test_evolution_curves_average_over_runs(finished):
     from hetswarm.report.evolution_figure import evolution_curves
 
     out, config = finished
-    curves = evolution_curves(out)
+    curves = evolution_curves(RunDirectory.open(out))
     fits = np.stack([history(out, r)["fitness"] for r in range(2)])
     assert np.allclose(curves["mean"], fits.mean(axis=2).mean(axis=0))
     assert np.allclose(curves["best"], fits.max(axis=2).mean(axis=0))

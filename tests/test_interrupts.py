@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from hetswarm.config import load_config
-from hetswarm.evolve import run_experiment
-from hetswarm.experiments.validate import load_controller, run_validation
+from hetswarm.evolve import finished_best, run_experiment
+from hetswarm.experiments.validate import run_validation
 
 PYTHON = [sys.executable, "-m", "hetswarm"]
 SIGNALS = [pytest.param(signal.SIGINT, 130, id="SIGINT"), pytest.param(signal.SIGTERM, 143, id="SIGTERM")]
@@ -127,7 +127,7 @@ def test_validate_stops_and_resumes_to_the_same_tables(tmp_path, evolved, signum
     tables an uninterrupted validation writes."""
     reference = tmp_path / "reference"
     settings = {"reps": 8, "seed": 1, "duration": 60.0, "only": "ratios", "echo": lambda _: None}
-    run_validation(load_controller(evolved), reference, **settings)
+    run_validation(finished_best(evolved), reference, **settings)
     out = tmp_path / "val"
     args = ["validate", evolved, "--only", "ratios", "--reps", 8, "--seed", 1, "--duration", 60, "--out", out, "-q"]
     proc = start(args, tmp_path)

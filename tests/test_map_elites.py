@@ -19,15 +19,22 @@ from hetswarm import integrity
 from hetswarm.config import load_config
 from hetswarm.errors import UserError
 from hetswarm.evolve import optimisers, run_experiment, rundir
-from hetswarm.evolve.archive import ARCHIVE, elite_controller, load_archive, parse_cell
+from hetswarm.evolve.archive import elite_controller, parse_cell
+from hetswarm.evolve.directory import RunDirectory
 from hetswarm.evolve.optimisers import map_elites
 from hetswarm.evolve.optimisers.base import replay
+from hetswarm.evolve.optimisers.qd_archive import ARCHIVE
 from hetswarm.io import load_npz
 from hetswarm.report.archive_figure import plot_archive, projection
 from hetswarm.report.evolution_figure import evolution_curves
 
 SMOKE = tomllib.loads((resources.files("hetswarm") / "presets" / "smoke.toml").read_text(encoding="utf-8"))
 TINY = {"kind": "map-elites", "popsize": 8, "reps": 1, "generations": 3}
+
+
+def archive_of(out, run: int):
+    """Run `run`'s archive in the run directory `out`, opened (and verified) afresh."""
+    return RunDirectory.open(out).run(run).archive
 
 
 def qd_toml(folder: Path, name: str = "qd", runs: int = 1, **optimiser) -> Path:
@@ -139,7 +146,7 @@ def test_the_archive_file_at_the_last_generation_is_the_live_pyribs_archive(evol
     fitness and descriptors of its elite, and pyribs' coverage, QD-score and best."""
     config, out, live = evolved
     for run in range(2):
-        arch = load_archive(out, run)
+        arch = archive_of(out, run)
         data = live[run].grid.data()
         cells = [tuple(int(i) for i in np.unravel_index(flat, arch.cells)) for flat in data["index"]]
         entries = arch.entries()
@@ -157,7 +164,7 @@ def test_the_archive_file_at_the_last_generation_is_the_live_pyribs_archive(evol
 def test_the_archive_only_improves_from_one_generation_to_the_next(evolved):
     """MAP-Elites: a cell once filled stays filled, and its elite's fitness never decreases."""
     _, out, _ = evolved
-    arch = load_archive(out, 0)
+    arch = archive_of(out, 0)
     grids = [arch.fitness_grid(g) for g in range(arch.generations)]
     for before, after in zip(grids, grids[1:]):
         filled = ~np.isnan(before)
@@ -243,7 +250,7 @@ def load_npz_bytes(data: bytes) -> dict[str, np.ndarray]:
 )
 def test_a_damaged_archive_file_is_one_line_naming_what_is_wrong(evolved, change, message):
     """Issue 8 behind the checksums: archive.npz's arrays are checked against the history they point into."""
-    from hetswarm.evolve.archive import read_archive
+    from hetswarm.evolve.optimisers.qd_archive import read_archive
 
     config, out, _ = evolved
     _, history = rundir.open_run(out, config, 0)
@@ -263,7 +270,7 @@ def test_plot_archive_writes_the_heat_map_as_png_and_pdf(evolved, tmp_path, caps
     assert code == 0, err
     assert stdout.split() == [str(tmp_path / "a.png"), str(tmp_path / "a.pdf")]
     assert (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "a.pdf").read_bytes()[:4] == b"%PDF"
-    paths = plot_archive(out, tmp_path / "b", run=1)
+    paths = plot_archive(RunDirectory.open(out), tmp_path / "b", run=1)
     assert all(p.is_file() for p in paths)
 
 
@@ -289,8 +296,8 @@ def test_plot_archive_and_elite_refuse_a_run_directory_of_another_kind(tmp_path,
 def test_plot_evolution_of_map_elites_adds_coverage_and_qd_score(evolved, tmp_path):
     """Issue 12: for a kind with an archive the figure's numbers include coverage and QD-score per generation."""
     _, out, _ = evolved
-    curves = evolution_curves(out)
-    mean_coverage = (load_archive(out, 0).coverage + load_archive(out, 1).coverage) / 2
+    curves = evolution_curves(RunDirectory.open(out))
+    mean_coverage = (archive_of(out, 0).coverage + archive_of(out, 1).coverage) / 2
     assert np.allclose(curves["coverage"], mean_coverage) and curves["qd_score"].shape == (3,)
     code = run_cli_code(["plot", "evolution", str(out), "--out", str(tmp_path / "evo")])
     assert code == 0 and (tmp_path / "evo.png").is_file()
@@ -300,7 +307,7 @@ def test_plot_evolution_of_cma_keeps_its_two_panels(tmp_path):
     """The evolution strategies' figure is unchanged: no archive numbers for kind cma."""
     config = load_config("smoke", {"n_robots": 6, "duration": 10.0, "popsize": 4, "generations": 2, "reps": 1})
     run_experiment(config, tmp_path / "cma", quiet=True)
-    curves = evolution_curves(tmp_path / "cma")
+    curves = evolution_curves(RunDirectory.open(tmp_path / "cma"))
     assert "coverage" not in curves and "qd_score" not in curves and curves["mean"].shape == (2,)
 
 
@@ -321,10 +328,10 @@ def test_elite_picks_the_cells_elite_of_the_run_where_it_is_best(evolved):
     """Issue 12: `--elite CELL` validates that cell's elite, from the run whose elite there is best
     (or from --run R); `best` is the best elite of all, the training pick."""
     config, out, _ = evolved
-    archives = [load_archive(out, r) for r in range(2)]
+    archives = [archive_of(out, r) for r in range(2)]
     cell = next(iter(archives[0].entries()))
     text = ",".join(map(str, cell))
-    ctrl, chosen = elite_controller(out, text)
+    ctrl, chosen = elite_controller(RunDirectory.open(out), text)
     holders = {r: a.elite(cell) for r, a in enumerate(archives) if a.elite(cell) is not None}
     best_run = max(holders, key=lambda r: (holders[r].fitness, -r))
     elite = holders[best_run]
@@ -336,9 +343,9 @@ def test_elite_picks_the_cells_elite_of_the_run_where_it_is_best(evolved):
     assert ctrl.genome.tobytes() == elite.genome.tobytes() and ctrl.fitness == elite.fitness
     _, history = rundir.open_run(out, config, best_run)
     assert ctrl.genome.tobytes() == history.genomes[elite.generation, elite.candidate].tobytes()
-    ctrl0, _ = elite_controller(out, text, run=0)
+    ctrl0, _ = elite_controller(RunDirectory.open(out), text, run=0)
     assert ctrl0.run == 0 and ctrl0.genome.tobytes() == archives[0].elite(cell).genome.tobytes()
-    best, _ = elite_controller(out, "best")
+    best, _ = elite_controller(RunDirectory.open(out), "best")
     overall = json.loads((out / "best.json").read_text())
     assert best.fitness == overall["fitness"] and best.genome.tolist() == overall["genome"]
 
@@ -352,7 +359,7 @@ def test_bad_elites_are_one_line_exit_2_and_write_nothing(evolved, capsys):
     """Issue 12: a wrong count of indices, an index outside the grid, an empty cell, a run that is not
     one, or --elite with --controller or --select reeval: exit 2, one line, nothing written."""
     _, out, _ = evolved
-    filled = set(load_archive(out, 0).entries()) | set(load_archive(out, 1).entries())
+    filled = set(archive_of(out, 0).entries()) | set(archive_of(out, 1).entries())
     empty = next((i, j, k) for i in range(10) for j in range(10) for k in range(10) if (i, j, k) not in filled)
     cases = [
         (["--elite", "1,2"], "gives 2 cell indices but the archive has 3 descriptors (order, light_g0, light_g1)"),
@@ -377,7 +384,7 @@ def test_resuming_a_validation_with_another_elite_is_refused(evolved, tmp_path, 
     """Issue 12: a validation directory records the controller it validated (controller_sha256) and the
     --elite cell; another elite on it is refused like other mismatched settings."""
     _, out, _ = evolved
-    cells = sorted(load_archive(out, 0).entries())
+    cells = sorted(archive_of(out, 0).entries())
     target = tmp_path / "val"
     common = ["--only", "retest", "--reps", "1", "--duration", "2", "--run", "0", "--out", str(target), "-q"]
     code, _, err = run_cli(capsys, "validate", str(out), "--elite", ",".join(map(str, cells[0])), *common)
@@ -402,3 +409,26 @@ def test_the_report_names_the_optimiser_the_elite_and_shows_the_archive(evolved,
     assert "- Optimiser: MAP-Elites (pyribs " in md and '`[optimiser] kind = "map-elites"`' in md
     assert "the elite `--elite best` of the archive" in md
     assert "](validation/figures/archive.png)" in md and (run / "validation/figures/archive.png").is_file()
+    # docs/architecture.md: from `hetswarm report DIR` to the last figure, each directory is opened (and
+    # verified) once, the config parsed once, and no run's reservoirs are drawn to find its history
+    from hetswarm.experiments.validation_dir import ValidationDirectory
+    from hetswarm.model import controllers
+
+    calls = {"open": 0, "read": 0, "config": 0, "verify": 0, "draw": 0}
+
+    def counted(name, real):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return real(*args, **kwargs)
+
+        return wrapper
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(RunDirectory, "open", classmethod(counted("open", RunDirectory.open.__func__)))
+        mp.setattr(ValidationDirectory, "read", classmethod(counted("read", ValidationDirectory.read.__func__)))
+        mp.setattr(rundir, "saved_config", counted("config", rundir.saved_config))
+        mp.setattr(integrity, "require", counted("verify", integrity.require))
+        mp.setattr(rundir, "run_networks", counted("draw", rundir.run_networks))
+        mp.setattr(controllers, "draw_networks", counted("draw", controllers.draw_networks))
+        assert run_cli(capsys, "report", str(run))[0] == 0
+    assert calls == {"open": 1, "read": 1, "config": 1, "verify": 1, "draw": 0}, calls

@@ -73,6 +73,8 @@ def test_cma_is_the_default_and_a_config_without_a_kind_is_cma():
 
 def test_the_optimiser_option_sets_the_kind_and_the_report_names_it(tmp_path, capsys):
     """Issue 12: `hetswarm evolve --optimiser KIND`; the report's configuration names the optimiser."""
+    from hetswarm.evolve.directory import RunDirectory
+    from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
     from hetswarm.report.report import _configuration
 
     out = tmp_path / "run"
@@ -82,7 +84,9 @@ def test_the_optimiser_option_sets_the_kind_and_the_report_names_it(tmp_path, ca
     )  # fmt: skip
     assert code == 0, err
     assert rundir.saved_config(out).optimiser.kind == "evosax"
-    assert '- Optimiser: SNES (evosax 0.3.2, σ0 1) (`[optimiser] kind = "evosax"`' in _configuration(out, out / "v")
+    assert '- Optimiser: SNES (evosax 0.3.2, σ0 1) (`[optimiser] kind = "evosax"`' in _configuration(
+        ValidatedRun(out, ValidationDirectory(out / "v", {}), RunDirectory.open(out))  # a validation not run yet
+    )
     code, _, err = run_cli(capsys, "evolve", "smoke", "--optimiser", "nope", "--out", str(tmp_path / "x"))
     assert code == 2 and "unknown optimiser kind 'nope'; valid: cma, evosax" in err and not (tmp_path / "x").exists()
 

@@ -8,7 +8,7 @@ import hetswarm as h
 from hetswarm.cli import main
 from hetswarm.controller import SavedController
 from hetswarm.experiments.findings import FAILS, HOLDS, fixed_vs_adaptive_findings, ratio_findings, specialisation
-from hetswarm.report.report import write_report
+from hetswarm.report.report import report_directory
 from hetswarm.seeds import generator
 from hetswarm.studies.validation import validate_and_draw
 
@@ -21,7 +21,7 @@ def reported(tmp_path_factory):
     res = h.draw_reservoirs(generator(3), 2)
     ctrl = SavedController(generator(4).uniform(-1, 1, res.genome_length), res, task=h.Task.from_dict(TASK))
     validate_and_draw(ctrl, runs / "validation", reps=2, seed=1, echo=lambda s: None)
-    md, page = write_report(runs)
+    md, page = report_directory(runs)
     return runs, md.read_text(), page.read_text()
 
 

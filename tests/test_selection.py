@@ -14,6 +14,7 @@ from hetswarm.config import load_config
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best, run_experiment, rundir
+from hetswarm.evolve.directory import RunDirectory
 from hetswarm.experiments import selection
 from hetswarm.experiments.registry import EXPERIMENTS
 from hetswarm.experiments.selection import read_episodes, read_selection, reevaluate, retest, top_candidates
@@ -35,7 +36,7 @@ def runs(tmp_path_factory):
 def selected(runs, tmp_path_factory):
     val = tmp_path_factory.mktemp("selval") / "validation"
     lines = []
-    sel = reevaluate(runs, val, reps=REPS, seed=SEED, duration=DURATION, echo=lines.append)
+    sel = reevaluate(RunDirectory.open(runs), val, reps=REPS, seed=SEED, duration=DURATION, echo=lines.append)
     return val, sel, lines
 
 
@@ -133,7 +134,7 @@ def test_resume_skips_finished_runs_and_rewrites_nothing_it_had(runs, selected):
     val, sel, _ = selected
     before = snapshot(val)
     lines = []
-    again = reevaluate(runs, val, reps=REPS, seed=SEED, duration=DURATION, echo=lines.append)
+    again = reevaluate(RunDirectory.open(runs), val, reps=REPS, seed=SEED, duration=DURATION, echo=lines.append)
     assert sum("done earlier, skipped" in line for line in lines) == 2
     assert snapshot(val) == before and again.reeval_pick == sel.reeval_pick
 
@@ -144,7 +145,7 @@ def test_other_settings_on_a_folder_with_results_are_refused(runs, selected, cha
     before = snapshot(val)
     settings = {"reps": REPS, "seed": SEED, "duration": DURATION, **change}
     with pytest.raises(UserError, match="other settings"):
-        reevaluate(runs, val, echo=lambda _: None, **settings)
+        reevaluate(RunDirectory.open(runs), val, echo=lambda _: None, **settings)
     assert snapshot(val) == before
 
 
@@ -154,7 +155,7 @@ def test_a_changed_result_file_is_refused_before_it_is_read(runs, selected, tmp_
     path = val / selection.EPISODES
     path.write_text(path.read_text().replace(",0.", ",1.", 1))
     with pytest.raises(UserError, match="changed after hetswarm wrote it"):
-        reevaluate(runs, val, reps=REPS, seed=SEED, duration=DURATION, echo=lambda _: None)
+        reevaluate(RunDirectory.open(runs), val, reps=REPS, seed=SEED, duration=DURATION, echo=lambda _: None)
 
 
 # --- the command line, the validation manifest, the report and `check` ----------------------

@@ -98,9 +98,10 @@ def plot_evolution_command(
     ),
 ) -> None:
     """Figure 5 of the paper: population fitness over generations, and genotype sd per group."""
+    from hetswarm.evolve.directory import RunDirectory
     from hetswarm.report.evolution_figure import plot_evolution
 
-    for path in plot_evolution(run_dir, out if out is not None else Path(run_dir) / "evolution"):
+    for path in plot_evolution(RunDirectory.open(run_dir), out if out is not None else Path(run_dir) / "evolution"):
         typer.echo(str(path))
 
 
@@ -115,11 +116,12 @@ def plot_archive_command(
         None, "--out", "-o", help="Output STEM: writes STEM.png and STEM.pdf (default DIR/archive)."
     ),
 ) -> None:
-    """The archive as a heat-map over the behaviour descriptors: each cell its elite's fitness (issue 12)."""
+    """The archive as a heat-map over the behaviour descriptors: each cell its elite's fitness (docs/optimisers.md)."""
+    from hetswarm.evolve.directory import RunDirectory
     from hetswarm.report.archive_figure import plot_archive
 
     stem = out if out is not None else Path(run_dir) / "archive"
-    for path in plot_archive(run_dir, stem, run=run, generation=generation):
+    for path in plot_archive(RunDirectory.open(run_dir), stem, run=run, generation=generation):
         typer.echo(str(path))
 
 

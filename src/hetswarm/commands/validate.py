@@ -63,9 +63,10 @@ def validate(
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
     from hetswarm import limits
+    from hetswarm.controller import SavedController
+    from hetswarm.evolve.directory import RunDirectory
     from hetswarm.experiments.registry import parse_only, parse_sizes
     from hetswarm.experiments.selection import check_select
-    from hetswarm.experiments.validate import load_controller
     from hetswarm.studies.validation import select_controller, validate_and_draw
 
     parse_only(only)
@@ -82,16 +83,17 @@ def validate(
         from hetswarm.model.fidelity import Model
 
         Model.parse(model)  # a bad name fails before the run directory is read
+    runs = RunDirectory.open(runs_dir) if controller is None else None  # verified once, read by every stage
     if elite is not None:
         from hetswarm.evolve.archive import elite_controller
 
-        ctrl, cell = elite_controller(runs_dir, elite, run)
+        ctrl, cell = elite_controller(runs, elite, run)
         (typer.echo if not quiet else (lambda _: None))(
             f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
             f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
         )
     else:
-        ctrl = load_controller(runs_dir, controller)
+        ctrl = runs.best if runs is not None else SavedController.load(controller)
     target = out if out is not None else Path(runs_dir) / "validation"
     start = time.perf_counter()
     echo = (lambda _: None) if quiet else typer.echo
@@ -105,7 +107,7 @@ def validate(
     }
     picked = controller is None and elite is None  # the run directory's pick, by --select
     if picked:
-        ctrl = select_controller(ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
+        ctrl = select_controller(runs, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
     validate_and_draw(ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings)
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
 
@@ -135,9 +137,9 @@ def report(
     ),
 ) -> None:
     """Write RUNS_DIR/report.md and a self-contained RUNS_DIR/report.html."""
-    from hetswarm.report.report import write_report
+    from hetswarm.report.report import report_directory
 
-    md, page = write_report(runs_dir, validation)
+    md, page = report_directory(runs_dir, validation)
     typer.echo(f"report: {page} (and {md})")
 
 

@@ -11,8 +11,12 @@ def __getattr__(name: str):
         from hetswarm.evolve.loop import run_experiment
 
         return run_experiment
-    if name in ("finished_best", "saved_config"):
-        from hetswarm.evolve import rundir
+    if name == "finished_best":
+        from hetswarm.evolve.directory import finished_best
 
-        return getattr(rundir, name)
+        return finished_best
+    if name == "saved_config":
+        from hetswarm.evolve.rundir import saved_config
+
+        return saved_config
     raise AttributeError(f"module 'hetswarm.evolve' has no attribute {name!r}")

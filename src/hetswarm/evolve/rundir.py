@@ -388,17 +388,3 @@ def write_overall_best(out_dir: Path, config: ExperimentConfig) -> SavedControll
         if not (Path(out_dir) / BEST).is_file() or (Path(out_dir) / BEST).read_bytes() != data:
             integrity.write_file(out_dir, BEST, data)
     return best
-
-
-def finished_best(out_dir) -> SavedController:
-    """The overall best controller of a run directory (DIR/best.json); UserError if no run has finished."""
-    out_dir = Path(out_dir)
-    verify_run_dir(out_dir)
-    config = saved_config(out_dir)
-    if not finished_runs(out_dir, config):
-        raise UserError(f"no run in {str(out_dir)!r} has finished yet; run `hetswarm evolve` on it to finish one")
-    if not (out_dir / BEST).is_file():
-        raise UserError(
-            f"{str(out_dir / BEST)!r} is missing; run `hetswarm evolve` on {str(out_dir)!r} again to rewrite it"
-        )
-    return SavedController.load(out_dir / BEST)

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as _scipy
 
-from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import summaries
-from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings, regulator_label
+from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings
 from hetswarm.experiments.replication import read_table as read_replication
 from hetswarm.experiments.stats import ALPHA, fmt_p
-from hetswarm.experiments.tidy import column, read_rows
+from hetswarm.experiments.tidy import column
+from hetswarm.experiments.validation_dir import ValidatedRun
 from hetswarm.io import read_json
 from hetswarm.model.fidelity import ASPECTS, Model
 
@@ -70,14 +70,13 @@ def _paired(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def variant_row(out_dir, model: str) -> dict:
-    """One variant's numbers and verdicts from its run directory (verified by the readers)."""
-    run = variant_dir(out_dir, model)
-    val = run / "validation"
-    label = regulator_label(val)
-    manifest = read_json(val / "manifest.json")
+    """One variant's numbers and verdicts from its run directory (opened, so verified, once)."""
+    study = ValidatedRun.open(variant_dir(out_dir, model))
+    val = study.validation
+    label = val.regulator_label
     row: dict = {"model": model, "regulator": label, "report": f"{model}/report.html"}
-    row["best_training_fitness"] = SavedController.load(run / "best.json").fitness
-    adaptive = summaries.adaptive(read_rows(val / "adaptive" / "episodes.csv")).facts
+    row["best_training_fitness"] = study.runs.best.fitness
+    adaptive = summaries.adaptive(val.rows("adaptive")).facts
     fixed, key = adaptive.get("10:10"), _adaptive_key(adaptive, label)
     if fixed and key:
         row.update(
@@ -87,12 +86,12 @@ def variant_row(out_dir, model: str) -> dict:
             adaptive_diff=adaptive[key]["mean"] - fixed["mean"],
             adaptive_p=adaptive[key]["p"],
         )
-    scal, rob = read_rows(val / "scalability" / "episodes.csv"), read_rows(val / "robustness" / "episodes.csv")
+    scal, rob = val.rows("scalability"), val.rows("robustness")
     if scal and rob:
         agg = summaries.aggregate(scal, rob).facts.get(label)
         if agg:
             row.update(aggregate_diff=agg["adaptive"][0] - agg["fixed"][0], aggregate_p=agg["p_bonferroni"])
-    ratios = read_rows(val / "ratios" / "episodes.csv")
+    ratios = val.rows("ratios")
     if ratios:
         cells = {c: column(ratios, c, r_dist=1.0, counts="10:10") for c in ("order_g0", "order_g1")}
         cells |= {c: column(ratios, c, r_dist=1.0, counts="10:10") for c in ("fitness_g0", "fitness_g1")}
@@ -108,16 +107,14 @@ def variant_row(out_dir, model: str) -> dict:
         row["best_ratio_far"] = {
             f"{r:g}": facts["labels"][facts["flags"][r].index("best")] for r in facts["r_dists"] if r >= 0.5
         }
-    from hetswarm.experiments.selection import read_selection
-
-    sel = read_selection(val)
+    sel = val.selection
     if sel is not None:
         for name, pick in (("training", sel.training_pick), ("reeval", sel.reeval_pick)):
             r = sel.row(pick)
             row[f"retest_{name}"] = [r["retest_mean"], r["retest_sd"], r["n"]]
-        row["validated"] = manifest.get("select", "training")
+        row["validated"] = val.manifest.get("select", "training")
     verdicts = {}
-    for f in findings(val, run):
+    for f in findings(val):
         key = f.get("key", "")
         generic, _, reg = key.partition(":")
         if generic in FINDINGS and (not reg or reg == label):

@@ -3,36 +3,23 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import stats as _scipy
 
-from hetswarm.errors import UserError
 from hetswarm.experiments import paper, summaries
 from hetswarm.experiments.stats import ALPHA, fmt_p
-from hetswarm.experiments.tidy import column, read_rows
-from hetswarm.io import read_json
+from hetswarm.experiments.tidy import column
+
+if TYPE_CHECKING:
+    from hetswarm.experiments.validation_dir import ValidationDirectory
 
 HOLDS, FAILS, PARTLY = "holds", "does not hold", "partly"
 
 
 def _verdict(ok: int, total: int) -> str:
     return HOLDS if ok == total else FAILS if ok == 0 else PARTLY
-
-
-def regulator_label(val: Path) -> str:
-    """The label of the main regulator a validation directory used (its manifest), the one whose findings
-    an ablation and a replication follow; one line if it names none."""
-    manifest = read_json(Path(val) / "manifest.json")
-    label = manifest.get("regulator", {}).get("label") if isinstance(manifest, dict) else None
-    if not isinstance(label, str):
-        raise UserError(f"{str(Path(val) / 'manifest.json')!r} is damaged: it names no regulator")
-    return label
-
-
-def _rows(val: Path, exp: str) -> list[dict]:
-    return read_rows(val / exp / "episodes.csv")
 
 
 def ratio_findings(rows: list[dict]) -> list[dict]:
@@ -157,12 +144,11 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
     return out
 
 
-def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
-    """Every finding the validation directory has data for: claim, paper, ours, verdict."""
-    val = Path(val)
+def findings(val: ValidationDirectory) -> list[dict]:
+    """Every finding the opened validation directory has data for: claim, paper, ours, verdict."""
     out = []
-    retest = _rows(val, "retest")
-    ratios = _rows(val, "ratios")
+    retest = val.rows("retest")
+    ratios = val.rows("ratios")
     if retest:
         # one episode is noisy: judge by the mean of the same configuration in the ratio grid when there is one
         f = retest[0]["fitness"]
@@ -192,11 +178,8 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
         spec = specialisation(ratios)
         if spec:
             out.append(spec)
-    reg = val / "regulator" / "regulator.toml"
-    if reg.is_file():
-        from hetswarm.experiments.regulator import load_regulator
-
-        p = load_regulator(reg).p_green
+    if val.regulator is not None:
+        p = val.regulator.p_green
         same = sum(math.isclose(a, b) for a, b in zip(p, paper.REGULATOR_P_GREEN))
         out.append(
             {
@@ -207,7 +190,7 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
                 "verdict": _verdict(same, len(p)),
             }
         )
-    adaptive = _rows(val, "adaptive")
+    adaptive = val.rows("adaptive")
     if adaptive:
         facts = summaries.adaptive(adaptive).facts
         fixed = next((v for k, v in facts.items() if not k.startswith("adaptive")), None)
@@ -224,5 +207,5 @@ def findings(val: Path, runs_dir: Path | None = None) -> list[dict]:
                     "verdict": _verdict(ok, len(tests)),
                 }
             )
-    out += fixed_vs_adaptive_findings(_rows(val, "scalability"), _rows(val, "robustness"))
+    out += fixed_vs_adaptive_findings(val.rows("scalability"), val.rows("robustness"))
     return out

@@ -16,9 +16,10 @@ import numpy as np
 from hetswarm import limits
 from hetswarm.errors import UserError
 from hetswarm.experiments import meta, paper, summaries
-from hetswarm.experiments.findings import FAILS, HOLDS, findings, regulator_label
+from hetswarm.experiments.findings import FAILS, HOLDS, findings
 from hetswarm.experiments.stats import ALPHA
-from hetswarm.experiments.tidy import column, read_rows
+from hetswarm.experiments.tidy import column
+from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
 from hetswarm.io import read_json
 
 TABLE = "replication.json"  # OUT/replication.json: every number of the replication report
@@ -121,10 +122,10 @@ def check_settings(out_dir, settings: dict) -> bool:
     return True
 
 
-def _adaptive_effects(val: Path, label: str) -> tuple[dict, dict]:
+def _adaptive_effects(val: ValidationDirectory, label: str) -> tuple[dict, dict]:
     """§8.4–§8.7: adaptive (main regulator) − fixed 1:1, Welch; and the Student p of the training one."""
     eff, extra = {}, {}
-    rows = read_rows(val / "adaptive" / "episodes.csv")
+    rows = val.rows("adaptive")
     if rows:
         f = column(rows, "fitness", controller="fixed")
         a = column(rows, "fitness", controller="adaptive", regulator=label)
@@ -132,7 +133,7 @@ def _adaptive_effects(val: Path, label: str) -> tuple[dict, dict]:
         facts = summaries.adaptive(rows).facts
         key = next((k for k in facts if k.startswith(f"adaptive ({label},")), None)
         extra["adaptive_p"] = facts[key]["p"] if key else float("nan")
-    scal, rob = read_rows(val / "scalability" / "episodes.csv"), read_rows(val / "robustness" / "episodes.csv")
+    scal, rob = val.rows("scalability"), val.rows("robustness")
     pooled_f, pooled_a = [], []
     for rows, key, name in ((scal, "n_robots", "scalability:N={}"), (rob, "arena", "robustness:{}")):
         for k in sorted({r[key] for r in rows}) if key == "n_robots" else dict.fromkeys(r[key] for r in rows):
@@ -152,9 +153,9 @@ def _adaptive_effects(val: Path, label: str) -> tuple[dict, dict]:
     return eff, extra
 
 
-def _ratio_effects(val: Path) -> tuple[dict, dict]:
+def _ratio_effects(val: ValidationDirectory) -> tuple[dict, dict]:
     """§10: the groups at 10:10, r_dist 1 (paired: the same episodes); best mixed − better extreme ratio."""
-    rows = read_rows(val / "ratios" / "episodes.csv")
+    rows = val.rows("ratios")
     if not rows:
         return {}, {}
     where = {"r_dist": 1.0, "counts": "10:10"}
@@ -182,17 +183,16 @@ def _ratio_effects(val: Path) -> tuple[dict, dict]:
 
 
 def seed_record(out_dir, seed: int) -> dict:
-    """One seed's verdicts (CLAIMS) and effects (EFFECTS) from its run directory (verified by the readers)."""
-    from hetswarm.controller import SavedController
-
+    """One seed's verdicts (CLAIMS) and effects (EFFECTS) from its run directory (opened, so verified, once)."""
     run = seed_dir(out_dir, seed)
-    val = run / "validation"
-    label = regulator_label(val)
+    study = ValidatedRun.open(run)
+    val = study.validation
+    label = val.regulator_label
     effects, extra = _adaptive_effects(val, label)
     more, ratio_extra = _ratio_effects(val)
     effects |= more
     verdicts = {}
-    for f in findings(val, run):
+    for f in findings(val):
         generic, _, reg = f.get("key", "").partition(":")
         if generic in CLAIMS and (not reg or reg == label):
             verdicts[generic] = f["verdict"]
@@ -204,7 +204,7 @@ def seed_record(out_dir, seed: int) -> dict:
         "dir": run.name,
         "report": f"{run.name}/report.html",
         "regulator": label,
-        "best_training_fitness": SavedController.load(run / "best.json").fitness,
+        "best_training_fitness": study.runs.best.fitness,
         "verdicts": verdicts,
         "effects": {k: e.to_dict() for k, e in effects.items()},
         **extra,

@@ -29,7 +29,8 @@ import numpy as np
 from hetswarm import integrity, limits
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.evolve import finished_best, rundir
+from hetswarm.evolve import rundir
+from hetswarm.evolve.directory import RunDirectory
 from hetswarm.experiments.tidy import csv_table_text, markdown_table
 from hetswarm.experiments.validate import MANIFEST, controller_digest, experiment_seeds, result_files
 from hetswarm.io import json_bytes, read_json, read_text, writable_dir
@@ -155,7 +156,7 @@ def _check_old(out: Path, mine: dict, skip=()) -> None:
 
 
 def reevaluate(
-    runs_dir,
+    runs_dir: RunDirectory,
     out_dir,
     *,
     reps: int = REPS,
@@ -164,20 +165,19 @@ def reevaluate(
     duration: float | None = None,
     echo: Callable[[str], None] = print,
 ) -> Selection:
-    """Re-test the best `top` candidates of every finished run of `runs_dir` on `reps` shared episodes,
-    into OUT_DIR/selection/ (resumable); the Selection with both picks."""
-    runs_dir, out = Path(runs_dir), Path(out_dir)
-    training_ctrl = finished_best(runs_dir)  # verifies the run directory (issue 8)
-    config = rundir.saved_config(runs_dir)
+    """Re-test the best `top` candidates of every finished run of the opened run directory on `reps`
+    shared episodes, into OUT_DIR/selection/ (resumable); the Selection with both picks."""
+    out = Path(out_dir)
+    training_ctrl = runs_dir.best
+    config = runs_dir.config
     task = check_settings(config.to_task(), out, reps=reps, top=top, seed=seed, duration=duration)
     runs = {}
-    for run in rundir.finished_runs(runs_dir, config):
-        networks, history = rundir.open_run(runs_dir, config, run)
-        runs[run] = (networks, history, top_candidates(history.fitness, top))
+    for run in runs_dir.finished_runs:
+        runs[run.index] = (run.networks, run.history, top_candidates(run.history.fitness, top))
     candidates = [[run, g, c, f] for run, (_, _, tops) in runs.items() for g, c, f in tops]
     training_key = (training_ctrl.run, training_ctrl.generation, training_ctrl.candidate)
     if not any(tuple(x[:3]) == training_key for x in candidates):
-        raise UserError(f"{str(runs_dir / rundir.BEST)!r} is not the best of its runs' histories")
+        raise UserError(f"{str(runs_dir.path / rundir.BEST)!r} is not the best of its runs' histories")
     mine = _settings(task, reps, top, seed, candidates)
     _check_old(out, mine)
     integrity.sweep_temp(out / FOLDER)  # what a killed re-evaluation left half-written
@@ -357,8 +357,13 @@ def read_episodes(path) -> list[dict]:
 
 def read_selection(out_dir) -> Selection | None:
     """The selection recorded in the validation directory `out_dir` (verified first), or None if it has none."""
+    integrity.require_intact(out_dir, (MANIFEST, SETTINGS_FILE))
+    return selection_of(out_dir)
+
+
+def selection_of(out_dir) -> Selection | None:
+    """The selection recorded in a verified validation directory (ValidationDirectory.selection), or None."""
     out = Path(out_dir)
-    integrity.require_intact(out, (MANIFEST, SETTINGS_FILE))
     if not (out / SUMMARY_CSV).is_file():
         return None
     rows = _read_table(

@@ -20,7 +20,6 @@ from pathlib import Path
 from hetswarm import integrity, limits
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.evolve import finished_best
 from hetswarm.experiments import summaries
 from hetswarm.experiments.registry import EXPERIMENTS, SWARM_SIZES, Condition, check_sizes, parse_only, with_needs
 from hetswarm.experiments.regulator import (
@@ -138,16 +137,6 @@ def result_files(out_dir) -> list[str]:
         and not p.relative_to(out).as_posix().startswith("selection/")  # its own settings (experiments.selection)
         and not (p.name.startswith(".") and p.name.endswith(".tmp"))
     )
-
-
-def load_controller(runs_dir, controller: str | Path | None = None) -> SavedController:
-    """The controller to validate: `controller` if given, else the best of the finished runs in `runs_dir`."""
-    if controller is not None:
-        return SavedController.load(controller)
-    runs_dir = Path(runs_dir)
-    if not runs_dir.is_dir():
-        raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
-    return finished_best(runs_dir)
 
 
 def controller_digest(ctrl: SavedController) -> str:

@@ -60,7 +60,7 @@ def _seeds_part(rows: list[dict], settings: dict) -> str:
 
 def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
     """Write the table's numbers (ablation.json), its Markdown and its HTML page, each checksummed."""
-    from hetswarm.report.report import wide_page
+    from hetswarm.report.page import wide_page
 
     out = Path(out_dir)
     md = ablation_markdown(rows, settings)

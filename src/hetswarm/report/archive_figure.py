@@ -1,4 +1,4 @@
-"""`hetswarm plot archive` (issue 12): a quality-diversity run's archive as the QD literature draws it.
+"""`hetswarm plot archive` (docs/optimisers.md): a quality-diversity run's archive as the QD literature draws it.
 
 Each cell of the grid over the behaviour descriptors is coloured by its elite's fitness (empty cells
 blank), like pyribs' grid_archive_heatmap, drawn here with matplotlib alone (no pyribs needed). Two
@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hetswarm.errors import UserError
+
+if TYPE_CHECKING:
+    from hetswarm.evolve.directory import Run, RunDirectory
 
 ARCHIVE_CMAP = "viridis"  # perceptually uniform and colour-blind safe, as pyribs' heat-maps
 
@@ -27,35 +31,26 @@ def projection(grid: np.ndarray, i: int, j: int) -> np.ndarray:
     return np.where(np.isneginf(best), np.nan, best)
 
 
-def default_run(out_dir, config) -> int:
+def default_run(runs: RunDirectory) -> Run:
     """The run whose last archive holds the best elite (the lowest run on ties)."""
-    from hetswarm.evolve.archive import load_archive, recorded_runs
-
-    runs = recorded_runs(out_dir, config)
-    if not runs:
-        raise UserError(f"{str(out_dir)!r} has no generation recorded yet; nothing to plot")
-    best = {r: load_archive(out_dir, r, config).best[-1] for r in runs}
-    return max(runs, key=lambda r: (best[r], -r))
+    recorded = runs.archived_runs
+    if not recorded:
+        raise UserError(f"{str(runs.path)!r} has no generation recorded yet; nothing to plot")
+    return max(recorded, key=lambda r: (r.archive.best[-1], -r.index))
 
 
-def plot_archive(out_dir, stem, run: int | None = None, generation: int | None = None) -> list[Path]:
+def plot_archive(runs: RunDirectory, stem, run: int | None = None, generation: int | None = None) -> list[Path]:
     """Write the archive of run `run` (default: the run with the best elite) after `generation` (0-based,
     default the last) as STEM.png and STEM.pdf; return the two paths."""
-    from hetswarm.evolve import rundir
-    from hetswarm.evolve.archive import load_archive, require_archive
     from hetswarm.evolve.optimisers.qd_archive import descriptor_label
     from hetswarm.report import style
 
-    out_dir = Path(out_dir)
-    if not out_dir.is_dir():
-        raise UserError(f"run directory {str(out_dir)!r} does not exist")
-    config = rundir.saved_config(out_dir)
-    require_archive(out_dir, config)
+    runs.require_archive()
     stem = Path(stem)
     if not stem.parent.is_dir():
         raise UserError(f"cannot write the figure: directory {str(stem.parent)!r} does not exist")
-    run = default_run(out_dir, config) if run is None else run
-    arch = load_archive(out_dir, run, config)
+    chosen = default_run(runs) if run is None else runs.run(run)
+    arch = chosen.archive
     g = arch.generations - 1 if generation is None else generation
     grid = arch.fitness_grid(g)  # (a generation outside the record is one line there)
     d = len(arch.descriptors)
@@ -98,10 +93,10 @@ def plot_archive(out_dir, stem, run: int | None = None, generation: int | None =
         ax.grid(False)
     for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
-    fig.colorbar(image, ax=axes.ravel().tolist(), label=f"fitness ({config.task.fitness})", shrink=0.9)
+    fig.colorbar(image, ax=axes.ravel().tolist(), label=f"fitness ({runs.config.task.fitness})", shrink=0.9)
     occupied = int(np.sum(~np.isnan(grid)))
     fig.suptitle(
-        f"Archive of run {run} after generation {g}: coverage {100 * arch.coverage[g]:.1f} % "
+        f"Archive of run {chosen.index} after generation {g}: coverage {100 * arch.coverage[g]:.1f} % "
         f"({occupied} of {arch.n_cells} cells), QD-score {arch.qd_score[g]:.4g}, best {arch.best[g]:.4f}",
         fontsize=9,
     )

@@ -4,13 +4,17 @@ for a quality-diversity kind (map-elites) also the archive's coverage and QD-sco
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hetswarm.errors import UserError
 
+if TYPE_CHECKING:
+    from hetswarm.evolve.directory import RunDirectory
 
-def evolution_curves(run_dir) -> dict[str, np.ndarray]:
+
+def evolution_curves(runs: RunDirectory) -> dict[str, np.ndarray]:
     """The figure's numbers from a run directory's histories (generations 1 … G, runs that have any).
 
     mean, sd, best (G,): the population's mean and sd of median fitness and its maximum, each averaged
@@ -19,17 +23,9 @@ def evolution_curves(run_dir) -> dict[str, np.ndarray]:
     """
     from hetswarm.evolve import rundir
 
-    run_dir = Path(run_dir)
-    config = rundir.saved_config(run_dir)
-    histories = {}
-    for run in range(config.runs):
-        path = rundir.run_path(run_dir, run) / rundir.HISTORY
-        if path.exists():
-            history = rundir.load_history(path, config)
-            if history.generations:
-                histories[run] = history
+    histories = {run.index: run.history for run in runs.runs if run.history.generations}
     if not histories:
-        raise UserError(f"{str(run_dir)!r} has no generation recorded yet; nothing to plot")
+        raise UserError(f"{str(runs.path)!r} has no generation recorded yet; nothing to plot")
     longest = max(h.generations for h in histories.values())
     stats = np.full((3, len(histories), longest), np.nan)
     for i, h in enumerate(histories.values()):
@@ -42,32 +38,30 @@ def evolution_curves(run_dir) -> dict[str, np.ndarray]:
         "sd": np.nanmean(stats[1], axis=0),
         "best": np.nanmean(stats[2], axis=0),
         "runs": np.array([np.sum(~np.isnan(stats[0, :, g])) for g in range(longest)]),
-        "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, config.controller.n_groups),
+        "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, runs.config.controller.n_groups),
         "best_run": np.asarray(best_run),
     }
-    curves.update(archive_curves(run_dir, config, histories, longest))
+    curves.update(archive_curves(runs, histories, longest))
     return curves
 
 
-def archive_curves(run_dir, config, histories: dict, longest: int) -> dict[str, np.ndarray]:
+def archive_curves(runs: RunDirectory, histories: dict, longest: int) -> dict[str, np.ndarray]:
     """coverage and qd_score (G,) averaged over the runs that reached each generation, for a kind with an
-    archive (hetswarm.evolve.archive); none for the evolution strategies."""
-    from hetswarm.evolve.archive import has_archive, load_archive
-
-    if not has_archive(config):
+    archive (docs/optimisers.md); none for the evolution strategies."""
+    if not runs.keeps_archive:
         return {}
     stats = np.full((2, len(histories), longest), np.nan)
     for i, run in enumerate(histories):
-        arch = load_archive(run_dir, run, config)
+        arch = runs.run(run).archive
         stats[0, i, : arch.generations], stats[1, i, : arch.generations] = arch.coverage, arch.qd_score
     return {"coverage": np.nanmean(stats[0], axis=0), "qd_score": np.nanmean(stats[1], axis=0)}
 
 
-def plot_evolution(run_dir, stem) -> list[Path]:
+def plot_evolution(runs: RunDirectory, stem) -> list[Path]:
     """Write Figure 5 as STEM.png and STEM.pdf; return the two paths."""
     from hetswarm.report import style
 
-    curves = evolution_curves(run_dir)
+    curves = evolution_curves(runs)
     stem = Path(stem)
     if not stem.parent.is_dir():
         raise UserError(f"cannot write the figure: directory {str(stem.parent)!r} does not exist")

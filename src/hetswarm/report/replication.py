@@ -122,7 +122,7 @@ def replication_markdown(records: list[dict], summary: dict, settings: dict, fig
 def write_replication_report(out_dir, records: list[dict], summary: dict, settings: dict) -> Path:
     """Write the forest plot, replication.json, .md and .html (each checksummed); return the HTML page."""
     from hetswarm.report.forest import forest_figure
-    from hetswarm.report.report import wide_page
+    from hetswarm.report.page import wide_page
 
     out = Path(out_dir)
     figure = None

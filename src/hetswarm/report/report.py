@@ -1,17 +1,15 @@
 """`report.md` and a self-contained `report.html` of a run directory: evolution + validation (SPEC §7, §8, §10).
 
-Before it reads anything, the report verifies the run directory and the validation directory against
-their checksums (issue 8); a file that is damaged anyway (e.g. accepted with `hetswarm check --accept`)
-is one UserError line naming it, never a number averaged around it.
+The report is written from a ValidatedRun (hetswarm.experiments.validation_dir): the run directory
+and its validation, each verified against its checksums once when opened (docs/reliability.md), each
+part read once; a file that is damaged anyway (e.g. accepted with `hetswarm check --accept`) is one
+UserError line naming it, never a number averaged around it.
 """
 
 from __future__ import annotations
 
-import base64
 import csv
 import datetime as _dt
-import html
-import re
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +18,9 @@ from hetswarm import integrity
 from hetswarm.errors import UserError
 from hetswarm.experiments.findings import findings
 from hetswarm.experiments.tidy import markdown_table
-from hetswarm.io import read_json, read_text, write_text
+from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
+from hetswarm.io import read_text, write_text
+from hetswarm.report.page import TITLE, markdown_to_html
 
 PROGRESS_COLUMNS = ("generation", "best", "mean", "sd", "best_so_far")
 
@@ -56,45 +56,40 @@ def read_progress(path: Path) -> list[dict[str, float]]:
     return rows
 
 
-TITLE = "Emergence of specialized Collective Behaviors in Evolving Heterogeneous Swarms — reproduction report"
-
-
-def evolution_numbers(runs_dir: Path) -> dict | None:
+def evolution_numbers(runs) -> dict | None:
     """Per run, from progress.csv: best of generation 0, final best-so-far, and when 90 % of it was reached."""
+    from hetswarm.evolve.rundir import PROGRESS
+
     out = {}
-    for path in sorted((runs_dir / "runs").glob("run_*/progress.csv")):
-        rows = read_progress(path)
+    for run in runs.runs if runs is not None else ():
+        path = run.path / PROGRESS
+        rows = read_progress(path) if path.is_file() else []
         if not rows:
             continue
         best = np.array([float(r["best_so_far"]) for r in rows])
         first = float(rows[0]["best"])
         reach = int(np.argmax(best >= first + 0.9 * (best[-1] - first))) if best[-1] > first else 0
-        out[path.parent.name] = {"first": first, "final": float(best[-1]), "generations": len(rows), "reach90": reach}
+        out[run.path.name] = {"first": first, "final": float(best[-1]), "generations": len(rows), "reach90": reach}
     return out or None
 
 
-def evolution_figure(runs_dir: Path, stem: Path) -> list[Path]:
+def evolution_figure(runs, stem: Path) -> list[Path]:
     """Figure 5 (hetswarm.report.evolution_figure), when the run directory has runs (else nothing)."""
-    from hetswarm.report.evolution_figure import plot_evolution as plot
+    from hetswarm.evolve.rundir import RUNS
+    from hetswarm.report.evolution_figure import plot_evolution
 
-    if not (runs_dir / "runs").is_dir():
+    if runs is None or not (runs.path / RUNS).is_dir():
         return []
-    result = plot(runs_dir, stem)
-    paths = [Path(p) for p in (result if isinstance(result, (list, tuple)) else [result]) if p is not None]
-    return [p for p in paths if p.is_file()]
+    return [p for p in plot_evolution(runs, stem) if p.is_file()]
 
 
-def archive_figure(runs_dir: Path, stem: Path) -> list[Path]:
+def archive_figure(runs, stem: Path) -> list[Path]:
     """The quality-diversity archive as a heat-map (hetswarm plot archive), for a kind that keeps one."""
-    from hetswarm.evolve import archive, rundir
     from hetswarm.report.archive_figure import plot_archive
 
-    if not (runs_dir / rundir.CONFIG).is_file():
+    if runs is None or not (runs.keeps_archive and runs.archived_runs):
         return []
-    config = rundir.saved_config(runs_dir)
-    if not (archive.has_archive(config) and archive.recorded_runs(runs_dir, config)):
-        return []
-    return [Path(p) for p in plot_archive(runs_dir, stem)]
+    return [Path(p) for p in plot_archive(runs, stem)]
 
 
 def _img(path: Path, base: Path, caption: str) -> str:
@@ -105,23 +100,18 @@ def _section(title: str, body: str) -> str:
     return f"## {title}\n\n{body.strip()}\n\n"
 
 
-def _table_md(path: Path) -> str:
-    """A summary.md without its heading line."""
-    text = read_text(path)
-    return "\n".join(line for line in text.splitlines() if not line.startswith("# ")).strip() + "\n"
-
-
-def build_markdown(runs_dir: Path, val: Path) -> str:
-    """The report as Markdown; images are paths relative to `runs_dir`."""
+def build_markdown(study: ValidatedRun) -> str:
+    """The report as Markdown; images are paths relative to the run directory (`study.root`)."""
+    runs_dir, val = study.root, study.validation
     parts = [
         f"# {TITLE}\n\n",
-        f"Run directory `{runs_dir}`, validation `{val}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
+        f"Run directory `{runs_dir}`, validation `{val.path}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
         "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
-    parts.append(_section("Configuration", _configuration(runs_dir, val)))
+    parts.append(_section("Configuration", _configuration(study)))
     parts += _selection_section(val)
-    found = findings(val, runs_dir)
+    found = findings(val)
     if found:
         across, title = _ablation_lines(runs_dir), "across the ablation"
         if not across:
@@ -141,14 +131,14 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
                 body + "\nEach verdict is computed from this run's data by the rule stated in docs/validation.md.\n",
             )
         )
-    figs = val / "figures"
-    evo = evolution_numbers(runs_dir)
+    figs = val.path / "figures"
+    evo = evolution_numbers(study.runs)
     ev_body = ""
-    ev_figs = evolution_figure(runs_dir, figs / "evolution") if figs.is_dir() else []
+    ev_figs = evolution_figure(study.runs, figs / "evolution") if figs.is_dir() else []
     for p in ev_figs:
         if p.suffix == ".png":
             ev_body += _img(p, runs_dir, "Figure 5: best fitness and genotype variation over generations")
-    for p in archive_figure(runs_dir, figs / "archive") if figs.is_dir() else []:
+    for p in archive_figure(study.runs, figs / "archive") if figs.is_dir() else []:
         if p.suffix == ".png":
             ev_body += _img(p, runs_dir, "The archive of behaviours: each cell's elite fitness (hetswarm plot archive)")
     if evo:
@@ -168,13 +158,9 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
     return "".join(parts)
 
 
-def _configuration(runs_dir: Path, val: Path) -> str:
+def _configuration(study: ValidatedRun) -> str:
     body = ""
-    manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
-    if not isinstance(manifest, dict) or not all(
-        isinstance(manifest.get(k, {}), dict) for k in ("controller", "training", "regulator")
-    ):
-        raise UserError(f"{str(val / 'manifest.json')!r} is damaged: not the settings hetswarm writes")
+    manifest = study.validation.manifest
     if manifest:
         c = manifest.get("controller", {})
         t = manifest.get("training", {})
@@ -201,29 +187,23 @@ def _configuration(runs_dir: Path, val: Path) -> str:
             f"- Validation: {manifest.get('reps')} repetitions per condition, experiment seed {manifest.get('seed')}, "
             f"main regulator `{manifest.get('regulator', {}).get('label')}`\n"
         )
-    timings = read_json(val / "timings.json") if (val / "timings.json").is_file() else {}
-    if not isinstance(timings, dict) or not all(
-        isinstance(v, (int, float)) and np.isfinite(v) for v in timings.values()
-    ):
-        raise UserError(f"{str(val / 'timings.json')!r} is damaged: not a table of seconds per experiment")
+    timings = study.validation.timings
     if timings:
         body += (
             f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — "
             + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
             + "\n"
         )
-    cfg = runs_dir / "config.toml"
-    if cfg.is_file():
+    if study.runs is not None:
         from hetswarm.evolve import optimisers
-        from hetswarm.evolve.rundir import saved_config
 
-        config = saved_config(runs_dir)  # a config.toml that is not the resolved config is one error line, not a table
+        config = study.runs.config  # parsed once, by RunDirectory.open: a config.toml that is not one is one line
         opt = config.optimiser
         body += (
             f'- Optimiser: {optimisers.label(config)} (`[optimiser] kind = "{opt.kind}"`, docs/optimisers.md): '
             f"{config.runs} run(s) × {opt.generations} generations × λ = {opt.popsize} × {opt.reps} episodes\n"
         )
-        body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
+        body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{study.runs.config_text.strip()}\n```\n"
     return body or "No configuration recorded.\n"
 
 
@@ -260,16 +240,13 @@ def _model_words(name) -> str:
     return f"the authors' released code in {', '.join(released)}; the paper's text otherwise (docs/fidelity.md)"
 
 
-def _selection_section(val: Path) -> list[str]:
+def _selection_section(val: ValidationDirectory) -> list[str]:
     """Which controller is validated: the training pick and the reeval pick, re-tested on the same
     episodes (hetswarm.experiments.selection), and the training pick's selection bias."""
-    from hetswarm.experiments.selection import read_selection
-
-    sel = read_selection(val)
+    sel = val.selection
     if sel is None:
         return []
-    manifest = read_json(val / "manifest.json") if (val / "manifest.json").is_file() else {}
-    c = manifest.get("controller", {}) if isinstance(manifest, dict) else {}
+    c = val.manifest.get("controller", {})
     validated = (c.get("run"), c.get("generation"), c.get("candidate")) if isinstance(c, dict) else None
     body = []
     for name, key in (
@@ -303,11 +280,12 @@ def _selection_section(val: Path) -> list[str]:
     return [_section("Which controller is validated", text)]
 
 
-def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
+def _validation_sections(runs_dir: Path, val: ValidationDirectory, figs: Path) -> list[str]:
     out = []
     fig = lambda name, cap: _img(figs / f"{name}.png", runs_dir, cap) if (figs / f"{name}.png").is_file() else ""  # noqa: E731
-    if (val / "retest" / "summary.md").is_file():
-        body = _table_md(val / "retest" / "summary.md") + "\n"
+    retest = val.summary_markdown("retest")
+    if retest is not None:
+        body = retest + "\n"
         body += fig(
             "retest",
             "Figure 7: light l_t (top) and order Φ_t (bottom), swarm (black) and per group; dotted lines at the snapshot times",
@@ -317,16 +295,17 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
             "Figure 6: snapshots at the dotted times (field as background, group 0 green, group 1 red, source marked)",
         )
         still = figs / "retest_still.png"
-        if not still.is_file() and (val / "retest" / "trace.npz").is_file():
+        if not still.is_file() and val.trace is not None:
             from hetswarm.report.snapshots import render_still
-            from hetswarm.sim.batch import load_trace
 
-            render_still(load_trace(val / "retest" / "trace.npz"), still)
+            render_still(val.trace, still)
         body += fig("retest_still", "The re-test's last frame, with trails")
-        if (val / "retest" / "retest.mp4").is_file():
-            body += f"\n[Video of the re-test episode (MP4, 20× real time)]({(val / 'retest' / 'retest.mp4').relative_to(runs_dir).as_posix()})\n"
-        if (val / "retest" / "replay.html").is_file():
-            body += f"\n[Replay of the re-test episode (HTML, opens offline)]({(val / 'retest' / 'replay.html').relative_to(runs_dir).as_posix()})\n"
+        for rel, what in (
+            ("retest/retest.mp4", "Video of the re-test episode (MP4, 20× real time)"),
+            ("retest/replay.html", "Replay of the re-test episode (HTML, opens offline)"),
+        ):
+            if val.file(rel) is not None:
+                body += f"\n[{what}]({val.file(rel).relative_to(runs_dir).as_posix()})\n"
         out.append(_section("Re-test (§8.1, Figures 6 and 7)", body))
     for exp, title, figure, cap in (
         (
@@ -353,86 +332,35 @@ def _validation_sections(runs_dir: Path, val: Path, figs: Path) -> list[str]:
         ),
         ("aggregate", "Aggregate of scalability and robustness (§8.7)", None, ""),
     ):
-        path = val / exp / "summary.md"
-        if not path.is_file():
+        body = val.summary_markdown(exp)
+        if body is None:
             continue
-        body = _table_md(path)
-        if exp == "regulator" and (val / "regulator" / "regulator.toml").is_file():
-            from hetswarm.experiments.regulator import load_regulator
-
-            load_regulator(val / "regulator" / "regulator.toml")  # a damaged regulator is one error line
-            body += f"\n```toml\n{read_text(val / 'regulator' / 'regulator.toml').strip()}\n```\n"
+        if exp == "regulator" and val.regulator is not None:  # (a damaged regulator is one error line)
+            body += f"\n```toml\n{read_text(val.file('regulator/regulator.toml')).strip()}\n```\n"
         if figure:
             body += "\n" + fig(figure, cap)
         out.append(_section(title, body))
     return out
 
 
-def _embed_images(page: str, base: Path) -> str:
-    """Replace every local <img src> by a base64 data URL, so the page needs nothing else."""
-
-    def repl(match):
-        src = html.unescape(match.group(1))
-        path = base / src
-        if src.startswith("data:") or not path.is_file():
-            return match.group(0)
-        kind = "png" if path.suffix == ".png" else path.suffix.lstrip(".")
-        data = base64.b64encode(path.read_bytes()).decode()
-        return f'src="data:image/{kind};base64,{data}"'
-
-    return re.sub(r'src="([^"]+)"', repl, page)
-
-
-CSS = """body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem;
-line-height:1.45;color:#111}table{border-collapse:collapse;margin:0.8rem 0;font-size:0.9rem}th,td{border:1px solid #bbb;
-padding:0.25rem 0.55rem;text-align:left}th{background:#f2f2f2}img{max-width:100%}pre{background:#f6f6f6;padding:0.7rem;
-overflow-x:auto;font-size:0.8rem}em{color:#444}"""
-
-
-def wide_page(text: str, base: Path, title: str) -> str:
-    """`markdown_to_html` with `title` first in the page's title and a wider column, for wide tables."""
-    page = markdown_to_html(text, base)
-    return page.replace("<title>", f"<title>{title} — ", 1).replace("max-width:60rem", "max-width:96rem", 1)
-
-
-def markdown_to_html(text: str, base: Path) -> str:
-    """A self-contained HTML page of the Markdown report (no scripts, no network, images inline)."""
-    from markdown_it import MarkdownIt
-
-    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(text)
-    page = (
-        f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(TITLE)}</title>'
-        f"<style>{CSS}</style></head><body>\n{body}</body></html>\n"
-    )
-    return _embed_images(page, base)
-
-
-def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
-    """Write RUNS_DIR/report.md and RUNS_DIR/report.html from the run and its validation; return both paths."""
-    from hetswarm.evolve.rundir import integrity_scopes
-    from hetswarm.experiments.validate import MANIFEST
+def write_report(study: ValidatedRun) -> tuple[Path, Path]:
+    """Write ROOT/report.md and ROOT/report.html from an opened run directory and its validation
+    (the figures first, redrawn from the data); return both paths."""
     from hetswarm.report.validation_figures import make_figures
 
-    runs_dir = Path(runs_dir)
-    if not runs_dir.is_dir():
-        raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
-    val = Path(validation_dir) if validation_dir is not None else runs_dir / "validation"
-    # issue 8: every file read is the one hetswarm wrote, or the report is refused
-    integrity.require(integrity_scopes(runs_dir) + [(val, (MANIFEST,))], runs_dir)
-    if not (val / MANIFEST).is_file():
-        raise UserError(f"no validation results in {str(val)!r}; run `hetswarm validate {runs_dir}` first")
-    try:
-        val.resolve().relative_to(runs_dir.resolve())
-    except ValueError:
-        raise UserError(
-            f"the validation directory {str(val)!r} must lie inside {str(runs_dir)!r} for the report's links"
-        ) from None
-    integrity.sweep_temp(val, recursive=True)
-    integrity.sweep_temp(runs_dir)  # report.md / report.html of a killed report
-    with integrity.writing(val, folder="figures"):  # the figures (and Figure 5, the still) are rewritten here
+    root, val = study.root, study.validation
+    integrity.sweep_temp(val.path, recursive=True)
+    integrity.sweep_temp(root)  # report.md / report.html of a killed report
+    with integrity.writing(val.path, folder="figures"):  # the figures (and Figure 5, the still) are rewritten here
         make_figures(val)  # figures follow the data, also after a resumed or partial validation
-        text = build_markdown(runs_dir, val)
-    md, page = runs_dir / "report.md", runs_dir / "report.html"
+        text = build_markdown(study)
+    md, page = root / "report.md", root / "report.html"
     write_text(md, text)
-    write_text(page, markdown_to_html(text, runs_dir))
+    write_text(page, markdown_to_html(text, root))
     return md, page
+
+
+def report_directory(runs_dir, validation_dir=None) -> tuple[Path, Path]:
+    """`hetswarm report RUNS_DIR`: open the run directory and its validation (default RUNS_DIR/validation)
+    once, then `write_report`."""
+    return write_report(ValidatedRun.open(runs_dir, validation_dir))

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hetswarm.report import style
+
+if TYPE_CHECKING:
+    from hetswarm.experiments.validation_dir import ValidationDirectory
 
 N_SNAPSHOTS = 6  # Figure 6 of the paper
 
@@ -196,34 +200,29 @@ def period_sweep(summary, stem) -> list[Path]:
     return paths
 
 
-def make_figures(out_dir) -> list[Path]:
-    """Every figure whose data is in the validation directory `out_dir`, into out_dir/figures."""
+def make_figures(val: ValidationDirectory) -> list[Path]:
+    """Every figure whose data is in the opened validation directory, into VAL/figures."""
     from hetswarm.experiments import paper, summaries
-    from hetswarm.experiments.tidy import read_rows
 
-    out = Path(out_dir)
-    figs = out / "figures"
+    figs = val.path / "figures"
     figs.mkdir(exist_ok=True)
     paths: list[Path] = []
-    trace_path = out / "retest" / "trace.npz"
-    if trace_path.is_file():
-        from hetswarm.sim.batch import load_trace
-
-        trace = load_trace(trace_path)
+    trace = val.trace
+    if trace is not None:
         times = snapshot_times(float(np.asarray(trace["metric_time"])[-1]))
         paths += retest_figure(trace, figs / "retest", times)
         paths += snapshot_strip(trace, times, figs / "snapshots")
-    rows = read_rows(out / "ratios" / "episodes.csv")
+    rows = val.rows("ratios")
     if rows:
         paths += ratio_heatmap(summaries.ratios(rows), figs / "ratios")
-    rows = read_rows(out / "periods" / "episodes.csv")
+    rows = val.rows("periods")
     if rows:
         paths += period_sweep(summaries.periods(rows), figs / "periods")
     for exp, key, title, reference in (
         ("scalability", "n_robots", "Scalability: fixed 1:1 vs adaptive", paper.SCALABILITY),
         ("robustness", "arena", "Robustness: fixed 1:1 vs adaptive", paper.ROBUSTNESS),
     ):
-        rows = read_rows(out / exp / "episodes.csv")
+        rows = val.rows(exp)
         if rows:
             paths += fixed_vs_adaptive(rows, key, getattr(summaries, exp)(rows), figs / exp, title, reference)
     return paths

@@ -79,11 +79,11 @@ class Ablation:
         seeds, each variant's report again, now with a "holds under" line per finding."""
         from hetswarm.experiments.ablation import replication_row, variant_row
         from hetswarm.report.ablation import write_ablation_report
-        from hetswarm.report.report import write_report
+        from hetswarm.report.report import report_directory
 
         row = replication_row if self.replicated else variant_row
         page = write_ablation_report(self.target, [row(self.target, m) for m in self.variants], self.settings)
         if not self.replicated:
             for study in self.variants.values():
-                write_report(study.target)
+                report_directory(study.target)
         return page

@@ -74,10 +74,10 @@ class Replication:
         seed's report again, now with "holds in k of n" per finding. Returns the HTML page."""
         from hetswarm.experiments.replication import seed_record, summarise
         from hetswarm.report.replication import write_replication_report
-        from hetswarm.report.report import write_report
+        from hetswarm.report.report import report_directory
 
         records = [seed_record(self.target, s) for s in self.seeds]
         page = write_replication_report(self.target, records, summarise(records), self.settings)
         for study in self.seeds.values():
-            write_report(study.target)
+            report_directory(study.target)
         return page

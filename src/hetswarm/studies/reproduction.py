@@ -77,9 +77,10 @@ class Reproduction:
     def run(self, *, echo=print, quiet: bool = False, dask: str | None = None, prefix: str = "") -> None:
         """The stages: evolve, select and validate, report. `echo` gets one line per stage, and the
         stages' own progress lines unless `quiet`; `prefix` goes before the stage lines."""
-        from hetswarm.evolve import finished_best, run_experiment
+        from hetswarm.evolve import run_experiment
+        from hetswarm.evolve.directory import RunDirectory
         from hetswarm.experiments.scales import validation_scale
-        from hetswarm.report.report import write_report
+        from hetswarm.report.report import report_directory
         from hetswarm.studies.validation import select_controller, validate_and_draw
 
         config, target = self.config, self.target
@@ -95,8 +96,7 @@ class Reproduction:
         echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
         settings = {"reps": vscale.reps, "seed": self.seed, "duration": vscale.duration, "sizes": self.sizes}
         picked = select_controller(
-            finished_best(target),
-            target,
+            RunDirectory.open(target),
             target / "validation",
             select=self.select,
             reeval_reps=self.reeval_reps,
@@ -109,4 +109,4 @@ class Reproduction:
             f"{prefix}[3/3] report after {time.perf_counter() - start:.0f} s "
             f"(evolution {t_evolve:.0f} s, validation {t_validate:.0f} s)"
         )
-        write_report(target)
+        report_directory(target)

@@ -18,6 +18,7 @@ def draw_validation(out_dir, echo=print) -> Path:
     """Draw a validation directory's results: the re-test's replay and video (if not there yet), then
     every figure its data allows; each file is recorded in its checksums (docs/reliability.md). Returns `out_dir`."""
     from hetswarm import integrity
+    from hetswarm.experiments.validation_dir import ValidationDirectory
     from hetswarm.report.validation_figures import make_figures
     from hetswarm.report.video import write_video
     from hetswarm.report.viewer import write_replay
@@ -39,8 +40,9 @@ def draw_validation(out_dir, echo=print) -> Path:
             with integrity.writing(out, ["retest/retest.mp4"]):
                 write_video(trace, video, fps=VIDEO_FPS, speed=VIDEO_SPEED, size=VIDEO_SIZE, progress=False)
             echo(f"video {video}")
+    val = ValidationDirectory.open(out)  # verified once, the replay's and video's checksums included
     with integrity.writing(out, folder="figures"):
-        made = make_figures(out)
+        made = make_figures(val)
     for path in made:
         echo(f"figure {path}")
     echo(f"validation results in {out}")
@@ -54,9 +56,10 @@ def validate_and_draw(ctrl, out_dir, *, echo=print, **settings) -> Path:
     return draw_validation(run_validation(ctrl, out_dir, echo=echo, **settings), echo)
 
 
-def select_controller(ctrl, runs_dir, target, *, select="training", reeval_reps=60, echo=print, **settings):
-    """The controller `--select` picks in RUNS_DIR (`ctrl`, the training pick, or the best re-tested
-    candidate), after both picks' re-tests are recorded in TARGET/selection (SPEC §9 seeds, id 9).
+def select_controller(runs, target, *, select="training", reeval_reps=60, echo=print, **settings):
+    """The controller `--select` picks in the opened run directory `runs` (its best, the training pick,
+    or the best re-tested candidate), after both picks' re-tests are recorded in TARGET/selection
+    (SPEC §9 seeds, id 9).
 
     The validation's settings are checked first, so that no re-test is written into a validation
     directory of other settings; `settings` are the validation's reps, seed, duration, regulator.
@@ -65,13 +68,13 @@ def select_controller(ctrl, runs_dir, target, *, select="training", reeval_reps=
     from hetswarm.experiments.validate import check_resumable, check_settings
 
     selection.check_select(select)
-    training, label, reg = check_settings(ctrl.task, target, **settings)
+    training, label, reg = check_settings(runs.best.task, target, **settings)
     check_resumable(
         target, training, settings.get("reps", 60), settings.get("seed", 0), label, reg, settings.get("sizes")
     )
     start = time.perf_counter()
     sel = selection.reevaluate(
-        runs_dir, target, reps=reeval_reps, seed=settings.get("seed", 0), duration=settings.get("duration"), echo=echo
+        runs, target, reps=reeval_reps, seed=settings.get("seed", 0), duration=settings.get("duration"), echo=echo
     )
     picked = sel.picked(select)
     selection.check_pick(target, picked, select)
