@@ -63,8 +63,9 @@ def dot(a, b, out=None):
         raise TypeError("fixed_order.dot takes real arrays")
     if a.shape[-1] != b.shape[0]:
         raise ValueError(f"shapes {a.shape} and {b.shape} not aligned for dot")
-    left = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, a.shape[-1])
-    right = np.ascontiguousarray(b, dtype=np.float64).reshape(b.shape[0], -1)
+    rows, cols = math.prod(a.shape[:-1]), math.prod(b.shape[1:])  # 1 for a vector
+    left = np.ascontiguousarray(a, dtype=np.float64).reshape(rows, a.shape[-1])
+    right = np.ascontiguousarray(b, dtype=np.float64).reshape(b.shape[0], cols)
     result = _matmul(left, right)
     shape = a.shape[:-1] + b.shape[1:]
     return result.reshape(shape) if shape else result[0, 0]
