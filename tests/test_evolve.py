@@ -159,6 +159,19 @@ def test_candidate_fitness_is_the_median_of_its_repetitions():
     assert np.allclose(np.median(fit, axis=1), np.arange(6) * 10 + 0.2)
 
 
+def test_the_loop_records_the_median_of_three_repetitions_not_their_mean(tmp_path):
+    """SPEC §7: a candidate's fitness is the median of its repetitions, through the loop itself. With 2
+    repetitions the median is the mean, so this runs 3 and needs one candidate where the two differ."""
+    config = tiny(reps=3, runs=1, generations=2)
+    run_experiment(config, tmp_path / "r", quiet=True)
+    h = history(tmp_path / "r")
+    assert h["fitness_reps"].shape == (2, 6, 3)
+    assert np.array_equal(h["fitness"], np.median(h["fitness_reps"], axis=2))
+    assert np.any(h["fitness"] != h["fitness_reps"].mean(axis=2))  # else the median is not told from the mean
+    best = SavedController.load(tmp_path / "r" / "best.json")
+    assert best.fitness == h["fitness"].max()
+
+
 def test_episode_keys_follow_the_seed_tree():
     """§7, §9: episode (candidate c, repetition j) of generation g in run r is keyed (r, 3, g, c, j)."""
     keys = episode_keys(run=2, generation=5, popsize=3, reps=2)
