@@ -32,6 +32,8 @@ LAYERS = {
     "hetswarm.model.*": 1,
     "hetswarm.io": 2,
     "hetswarm.integrity": 2,
+    "hetswarm.machine": 2,  # where a directory was made: written through integrity, read by evolve and experiments
+    "hetswarm.locks": 2,  # who writes a directory: evolve, validate and report take them
     "hetswarm.sim.*": 3,
     "hetswarm": 3,
     "hetswarm.config": 4,

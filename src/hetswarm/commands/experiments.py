@@ -464,6 +464,8 @@ def check(
             typer.echo(f"recorded {n} file{'s' if n != 1 else ''} of {root} as they are now")
         return
     problems, listed = [], 0
+    for line in machine_lines(found, problems):
+        typer.echo(line)
     for root, files in found:
         if not (root / integrity.FILE).exists():
             present = files()
@@ -487,6 +489,24 @@ def check(
         f"{directory}: intact ({listed} file{'s' if listed != 1 else ''} in {len(found)} checksum list"
         f"{'s' if len(found) != 1 else ''})"
     )
+
+
+def machine_lines(found, problems: list[str]) -> list[str]:
+    """What each run and validation directory among `found` records of where it was made, and one line
+    per difference from this process's machine (hetswarm.machine); a damaged record joins `problems`."""
+    from hetswarm import machine
+    from hetswarm.evolve import rundir
+    from hetswarm.experiments.validate import MANIFEST
+
+    lines = []
+    for root, _ in found:
+        if not any((root / name).is_file() for name in (rundir.CONFIG, MANIFEST, machine.FILE)):
+            continue  # a run folder, or a replication's or ablation's own files: not where a machine is recorded
+        try:
+            lines += [f"{str(root)!r} {line}" for line in machine.report_lines(root)]
+        except UserError as exc:
+            problems.append(str(exc))
+    return lines
 
 
 def register(app: typer.Typer) -> None:

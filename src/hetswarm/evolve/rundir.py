@@ -7,7 +7,10 @@ reservoirs w1, w2; no arrays for kinds that evolve every weight). history.npz is
 derived from it and rewritten after every generation, so after each generation (and after a
 crash anywhere) the directory is a valid checkpoint. Every write is atomic (hetswarm.io).
 
-Integrity (issue 8): DIR/checksums.json lists config.toml and best.json, and each run folder's own
+DIR/machine.json records where the directory was made, and the later sessions' machines when they
+differ (hetswarm.machine); it is written with the first checkpoint of each session.
+
+Integrity (issue 8): DIR/checksums.json lists config.toml, best.json and machine.json, and each run folder's own
 checksums.json lists that run's files (so concurrent runs never write the same manifest); both are
 updated two-phase with every checkpoint (hetswarm.integrity). Resuming verifies them first.
 Nothing is written before the first generation is done: a command that fails before then leaves at
@@ -23,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hetswarm import integrity
+from hetswarm import integrity, machine
 from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
@@ -39,7 +42,7 @@ HISTORY, RESERVOIRS, PROGRESS, STATUS = "history.npz", "reservoirs.npz", "progre
 OPTIMISER_STATE = "optimiser.npz"  # written by the kinds that need them; ARCHIVE by quality-diversity kinds
 HISTORY_ARRAYS = ("genomes", "fitness_reps", "fitness")  # and "descriptors" for a kind with measures
 RESTART_HINT = "move the run's folder away to start that run over"
-ROOT_FILES = (CONFIG, BEST)  # listed in DIR/checksums.json
+ROOT_FILES = (CONFIG, BEST, machine.FILE)  # listed in DIR/checksums.json
 RUN_FILES = (
     RESERVOIRS,
     HISTORY,
@@ -202,6 +205,7 @@ def checkpoint(
     with _root_lock:
         if not (out_dir / CONFIG).exists():
             integrity.write_file(out_dir, CONFIG, config.to_toml().encode("utf-8"))
+        note_machine(out_dir)
     items = {}
     if not (run_dir / RESERVOIRS).exists():
         items[RESERVOIRS] = npz_bytes(**networks.fixed)  # as controller.save_networks writes them
@@ -213,6 +217,13 @@ def checkpoint(
     done, total = history.generations, config.optimiser.generations
     items[STATUS] = json_bytes({"generations_done": done, "generations": total, "finished": done == total})
     integrity.write_files(run_dir, items)
+
+
+def note_machine(out_dir: Path) -> None:
+    """DIR/machine.json: this session's machine, once, or again when a resume runs on another
+    (hetswarm.machine); checked at every checkpoint because that is where a session first writes."""
+    older = not (Path(out_dir) / machine.FILE).exists() and has_work(out_dir)  # made by an older hetswarm
+    machine.note(out_dir, "evolve", older=older)
 
 
 def run_networks(config: ExperimentConfig, run: int) -> Networks:
@@ -320,6 +331,7 @@ def check_out_dir(out_dir: Path, config: ExperimentConfig) -> bool:
             )
         return False
     old = saved_config(out_dir)
+    machine.read(out_dir)  # a damaged record is refused here, before any work (it is appended to later)
     diff = differences(old, config)
     if diff and not has_work(out_dir):
         return False  # a start killed in its first checkpoint: no run recorded anything, the new config is taken

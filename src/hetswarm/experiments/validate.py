@@ -4,7 +4,8 @@ This writes results only (episodes, summaries, the re-test's trace); the figures
 drawn from them are the command layer's (hetswarm.commands.experiments), above the report.
 
 Integrity (issue 8): every file hetswarm writes in the directory is listed in its checksums.json
-(hetswarm.integrity), and a resumed validation verifies them before it reads any. manifest.json holds
+(hetswarm.integrity), and a resumed validation verifies them before it reads any. machine.json records
+where it was computed (hetswarm.machine). manifest.json holds
 the settings; a directory whose settings differ is refused only once it holds results (a command that
 failed before its first result does not block a corrected one).
 """
@@ -18,7 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hetswarm import integrity, limits
+from hetswarm import integrity, limits, machine
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best
@@ -44,7 +45,7 @@ MANIFEST = "manifest.json"
 SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model", "sizes")
 # what a manifest written before a setting existed meant by leaving it out (sizes: §8.5's, as JSON has them)
 OLD_DEFAULTS = {"model": "paper", "sizes": list(SWARM_SIZES)}
-UNTRACKED_WORK = (MANIFEST, "timings.json", integrity.FILE)  # files that are not results
+UNTRACKED_WORK = (MANIFEST, "timings.json", machine.FILE, integrity.FILE)  # files that are not results
 
 
 def validation_task(task: Task, model: str | None = None) -> Task:
@@ -207,6 +208,7 @@ class Validation:
     def _check_manifest(self) -> None:
         """Verify the directory's files (issue 8), then that its settings are ours, if it holds any result."""
         integrity.require_intact(self.out, (MANIFEST,))
+        machine.read(self.out)  # a damaged machine record is refused before any work (it is appended to)
         path = self.out / MANIFEST
         if not path.exists():
             return
@@ -292,6 +294,9 @@ class Validation:
         # what a killed validation left half-written (hetswarm.io's temp files, the video's)
         integrity.sweep_temp(self.out, recursive=True, patterns=(".*.tmp", ".retest.*.mp4"))
         integrity.settle(self.out)
+        # where the results are computed (hetswarm.machine): once, or again when a resume runs on another machine
+        older = not (self.out / machine.FILE).exists() and bool(result_files(self.out))
+        machine.note(self.out, "validate", older=older)
         self._write_manifest()
         t = self.training
         self.echo(

@@ -120,6 +120,7 @@ def build_markdown(runs_dir: Path, val: Path) -> str:
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
     parts.append(_section("Configuration", _configuration(runs_dir, val)))
+    parts.append(_section("Made on", _made_on(runs_dir, val)))
     parts += _selection_section(val)
     found = findings(val, runs_dir)
     if found:
@@ -225,6 +226,42 @@ def _configuration(runs_dir: Path, val: Path) -> str:
         )
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{read_text(cfg).strip()}\n```\n"
     return body or "No configuration recorded.\n"
+
+
+def _made_on(runs_dir: Path, val: Path) -> str:
+    """Where the evolution and the validation were computed: one row per recorded session (hetswarm.machine)."""
+    from hetswarm import machine
+
+    rows, missing = [], []
+    for label, root in (("evolution", runs_dir), ("validation", val)):
+        record = machine.read(root)  # a damaged record is one error line
+        if record is None:
+            missing.append(f"{label} (`{root}`)")
+            continue
+        for i, s in enumerate(record["sessions"]):
+            v, cpu = s["versions"], s["cpu"]
+            blas = "; ".join(
+                dict.fromkeys(
+                    f"{b.get('owner')}: {b.get('library')} {b.get('version')} ({b.get('kernel')})" for b in s["blas"]
+                )
+            )
+            made = "made" if i == 0 and not record.get("unrecorded_before") else "resumed"
+            rows.append(
+                [f"{label}, {made}", machine.when(s), cpu.get("model"), blas or "–"]
+                + [v.get(k, "–") for k in ("numpy", "numba", "cma", "scipy", "python", "hetswarm")]
+                + [f"{s.get('os', {}).get('system')} {s.get('os', {}).get('release')}"]
+            )
+    body = ""
+    if rows:
+        header = ["directory", "when", "CPU", "BLAS (kernel)", "numpy", "numba", "cma", "scipy", "python", "hetswarm"]
+        body = markdown_table(header + ["OS"], rows)
+        body += (
+            "\nThe numbers CMA-ES evolves depend on the BLAS kernel (docs/reliability.md); "
+            "`hetswarm check` says how this machine differs from these.\n"
+        )
+    if missing:
+        body += f"\nNot recorded for the {' and the '.join(missing)}: made by an older hetswarm.\n"
+    return body
 
 
 def _ablation_lines(runs_dir: Path) -> dict[str, str]:
