@@ -37,11 +37,12 @@ def cli(capsys, *args):
 
 
 def state(folder: Path) -> dict[str, tuple[bytes, int]]:
-    """Every file under `folder` with its bytes and mtime: to show that nothing was rewritten."""
+    """Every file under `folder` with its bytes and mtime: to show that nothing was rewritten. The
+    `.lock` files are left out: a writer notes its pid there before it verifies (hetswarm.locks)."""
     return {
         p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
         for p in sorted(folder.rglob("*"))
-        if p.is_file()
+        if p.is_file() and p.name != ".lock"
     }
 
 
@@ -107,7 +108,7 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
         rundir.OPTIMISER_STATE,
         rundir.ARCHIVE,
     }
-    assert set(integrity.listed(made)) == {"config.toml", "best.json"}
+    assert set(integrity.listed(made)) == {"config.toml", "best.json", "machine.json"}
     data = json.loads((made / integrity.FILE).read_text())
     assert data["format"] == "hetswarm-checksums" and data["version"] == 1
     assert all(set(e) == {"size", "sha256"} for e in data["files"].values())  # nothing left pending
@@ -141,7 +142,8 @@ def test_check_lists_every_problem_and_commands_count_them(copy, capsys):
     truncate(copy / "validation/ratios/episodes.csv")
     (copy / "config.toml").unlink()
     code, out, err = cli(capsys, "check", copy)
-    assert code == 2 and len(out.splitlines()) == 3 and "3 problems" in err
+    problems = [line for line in out.splitlines() if " was made on " not in line]  # less where each was made
+    assert code == 2 and len(problems) == 3 and "3 problems" in err
     code, _, err = cli(capsys, "report", copy)
     assert code == 2 and "config.toml' is missing (and 2 more problems)" in err and "hetswarm check" in err
 
