@@ -554,7 +554,7 @@ def test_a_second_evolve_on_the_same_directory_is_refused(finished):
     out, config = finished
     held = rundir.lock(out)
     try:
-        with pytest.raises(UserError, match="another `hetswarm evolve` is writing"):
+        with pytest.raises(UserError, match=r"another `hetswarm evolve` \(pid \d+\) is writing"):
             run_experiment(config, out, quiet=True)
     finally:
         held.close()

@@ -8,6 +8,7 @@ one that may import both (issue 9).
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import typer
@@ -152,19 +153,7 @@ def validate(
         from hetswarm.model.fidelity import Model
 
         Model.parse(model)  # a bad name fails before the run directory is read
-    if elite is not None:
-        from hetswarm.evolve.archive import elite_controller
-
-        ctrl, cell = elite_controller(runs_dir, elite, run)
-        (typer.echo if not quiet else (lambda _: None))(
-            f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
-            f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
-        )
-    else:
-        ctrl = load_controller(runs_dir, controller)
     target = out if out is not None else Path(runs_dir) / "validation"
-    start = time.perf_counter()
-    echo = (lambda _: None) if quiet else typer.echo
     settings = {
         "reps": reps,
         "seed": seed,
@@ -173,11 +162,58 @@ def validate(
         "model": model,
         "sizes": swarm_sizes,
     }
-    picked = controller is None and elite is None  # the run directory's pick, by --select
-    if picked:
-        ctrl = select_controller(ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
-    validate_and_draw(ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings)
+    with reading_run(runs_dir, "validate"):
+        if elite is not None:
+            from hetswarm.evolve.archive import elite_controller
+
+            ctrl, cell = elite_controller(runs_dir, elite, run)
+            (typer.echo if not quiet else (lambda _: None))(
+                f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
+                f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
+            )
+        else:
+            ctrl = load_controller(runs_dir, controller)
+        start = time.perf_counter()
+        echo = (lambda _: None) if quiet else typer.echo
+        picked = controller is None and elite is None  # the run directory's pick, by --select
+        with writing_validation(ctrl, target, "validate", settings):
+            if picked:
+                ctrl = select_controller(
+                    ctrl, runs_dir, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings
+                )
+            validate_and_draw(
+                ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings
+            )
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
+
+
+@contextmanager
+def reading_run(runs_dir, stage: str):
+    """A reader's (shared) lock on RUNS_DIR while a validation reads it, if it is a run directory: refused
+    while `evolve` writes it (docs/reliability.md, "Two writers, one directory")."""
+    from hetswarm import locks
+    from hetswarm.evolve import rundir
+
+    if not (Path(runs_dir) / rundir.CONFIG).is_file():  # --controller FILE with a folder that is no run
+        yield
+        return
+    with locks.holding(runs_dir, stage, shared=True, hint=f"wait for it to finish, then {stage} again"):
+        yield
+
+
+@contextmanager
+def writing_validation(ctrl, target: Path, stage: str, settings: dict):
+    """The writer's (exclusive) lock on the validation directory TARGET, taken once the settings are
+    known to be valid (a refused command creates nothing): a second `validate`, or a `report`, is
+    refused naming this process."""
+    from hetswarm import locks
+    from hetswarm.experiments.validate import check_settings
+    from hetswarm.io import ensure_dir
+
+    check_settings(ctrl.task, target, **settings)
+    ensure_dir(target)
+    with locks.holding(target, stage, hint="wait for it to finish, or use another --out"):
+        yield
 
 
 def check_elite_options(elite: str | None, run: int | None, controller, select: str) -> None:
@@ -292,16 +328,13 @@ def _pipeline(
     t_evolve = time.perf_counter() - start
     typer.echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
     settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration, "sizes": sizes}
-    picked = select_controller(
-        finished_best(target),
-        target,
-        target / "validation",
-        select=select,
-        reeval_reps=reeval_reps,
-        echo=echo,
-        **settings,
-    )
-    validate_and_draw(picked, target / "validation", echo=echo, select=select, **settings)
+    with reading_run(target, "validate"):
+        best = finished_best(target)
+        with writing_validation(best, target / "validation", "validate", settings):
+            picked = select_controller(
+                best, target, target / "validation", select=select, reeval_reps=reeval_reps, echo=echo, **settings
+            )
+            validate_and_draw(picked, target / "validation", echo=echo, select=select, **settings)
     t_validate = time.perf_counter() - start - t_evolve
     typer.echo(
         f"{prefix}[3/3] report after {time.perf_counter() - start:.0f} s "
@@ -380,7 +413,7 @@ def _scopes(directory: Path) -> list:
     """(folder, files) for every checksum list a directory has or should have: the run directory's
     root, each run, each validation inside (or the validation directory itself); `files()` lists
     the files hetswarm writes there (what --accept records)."""
-    from hetswarm import integrity
+    from hetswarm import integrity, locks
     from hetswarm.evolve import rundir
     from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
     from hetswarm.experiments.replication import SETTINGS as REPLICATION_SETTINGS
@@ -401,7 +434,9 @@ def _scopes(directory: Path) -> list:
         return lambda: sorted(
             p.relative_to(root).as_posix()
             for p in root.rglob("*")
-            if p.is_file() and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp"))
+            if p.is_file()
+            and p.name not in (integrity.FILE, locks.LOCK)  # the lock's note changes with every writer
+            and not (p.name.startswith(".") and p.name.endswith(".tmp"))
         )
 
     found = []

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hetswarm import integrity, machine
+from hetswarm import integrity, locks, machine
 from hetswarm.config import ExperimentConfig, differences, load_config
 from hetswarm.controller import SavedController, load_networks
 from hetswarm.errors import UserError
@@ -365,18 +365,9 @@ def create_out_dir(out_dir: Path, config: ExperimentConfig) -> None:
 
 
 def lock(out_dir: Path):
-    """An exclusive lock on DIR/.lock for this process (released by the OS even on SIGKILL)."""
-    import fcntl
-
-    handle = open(Path(out_dir) / LOCK, "a")
-    try:
-        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        handle.close()
-        raise UserError(
-            f"another `hetswarm evolve` is writing {str(out_dir)!r}; wait for it or use another --out"
-        ) from None
-    return handle
+    """An exclusive lock on DIR/.lock for this process (released by the OS even on SIGKILL), with this
+    process's pid in it; a second writer, or a reader (validate, report) now, is refused naming the other."""
+    return locks.hold(out_dir, "evolve", hint="wait for it to finish, or use another --out")
 
 
 def finished_runs(out_dir: Path, config: ExperimentConfig) -> list[int]:

@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hetswarm import integrity, limits, machine
+from hetswarm import integrity, limits, locks, machine
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.evolve import finished_best
@@ -138,6 +138,7 @@ def result_files(out_dir) -> list[str]:
         for p in out.rglob("*")
         if p.is_file()
         and p.relative_to(out).as_posix() not in UNTRACKED_WORK
+        and p.name != locks.LOCK  # who is writing (hetswarm.locks), not a result
         and not p.relative_to(out).as_posix().startswith("selection/")  # its own settings (experiments.selection)
         and not (p.name.startswith(".") and p.name.endswith(".tmp"))
     )

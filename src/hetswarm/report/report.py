@@ -8,6 +8,7 @@ is one UserError line naming it, never a number averaged around it.
 from __future__ import annotations
 
 import base64
+import contextlib
 import csv
 import datetime as _dt
 import html
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hetswarm import integrity
+from hetswarm import integrity, locks
 from hetswarm.errors import UserError
 from hetswarm.experiments.findings import findings
 from hetswarm.experiments.tidy import markdown_table
@@ -446,14 +447,25 @@ def markdown_to_html(text: str, base: Path) -> str:
 
 def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
     """Write RUNS_DIR/report.md and RUNS_DIR/report.html from the run and its validation; return both paths."""
-    from hetswarm.evolve.rundir import integrity_scopes
-    from hetswarm.experiments.validate import MANIFEST
-    from hetswarm.report.validation_figures import make_figures
-
     runs_dir = Path(runs_dir)
     if not runs_dir.is_dir():
         raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
     val = Path(validation_dir) if validation_dir is not None else runs_dir / "validation"
+    # it reads the run directory (shared lock) and draws the validation's figures (exclusive): refused
+    # while `evolve` or `validate` writes either (docs/reliability.md, "Two writers, one directory")
+    again = "wait for it to finish, then run `hetswarm report` again"
+    with (
+        locks.holding(runs_dir, "report", shared=True, hint=again),
+        locks.holding(val, "report", hint=again) if val.is_dir() else contextlib.nullcontext(),
+    ):
+        return _write_report(runs_dir, val)
+
+
+def _write_report(runs_dir: Path, val: Path) -> tuple[Path, Path]:
+    from hetswarm.evolve.rundir import integrity_scopes
+    from hetswarm.experiments.validate import MANIFEST
+    from hetswarm.report.validation_figures import make_figures
+
     # issue 8: every file read is the one hetswarm wrote, or the report is refused
     integrity.require(integrity_scopes(runs_dir) + [(val, (MANIFEST,))], runs_dir)
     if not (val / MANIFEST).is_file():
