@@ -162,7 +162,7 @@ def validate(
         "model": model,
         "sizes": swarm_sizes,
     }
-    with reading_run(runs_dir, "validate"):
+    with reading_run(runs_dir, "validate", target):
         if elite is not None:
             from hetswarm.evolve.archive import elite_controller
 
@@ -188,13 +188,16 @@ def validate(
 
 
 @contextmanager
-def reading_run(runs_dir, stage: str):
+def reading_run(runs_dir, stage: str, target=None):
     """A reader's (shared) lock on RUNS_DIR while a validation reads it, if it is a run directory: refused
-    while `evolve` writes it (docs/reliability.md, "Two writers, one directory")."""
+    while `evolve` writes it (docs/reliability.md, "Two writers, one directory"). Not when the validation
+    is written into RUNS_DIR itself (`--out RUNS_DIR`): its writer's lock is the same file, and covers both."""
     from hetswarm import locks
     from hetswarm.evolve import rundir
 
-    if not (Path(runs_dir) / rundir.CONFIG).is_file():  # --controller FILE with a folder that is no run
+    runs_dir = Path(runs_dir)
+    into_itself = target is not None and Path(target).resolve() == runs_dir.resolve()
+    if into_itself or not (runs_dir / rundir.CONFIG).is_file():  # (--controller FILE with a folder that is no run)
         yield
         return
     with locks.holding(runs_dir, stage, shared=True, hint=f"wait for it to finish, then {stage} again"):

@@ -454,8 +454,9 @@ def write_report(runs_dir, validation_dir=None) -> tuple[Path, Path]:
     # it reads the run directory (shared lock) and draws the validation's figures (exclusive): refused
     # while `evolve` or `validate` writes either (docs/reliability.md, "Two writers, one directory")
     again = "wait for it to finish, then run `hetswarm report` again"
+    same = val.is_dir() and val.resolve() == runs_dir.resolve()  # one lock file: the writer's lock covers both
     with (
-        locks.holding(runs_dir, "report", shared=True, hint=again),
+        locks.holding(runs_dir, "report", shared=True, hint=again) if not same else contextlib.nullcontext(),
         locks.holding(val, "report", hint=again) if val.is_dir() else contextlib.nullcontext(),
     ):
         return _write_report(runs_dir, val)
