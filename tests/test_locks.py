@@ -107,3 +107,11 @@ def test_the_note_names_the_cli_command_the_process_runs(monkeypatch):
     assert locks.command_line("evolve") == "hetswarm reproduce"  # its evolution stage is reproduce's
     monkeypatch.setattr(sys, "argv", ["-c"])
     assert locks.command_line("evolve") == "hetswarm evolve"
+
+
+def test_a_validation_written_into_the_run_directory_itself_does_not_refuse_its_own_process(copy, capsys):
+    """`--out RUNS_DIR`: the reader's lock and the writer's would be one file; the writer's covers both."""
+    code, _, err = cli(capsys, "validate", copy, "--out", copy, *VALIDATE)
+    assert code == 0, err
+    code, _, err = cli(capsys, "report", copy, "--validation", copy)
+    assert code == 0, err
