@@ -26,7 +26,7 @@ def check(
 ) -> None:
     """Verify every file hetswarm wrote in DIR against its checksums; one line per problem, exit 2 if any."""
     from hetswarm import integrity
-    from hetswarm.studies.scopes import checksum_scopes
+    from hetswarm.studies.scopes import checksum_scopes, machine_lines
 
     found = checksum_scopes(Path(directory))
     if accept:
@@ -35,6 +35,8 @@ def check(
             typer.echo(f"recorded {n} file{'s' if n != 1 else ''} of {root} as they are now")
         return
     problems, listed = [], 0
+    for line in machine_lines(found, problems):
+        typer.echo(line)
     for root, files in found:
         if not (root / integrity.FILE).exists():
             present = files()

@@ -67,7 +67,7 @@ def validate(
     from hetswarm.evolve.directory import RunDirectory
     from hetswarm.experiments.registry import parse_only, parse_sizes
     from hetswarm.experiments.selection import check_select
-    from hetswarm.studies.validation import select_controller, validate_and_draw
+    from hetswarm.studies.validation import reading_run, select_controller, validate_and_draw, writing_validation
 
     parse_only(only)
     swarm_sizes = parse_sizes(sizes)
@@ -83,20 +83,7 @@ def validate(
         from hetswarm.model.fidelity import Model
 
         Model.parse(model)  # a bad name fails before the run directory is read
-    runs = RunDirectory.open(runs_dir) if controller is None else None  # verified once, read by every stage
-    if elite is not None:
-        from hetswarm.evolve.archive import elite_controller
-
-        ctrl, cell = elite_controller(runs, elite, run)
-        (typer.echo if not quiet else (lambda _: None))(
-            f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
-            f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
-        )
-    else:
-        ctrl = runs.best if runs is not None else SavedController.load(controller)
     target = out if out is not None else Path(runs_dir) / "validation"
-    start = time.perf_counter()
-    echo = (lambda _: None) if quiet else typer.echo
     settings = {
         "reps": reps,
         "seed": seed,
@@ -105,10 +92,27 @@ def validate(
         "model": model,
         "sizes": swarm_sizes,
     }
-    picked = controller is None and elite is None  # the run directory's pick, by --select
-    if picked:
-        ctrl = select_controller(runs, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
-    validate_and_draw(ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings)
+    with reading_run(runs_dir, "validate", target):
+        runs = RunDirectory.open(runs_dir) if controller is None else None  # verified once, read by every stage
+        if elite is not None:
+            from hetswarm.evolve.archive import elite_controller
+
+            ctrl, cell = elite_controller(runs, elite, run)
+            (typer.echo if not quiet else (lambda _: None))(
+                f"elite of cell {','.join(map(str, cell))}: run {ctrl.run} generation {ctrl.generation} "
+                f"candidate {ctrl.candidate}, training fitness {ctrl.fitness:.4f}"
+            )
+        else:
+            ctrl = runs.best if runs is not None else SavedController.load(controller)
+        start = time.perf_counter()
+        echo = (lambda _: None) if quiet else typer.echo
+        picked = controller is None and elite is None  # the run directory's pick, by --select
+        with writing_validation(ctrl, target, "validate", settings):
+            if picked:
+                ctrl = select_controller(runs, target, select=select, reeval_reps=reeval_reps, echo=echo, **settings)
+            validate_and_draw(
+                ctrl, target, only=only, echo=echo, select=select if picked else None, elite=elite, **settings
+            )
     typer.echo(f"validation done in {time.perf_counter() - start:.1f} s: {target}")
 
 

@@ -10,8 +10,10 @@ The layout (R is the run's index, three digits; G generations done, λ the popul
 
     DIR/config.toml          the resolved ExperimentConfig (hetswarm.config), written with the first checkpoint
     DIR/best.json            the best controller of the finished runs (hetswarm.controller.SavedController)
-    DIR/checksums.json       size and sha256 of the two files above (hetswarm.integrity)
-    DIR/.lock                held by the one writer, `hetswarm evolve`
+    DIR/machine.json         where the directory was made, and each later session's machine if it differs
+                             (hetswarm.machine)
+    DIR/checksums.json       size and sha256 of the three files above (hetswarm.integrity)
+    DIR/.lock                held by the one writer, `hetswarm evolve`, or shared by its readers (hetswarm.locks)
     DIR/runs/run_R/
         reservoirs.npz       the fixed arrays of the run's networks (w1, w2 of the paper's reservoirs; none for
                              kinds that evolve every weight), drawn once from the run's seed (§5, §9)

@@ -14,6 +14,8 @@ adaptive, periods, scalability, robustness, aggregate):
                              thresholds, p_green, period}, model, sizes; select, elite when given), the
                              training task and where the controller came from (run, generation, candidate)
     VAL/timings.json         seconds per experiment, of its last run
+    VAL/machine.json         where the results were computed (hetswarm.machine)
+    VAL/.lock                held by the one writer, `validate` or `report` (hetswarm.locks)
     VAL/checksums.json       size and sha256 of every file below (hetswarm.integrity)
     VAL/EXP/episodes.csv     one row per episode (hetswarm.experiments.tidy.COLUMNS)
     VAL/EXP/summary.csv      the experiment's table (hetswarm.experiments.summaries), and as Markdown:

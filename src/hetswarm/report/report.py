@@ -8,13 +8,14 @@ UserError line naming it, never a number averaged around it.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as _dt
 from pathlib import Path
 
 import numpy as np
 
-from hetswarm import integrity
+from hetswarm import integrity, locks
 from hetswarm.errors import UserError
 from hetswarm.experiments.findings import findings
 from hetswarm.experiments.tidy import markdown_table
@@ -110,6 +111,7 @@ def build_markdown(study: ValidatedRun) -> str:
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
     parts.append(_section("Configuration", _configuration(study)))
+    parts.append(_section("Made on", _made_on(runs_dir, val.path)))
     parts += _selection_section(val)
     found = findings(val)
     if found:
@@ -205,6 +207,42 @@ def _configuration(study: ValidatedRun) -> str:
         )
         body += f"\nEvolution configuration (`config.toml`):\n\n```toml\n{study.runs.config_text.strip()}\n```\n"
     return body or "No configuration recorded.\n"
+
+
+def _made_on(runs_dir: Path, val: Path) -> str:
+    """Where the evolution and the validation were computed: one row per recorded session (hetswarm.machine)."""
+    from hetswarm import machine
+
+    rows, missing = [], []
+    for label, root in (("evolution", runs_dir), ("validation", val)):
+        record = machine.read(root)  # a damaged record is one error line
+        if record is None:
+            missing.append(f"{label} (`{root}`)")
+            continue
+        for i, s in enumerate(record["sessions"]):
+            v, cpu = s["versions"], s["cpu"]
+            blas = "; ".join(
+                dict.fromkeys(
+                    f"{b.get('owner')}: {b.get('library')} {b.get('version')} ({b.get('kernel')})" for b in s["blas"]
+                )
+            )
+            made = "made" if i == 0 and not record.get("unrecorded_before") else "resumed"
+            rows.append(
+                [f"{label}, {made}", machine.when(s), cpu.get("model"), blas or "–"]
+                + [v.get(k, "–") for k in ("numpy", "numba", "cma", "scipy", "python", "hetswarm")]
+                + [f"{s.get('os', {}).get('system')} {s.get('os', {}).get('release')}"]
+            )
+    body = ""
+    if rows:
+        header = ["directory", "when", "CPU", "BLAS (kernel)", "numpy", "numba", "cma", "scipy", "python", "hetswarm"]
+        body = markdown_table(header + ["OS"], rows)
+        body += (
+            "\nThe numbers CMA-ES evolves depend on the BLAS kernel (docs/reliability.md); "
+            "`hetswarm check` says how this machine differs from these.\n"
+        )
+    if missing:
+        body += f"\nNot recorded for the {' and the '.join(missing)}: made by an older hetswarm.\n"
+    return body
 
 
 def _ablation_lines(runs_dir: Path) -> dict[str, str]:
@@ -363,4 +401,16 @@ def write_report(study: ValidatedRun) -> tuple[Path, Path]:
 def report_directory(runs_dir, validation_dir=None) -> tuple[Path, Path]:
     """`hetswarm report RUNS_DIR`: open the run directory and its validation (default RUNS_DIR/validation)
     once, then `write_report`."""
-    return write_report(ValidatedRun.open(runs_dir, validation_dir))
+    runs_dir = Path(runs_dir)
+    if not runs_dir.is_dir():
+        raise UserError(f"runs directory {str(runs_dir)!r} does not exist")
+    val = Path(validation_dir) if validation_dir is not None else runs_dir / "validation"
+    # it reads the run directory (shared lock) and draws the validation's figures (exclusive): refused
+    # while `evolve` or `validate` writes either (docs/reliability.md, "Two writers, one directory")
+    again = "wait for it to finish, then run `hetswarm report` again"
+    same = val.is_dir() and val.resolve() == runs_dir.resolve()  # one lock file: the writer's lock covers both
+    with (
+        locks.holding(runs_dir, "report", shared=True, hint=again) if not same else contextlib.nullcontext(),
+        locks.holding(val, "report", hint=again) if val.is_dir() else contextlib.nullcontext(),
+    ):
+        return write_report(ValidatedRun.open(runs_dir, val))

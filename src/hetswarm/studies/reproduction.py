@@ -81,7 +81,7 @@ class Reproduction:
         from hetswarm.evolve.directory import RunDirectory
         from hetswarm.experiments.scales import validation_scale
         from hetswarm.report.report import report_directory
-        from hetswarm.studies.validation import select_controller, validate_and_draw
+        from hetswarm.studies.validation import reading_run, select_controller, validate_and_draw, writing_validation
 
         config, target = self.config, self.target
         vscale = validation_scale(self.scale)
@@ -95,15 +95,18 @@ class Reproduction:
         t_evolve = time.perf_counter() - start
         echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
         settings = {"reps": vscale.reps, "seed": self.seed, "duration": vscale.duration, "sizes": self.sizes}
-        picked = select_controller(
-            RunDirectory.open(target),
-            target / "validation",
-            select=self.select,
-            reeval_reps=self.reeval_reps,
-            echo=detail,
-            **settings,
-        )
-        validate_and_draw(picked, target / "validation", echo=detail, select=self.select, **settings)
+        with reading_run(target, "validate"):
+            runs = RunDirectory.open(target)
+            with writing_validation(runs.best, target / "validation", "validate", settings):
+                picked = select_controller(
+                    runs,
+                    target / "validation",
+                    select=self.select,
+                    reeval_reps=self.reeval_reps,
+                    echo=detail,
+                    **settings,
+                )
+                validate_and_draw(picked, target / "validation", echo=detail, select=self.select, **settings)
         t_validate = time.perf_counter() - start - t_evolve
         echo(
             f"{prefix}[3/3] report after {time.perf_counter() - start:.0f} s "

@@ -19,7 +19,7 @@ def checksum_scopes(directory: Path) -> list[Scope]:
     """(folder, files) for every checksum list a directory has or should have: the run directory's
     root, each run, each validation inside (or the validation directory itself); `files()` lists
     the files hetswarm writes there (what --accept records)."""
-    from hetswarm import integrity
+    from hetswarm import integrity, locks
     from hetswarm.evolve import rundir
     from hetswarm.experiments.ablation import TABLE as ABLATION_TABLE
     from hetswarm.experiments.replication import SETTINGS as REPLICATION_SETTINGS
@@ -41,7 +41,9 @@ def checksum_scopes(directory: Path) -> list[Scope]:
         return lambda: sorted(
             p.relative_to(root).as_posix()
             for p in root.rglob("*")
-            if p.is_file() and p.name != integrity.FILE and not (p.name.startswith(".") and p.name.endswith(".tmp"))
+            if p.is_file()
+            and p.name not in (integrity.FILE, locks.LOCK)  # the lock's note changes with every writer
+            and not (p.name.startswith(".") and p.name.endswith(".tmp"))
         )
 
     found = []
@@ -81,3 +83,21 @@ def checksum_scopes(directory: Path) -> list[Scope]:
         if extra.parent.resolve() not in known:
             found.append((extra.parent, lambda root=extra.parent: integrity.listed(root)))
     return found
+
+
+def machine_lines(found: list[Scope], problems: list[str]) -> list[str]:
+    """What each run and validation directory among `found` records of where it was made, and one line
+    per difference from this process's machine (hetswarm.machine); a damaged record joins `problems`."""
+    from hetswarm import machine
+    from hetswarm.evolve import rundir
+    from hetswarm.experiments.validate import MANIFEST
+
+    lines = []
+    for root, _ in found:
+        if not any((root / name).is_file() for name in (rundir.CONFIG, MANIFEST, machine.FILE)):
+            continue  # a run folder, or a replication's or ablation's own files: not where a machine is recorded
+        try:
+            lines += [f"{str(root)!r} {line}" for line in machine.report_lines(root)]
+        except UserError as exc:
+            problems.append(str(exc))
+    return lines

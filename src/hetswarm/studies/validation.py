@@ -8,10 +8,43 @@ lowest that may import both (docs/extending.md, "Layers").
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 # §8.1: the re-test video at 20× real time, 15 frames per second (30 s of video for a 600 s episode)
 VIDEO_FPS, VIDEO_SPEED, VIDEO_SIZE = 15, 20.0, 480
+
+
+@contextmanager
+def reading_run(runs_dir, stage: str, target=None):
+    """A reader's (shared) lock on RUNS_DIR while a validation reads it, if it is a run directory: refused
+    while `evolve` writes it (docs/reliability.md, "Two writers, one directory"). Not when the validation
+    is written into RUNS_DIR itself (`--out RUNS_DIR`): its writer's lock is the same file, and covers both."""
+    from hetswarm import locks
+    from hetswarm.evolve import rundir
+
+    runs_dir = Path(runs_dir)
+    into_itself = target is not None and Path(target).resolve() == runs_dir.resolve()
+    if into_itself or not (runs_dir / rundir.CONFIG).is_file():  # (--controller FILE with a folder that is no run)
+        yield
+        return
+    with locks.holding(runs_dir, stage, shared=True, hint=f"wait for it to finish, then {stage} again"):
+        yield
+
+
+@contextmanager
+def writing_validation(ctrl, target: Path, stage: str, settings: dict):
+    """The writer's (exclusive) lock on the validation directory TARGET, taken once the settings are
+    known to be valid (a refused command creates nothing): a second `validate`, or a `report`, is
+    refused naming this process."""
+    from hetswarm import locks
+    from hetswarm.experiments.validate import check_settings
+    from hetswarm.io import ensure_dir
+
+    check_settings(ctrl.task, target, **settings)
+    ensure_dir(target)
+    with locks.holding(target, stage, hint="wait for it to finish, or use another --out"):
+        yield
 
 
 def draw_validation(out_dir, echo=print) -> Path:
