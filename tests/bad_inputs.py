@@ -204,7 +204,7 @@ EVOLVE = {
     "--groups": st.sampled_from(["1", "2", "2,2", "4,0", "0", "5", "25", "-1", "2,-2", "a", "", "99999999999"]),
     "--duration": floats(st.sampled_from([0.5, 1.0]), 0.0, 86_400.0),
     "--seed": ints(st.integers(0, 10), 0, 2**63 - 1),
-    "--dask-timeout": floats(st.just(5.0), 0.0, 3600.0),
+    "--dask-timeout": floats(st.just(5.0), 0.0, 86_400.0),
     "--controller": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
     "--fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
     "--out": out_paths("run"),

@@ -29,6 +29,7 @@ MAX_SEED = 2**63 - 1  # seeds are non-negative 64-bit integers
 MAX_THREADS = 1_024  # numba threads (bench --threads); also at most the cores numba sees
 MAX_OUTPUT_MB = 200.0  # a trace, replay or video larger than this is refused unless raised
 MAX_MEMORY_MB = 16_000.0  # arrays one request may allocate at once (a batch, a run's history)
+MAX_DASK_TIMEOUT = 86_400.0  # seconds `--dask-timeout` may wait for a Dask worker: a day in a batch queue
 
 
 def check_count(name: str, value, low: int, high: int, why: str = "") -> int:

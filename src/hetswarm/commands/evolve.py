@@ -6,12 +6,23 @@ from pathlib import Path
 
 import typer
 
-from hetswarm import limits
 from hetswarm.errors import UserError
+from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT, check_timeout
 from hetswarm.io import ensure_dir
 
 # other areas may add their figures to this group: `from hetswarm.commands.evolve import plot_app`
 plot_app = typer.Typer(name="plot", help="Figures from a run directory.", no_args_is_help=True)
+
+
+def dask_timeout_option():
+    """--dask-timeout, the same for every command that takes --dask (docs/reliability.md, "Dask faults")."""
+    return typer.Option(
+        DEFAULT_TIMEOUT,
+        "--dask-timeout",
+        metavar="SECONDS",
+        help="With --dask: stop (finished generations kept) after this long without a Dask worker or an answer "
+        "from the scheduler; the scheduler must answer within 10 s (or this, if shorter) at the start.",
+    )
 
 
 def _groups(text: str) -> dict:
@@ -49,7 +60,7 @@ def evolve(
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
     dask: str | None = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
-    dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or log lines; one summary line per run."),
 ) -> None:
     """Evolve swarm controllers (SPEC §7; CMA-ES unless \\[optimiser] kind says otherwise); run again on the same
@@ -76,7 +87,7 @@ def evolve(
     }
     if groups is not None:
         overrides.update(_groups(groups))
-    limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")
+    check_timeout(dask_timeout)
     experiment = load_config(source, overrides)
     out_dir = out if out is not None else Path("runs") / experiment.name
     created = not out_dir.exists()  # (an existing one is the run directory's to check)

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import typer
 
+from hetswarm.commands.evolve import dask_timeout_option
 from hetswarm.errors import UserError
+from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT, check_timeout
 from hetswarm.io import writable_dir
 
 SCALES = ("smoke", "quick", "paper")
@@ -266,12 +268,15 @@ def reproduce(
     sizes: str | None = typer.Option(
         None, help="Swarm sizes of the scalability experiment, e.g. 10,20,50,200 (see validate; default 10,20,50)."
     ),
+    dask: str | None = typer.Option(None, help="Evaluate the evolution on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
     from hetswarm.config import load_config
     from hetswarm.experiments.registry import parse_sizes
 
     _check_scale(scale)
+    check_dask(dask, dask_timeout)
     swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
@@ -279,13 +284,33 @@ def reproduce(
     config = load_config(scale, overrides)  # the evolution seed is the config's (SPEC §9), validated there
     reeval_reps = _check_pipeline(config, target, scale, seed, select, reeval_reps, sizes=swarm_sizes)
     start = time.perf_counter()
-    _pipeline(config, target, scale, seed, select, reeval_reps, quiet=quiet, sizes=swarm_sizes)
+    _pipeline(
+        config,
+        target,
+        scale,
+        seed,
+        select,
+        reeval_reps,
+        quiet=quiet,
+        sizes=swarm_sizes,
+        dask=dask,
+        dask_timeout=dask_timeout,
+    )
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {target / 'report.html'}")
 
 
 def _check_scale(scale: str) -> None:
     if scale not in SCALES:
         raise UserError(f"unknown scale {scale!r}; valid: {', '.join(SCALES)}")
+
+
+def check_dask(dask: str | None, dask_timeout: float) -> None:
+    """--dask and --dask-timeout checked before any stage writes (the scheduler is reached by the evolution)."""
+    from hetswarm.evolve.evaluate import parse_dask
+
+    check_timeout(dask_timeout)
+    if dask is not None:
+        parse_dask(dask)
 
 
 def _check_pipeline(
@@ -313,7 +338,18 @@ def _check_pipeline(
 
 
 def _pipeline(
-    config, target: Path, scale, seed, select, reeval_reps, *, quiet=False, dask=None, prefix="", sizes=None
+    config,
+    target: Path,
+    scale,
+    seed,
+    select,
+    reeval_reps,
+    *,
+    quiet=False,
+    dask=None,
+    dask_timeout=DEFAULT_TIMEOUT,
+    prefix="",
+    sizes=None,
 ) -> None:
     """`reproduce`'s stages on a checked config: evolve, select and validate, report (each resumes)."""
     from hetswarm.evolve import finished_best, run_experiment
@@ -327,7 +363,7 @@ def _pipeline(
         f"{prefix}[1/3] evolution ({scale}: {config.runs} run(s) × {config.optimiser.generations} generations, "
         f"model {config.to_task().model}) → {target}"
     )
-    run_experiment(config, target, dask=dask, quiet=quiet)
+    run_experiment(config, target, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
     t_evolve = time.perf_counter() - start
     typer.echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
     settings = {"reps": vscale.reps, "seed": seed, "duration": vscale.duration, "sizes": sizes}
@@ -362,6 +398,7 @@ def ablate(
         None, help="Re-test episodes per candidate (default: the scale's; smoke 3, else 60)."
     ),
     dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
     seeds: str | None = typer.Option(
         None,
@@ -379,20 +416,32 @@ def ablate(
     from hetswarm.experiments.ablation import parse_aspects, variant_dir, variants
 
     _check_scale(scale)
+    check_dask(dask, dask_timeout)
     names = variants(parse_aspects(aspects))
     target = out if out is not None else Path("runs") / f"ablate-{scale}"
     writable_dir(target)
     if seeds is not None:
         from hetswarm.commands.replicate import ablate_seeds
 
-        return ablate_seeds(target, names, scale, seeds, seed, select, reeval_reps, quiet=quiet, dask=dask)
+        return ablate_seeds(
+            target, names, scale, seeds, seed, select, reeval_reps, quiet=quiet, dask=dask, dask_timeout=dask_timeout
+        )
     configs = {m: load_config(scale, {"model.name": m}) for m in names}
     reeval = {m: _check_pipeline(configs[m], variant_dir(target, m), scale, seed, select, reeval_reps) for m in names}
     start = time.perf_counter()
     for i, m in enumerate(names):
         typer.echo(f"== variant {i + 1}/{len(names)}: model {m}")
         _pipeline(
-            configs[m], variant_dir(target, m), scale, seed, select, reeval[m], quiet=quiet, dask=dask, prefix="  "
+            configs[m],
+            variant_dir(target, m),
+            scale,
+            seed,
+            select,
+            reeval[m],
+            quiet=quiet,
+            dask=dask,
+            dask_timeout=dask_timeout,
+            prefix="  ",
         )
     table = write_ablation(target, names, {"scale": scale, "seed": seed, "select": select})
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {table}")

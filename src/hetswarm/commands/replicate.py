@@ -12,7 +12,9 @@ from pathlib import Path
 
 import typer
 
-from hetswarm.commands.experiments import _check_pipeline, _check_scale, _pipeline
+from hetswarm.commands.evolve import dask_timeout_option
+from hetswarm.commands.experiments import _check_pipeline, _check_scale, _pipeline, check_dask
+from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT
 from hetswarm.io import writable_dir
 
 
@@ -40,7 +42,9 @@ def check_replication(target: Path, settings: dict, reeval_reps: int | None) -> 
     return configs, reeval
 
 
-def run_replication(target: Path, settings: dict, configs, reeval, *, quiet=False, dask=None, prefix="") -> Path:
+def run_replication(
+    target: Path, settings: dict, configs, reeval, *, quiet=False, dask=None, dask_timeout=DEFAULT_TIMEOUT, prefix=""
+) -> Path:
     """Record the settings, run (or resume) each seed's `reproduce` stages, then write the replication report."""
     from hetswarm import integrity
     from hetswarm.experiments.replication import SETTINGS, seed_dir
@@ -60,6 +64,7 @@ def run_replication(target: Path, settings: dict, configs, reeval, *, quiet=Fals
             reeval[s],
             quiet=quiet,
             dask=dask,
+            dask_timeout=dask_timeout,
             prefix=prefix + "  ",
         )
     return write_replication(target, settings)
@@ -90,6 +95,7 @@ def replicate(
     ),
     seed: int = typer.Option(0, help="Validation seed, the same for every evolution seed."),
     dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
 ) -> None:
     """`reproduce` once per evolution seed, then each finding across the seeds: verdicts, 'holds in k of n',
@@ -99,17 +105,30 @@ def replicate(
     from hetswarm.experiments.replication import parse_seeds
 
     _check_scale(scale)
+    check_dask(dask, dask_timeout)
     limits.check_count("--seed", seed, 0, limits.MAX_SEED, "the validation seed")
     chosen = parse_seeds(seeds, load_config(scale).seed)
     target = out if out is not None else Path("runs") / f"replicate-{scale}"
     settings = replication_settings(scale, model, chosen, seed, "training")
     configs, reeval = check_replication(target, settings, None)
     start = time.perf_counter()
-    page = run_replication(target, settings, configs, reeval, quiet=quiet, dask=dask)
+    page = run_replication(target, settings, configs, reeval, quiet=quiet, dask=dask, dask_timeout=dask_timeout)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; replication: {page}")
 
 
-def ablate_seeds(target: Path, names, scale, seeds, seed, select, reeval_reps, *, quiet=False, dask=None) -> None:
+def ablate_seeds(
+    target: Path,
+    names,
+    scale,
+    seeds,
+    seed,
+    select,
+    reeval_reps,
+    *,
+    quiet=False,
+    dask=None,
+    dask_timeout=DEFAULT_TIMEOUT,
+) -> None:
     """`ablate --seeds`: one replication directory per variant (OUT/<model>/seed-<s>, all checked before
     anything is written), then the ablation table of pooled effects and 'holds in k of n' (issue 14)."""
     from hetswarm.config import load_config
@@ -123,7 +142,15 @@ def ablate_seeds(target: Path, names, scale, seeds, seed, select, reeval_reps, *
     start = time.perf_counter()
     for i, m in enumerate(names):
         typer.echo(f"== variant {i + 1}/{len(names)}: model {m}, evolution seeds {', '.join(map(str, chosen))}")
-        run_replication(variant_dir(target, m), settings[m], *plans[m], quiet=quiet, dask=dask, prefix="  ")
+        run_replication(
+            variant_dir(target, m),
+            settings[m],
+            *plans[m],
+            quiet=quiet,
+            dask=dask,
+            dask_timeout=dask_timeout,
+            prefix="  ",
+        )
     rows = [replication_row(target, m) for m in names]
     page = write_ablation_report(target, rows, {"scale": scale, "seed": seed, "select": select, "seeds": list(chosen)})
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {page}")

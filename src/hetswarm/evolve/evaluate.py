@@ -7,7 +7,9 @@ results do not depend on the batch they are in (§9), so any chunking gives the 
 
 from __future__ import annotations
 
+import asyncio
 import os
+import sys
 import time
 import uuid
 
@@ -16,6 +18,7 @@ import numpy as np
 from hetswarm import interrupt
 from hetswarm.errors import UserError
 from hetswarm.evolve import measures as episode_measures
+from hetswarm.evolve.dask_watch import CONNECT_S, DEFAULT_TIMEOUT, Watchdog
 from hetswarm.evolve.keys import EPISODE_KEY
 from hetswarm.model.controllers import Networks
 from hetswarm.model.task import Task
@@ -77,19 +80,28 @@ class LocalEvaluator:
         pass
 
 
-WAIT_S = 0.2  # seconds between looks at the interrupt flag while Dask works
+WAIT_S = 0.2  # seconds between looks at the interrupt flag and the watchdog while Dask works
+CLOSE_S = 5.0  # seconds closing the client may take (a lost scheduler is not waited for longer)
 
 
 class DaskEvaluator:
-    """Chunks of a generation mapped over a `distributed` cluster; a lost chunk is retried elsewhere."""
+    """Chunks of a generation mapped over a `distributed` cluster; a lost chunk is retried elsewhere.
+
+    A cluster that fails for good (scheduler gone, no worker for `timeout` seconds, a chunk whose
+    workers all died) raises `DaskLost` (hetswarm.evolve.dask_watch); `notify` gets the lines that
+    say it is waiting for a worker.
+    """
 
     name = "dask"
 
-    def __init__(self, client, cluster=None, retries: int = 3):
+    def __init__(self, client, cluster=None, retries: int = 3, timeout: float = DEFAULT_TIMEOUT, notify=None):
         self.client, self.cluster, self.retries = client, cluster, retries
+        address = getattr(client.scheduler, "address", "?")
         workers = len(client.nthreads())
-        self.name = f"Dask scheduler {getattr(client.scheduler, 'address', '?')} ({workers} workers)"
+        self.name = f"Dask scheduler {address} ({workers} workers)"
         self.token = uuid.uuid4().hex[:12]  # keys unique to this evolve call, per run and generation
+        self.notify = notify if notify is not None else _to_stderr
+        self.watch = Watchdog(client, address, timeout, lambda line: self.notify(line))
 
     def n_chunks(self, episodes: int) -> int:
         # two chunks per worker thread: balances load and bounds the work a dead worker loses
@@ -126,8 +138,9 @@ class DaskEvaluator:
             for i, idx in enumerate(parts)
         ]
         try:
-            while not all(f.done() for f in futures):  # poll, so that Ctrl-C is answered within WAIT_S
+            while not all(f.done() for f in futures):  # poll, so that Ctrl-C and a lost cluster are seen within WAIT_S
                 interrupt.check()
+                self.watch.check()
                 try:
                     wait(futures, timeout=WAIT_S)
                 except TimeoutError:
@@ -136,11 +149,26 @@ class DaskEvaluator:
         except interrupt.Interrupted:
             self.client.cancel(futures)
             raise
+        except (Exception, asyncio.CancelledError) as exc:
+            lost = self.watch.explain(exc)  # the cluster's failure is one line; anything else is ours
+            if lost is None:
+                raise
+            raise lost from None
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        self.watch.close()
+        try:
+            self.client.close(timeout=CLOSE_S)
+            if self.cluster is not None:
+                self.cluster.close()
+        except (Exception, asyncio.CancelledError):
+            if self.watch.lost is None:
+                raise  # closing a healthy cluster should not fail
+            # a lost scheduler cannot be told goodbye; the DaskLost line says what happened
+
+
+def _to_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
 
 def parse_dask(spec: str) -> tuple[str, int | str]:
@@ -156,8 +184,12 @@ def parse_dask(spec: str) -> tuple[str, int | str]:
     return "address", spec
 
 
-def make_evaluator(dask: str | None, timeout: float = 10.0):
-    """LocalEvaluator, or a DaskEvaluator on a new LocalCluster ('local:N') or a running scheduler."""
+def make_evaluator(dask: str | None, timeout: float = DEFAULT_TIMEOUT):
+    """LocalEvaluator, or a DaskEvaluator on a new LocalCluster ('local:N') or a running scheduler.
+
+    `timeout` (--dask-timeout): the longest wait without a worker; the scheduler has CONNECT_S
+    seconds (or `timeout`, if shorter) to answer at the start, so that a mistyped address fails fast.
+    """
     if dask is None:
         return LocalEvaluator()
     kind, value = parse_dask(dask)
@@ -178,13 +210,14 @@ def make_evaluator(dask: str | None, timeout: float = 10.0):
             env={"NUMBA_NUM_THREADS": threads},
             preload=["hetswarm.evolve.dask_worker"],
         )
-        return DaskEvaluator(Client(cluster), cluster)
+        return DaskEvaluator(Client(cluster), cluster, timeout=timeout)
     started = time.monotonic()
+    connect = min(timeout, CONNECT_S)
     try:
-        client = Client(value, timeout=f"{timeout}s")
+        client = Client(value, timeout=f"{connect}s")
     except (OSError, TimeoutError, ValueError) as exc:
         waited = time.monotonic() - started
         raise UserError(
             f"cannot reach Dask scheduler at {value!r} (gave up after {waited:.0f} s: {type(exc).__name__})"
         ) from None
-    return DaskEvaluator(client)
+    return DaskEvaluator(client, timeout=timeout)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -14,7 +15,8 @@ from hetswarm import interrupt
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
 from hetswarm.evolve import optimisers, rundir
-from hetswarm.evolve.evaluate import LocalEvaluator, episode_keys, make_evaluator
+from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT, DaskLost, quiet_distributed
+from hetswarm.evolve.evaluate import DaskEvaluator, LocalEvaluator, episode_keys, make_evaluator
 from hetswarm.evolve.progress import EvolutionProgress
 
 
@@ -106,13 +108,15 @@ def run_experiment(
     *,
     dask: str | None = None,
     quiet: bool = False,
-    dask_timeout: float = 10.0,
+    dask_timeout: float = DEFAULT_TIMEOUT,
     evaluator=None,
 ) -> Path:
     """Run or resume every run of `config` in `out_dir`; return `out_dir` (§7).
 
     `dask`: None (numba threads here), 'local:N' (a LocalCluster of N processes) or a scheduler
     address. With Dask the runs go concurrently, each generation in chunks; results are the same.
+    A cluster that fails (docs/reliability.md, "Dask faults") raises `DaskLost` naming `out_dir`,
+    where the finished generations are; `dask_timeout` is the longest wait without a worker.
     """
     out_dir = Path(out_dir)
     optimisers.check(config)  # all refusals before the first write: the kind's own, then the directory's
@@ -121,14 +125,37 @@ def run_experiment(
         if rundir.run_path(out_dir, run).exists():
             rundir.open_run(out_dir, config, run)  # a corrupted run is reported before anything runs
     own = evaluator is None
-    evaluator = make_evaluator(dask, dask_timeout) if own else evaluator
+    # our own line says what a failing cluster means; distributed's tracebacks would bury it
+    with quiet_distributed() if own and dask is not None else contextlib.nullcontext():
+        evaluator = make_evaluator(dask, dask_timeout) if own else evaluator
+        try:
+            progress = evolve_all(config, out_dir, evaluator, quiet)
+        except DaskLost as exc:
+            raise exc.keeping(out_dir) from None
+        finally:
+            if own:
+                evaluator.close()
+    best = rundir.write_overall_best(out_dir, config)
+    if best is None:
+        raise UserError(f"no run of {str(out_dir)!r} finished")
+    progress.summary(
+        f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
+        f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}"
+    )
+    return out_dir
+
+
+def evolve_all(config: ExperimentConfig, out_dir: Path, evaluator, quiet: bool) -> EvolutionProgress:
+    """Every run of `config` in the locked `out_dir` on `evaluator`: one after the other locally,
+    concurrently on Dask. Returns the progress reporter, for the closing line."""
     lock = threading.Lock()
-    summaries: list[RunSummary] = []
     held = None
     try:
         rundir.create_out_dir(out_dir, config)
         held = rundir.lock(out_dir)
         with EvolutionProgress(quiet) as progress:
+            if isinstance(evaluator, DaskEvaluator):
+                evaluator.notify = progress.warn  # its waiting lines, above the bars and also with --quiet
             opt = config.optimiser
             where = getattr(evaluator, "name", type(evaluator).__name__)
             progress.note(
@@ -142,7 +169,6 @@ def run_experiment(
                 with lock:
                     progress.summary(summary.line(out_dir))
                     rundir.write_overall_best(out_dir, config)
-                    summaries.append(summary)
                 return summary
 
             if isinstance(evaluator, LocalEvaluator) or config.runs == 1:
@@ -155,13 +181,4 @@ def run_experiment(
     finally:
         if held is not None:
             held.close()
-        if own:
-            evaluator.close()
-    best = rundir.write_overall_best(out_dir, config)
-    if best is None:
-        raise UserError(f"no run of {str(out_dir)!r} finished")
-    progress.summary(
-        f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
-        f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}"
-    )
-    return out_dir
+    return progress

@@ -52,6 +52,13 @@ class EvolutionProgress:
                 else print(line, file=sys.stderr, flush=True)
             )
 
+    def warn(self, line: str) -> None:
+        """A line on stderr also with --quiet: something to act on (e.g. no Dask worker connected)."""
+        if self.bars is not None:
+            self.bars.console.print(line, highlight=False, markup=False)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
     def start(self, run: int, done: int, total: int) -> None:
         if 0 < done < total:
             self.note(f"run {run}: resuming after generation {done} of {total}")
