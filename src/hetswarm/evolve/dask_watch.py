@@ -20,7 +20,7 @@ from hetswarm.errors import UserError
 
 DEFAULT_TIMEOUT = 300.0  # seconds without a worker (or the scheduler's answer) before a command stops
 CONNECT_S = 10.0  # seconds the scheduler has to answer the first time (a mistyped address fails fast)
-NOTE_S = 30.0  # say that we wait for workers every NOTE_S seconds (or every half timeout, if sooner)
+NOTE_S = 30.0  # say that we wait for workers every NOTE_S seconds (or every quarter timeout, if sooner)
 POLL_S = 1.0  # seconds between looks at the scheduler's workers
 NOISY = ("distributed", "tornado")  # loggers whose lines say, in tracebacks, what our one line says
 
@@ -95,8 +95,9 @@ class Watchdog:
     thread's reason, so concurrent runs stop with the same line.
     """
 
-    def __init__(self, client, address: str, timeout: float, notify):
+    def __init__(self, client, address: str, timeout: float, notify, threads: int = 1):
         self.client, self.address, self.timeout, self.notify = client, address, timeout, notify
+        self.threads = max(1, threads)  # worker threads when last there were workers: how to chunk
         self.lost: DaskLost | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -109,21 +110,26 @@ class Watchdog:
 
     @property
     def note_every(self) -> float:
-        return min(NOTE_S, self.timeout / 2)  # a short --dask-timeout still says it waits before it stops
+        return min(NOTE_S, self.timeout / 4)  # a short --dask-timeout still says, more than once, that it waits
+
+    @property
+    def poll_every(self) -> float:
+        return min(POLL_S, self.timeout / 20)  # several looks between a short timeout's notes
 
     def _run(self) -> None:
-        while not self._stop.wait(POLL_S):
+        while not self._stop.wait(self.poll_every):
             if self.client.status != "running":
                 return  # `check` reports it; asking a closed client would only fail
             try:
-                workers = len(self.client.nthreads())
+                threads = self.client.nthreads()
             except Exception:  # noqa: BLE001 - no answer is what `_answered` measures
                 continue
-            self._seen(workers, time.monotonic())
+            self._seen(len(threads), sum(threads.values()), time.monotonic())
 
-    def _seen(self, workers: int, now: float) -> None:
+    def _seen(self, workers: int, threads: int, now: float) -> None:
         self._answered = now
         if workers:
+            self.threads = max(1, threads)
             if self._notes:
                 self.notify(f"{workers} Dask worker{'s' if workers > 1 else ''} connected to {self.address}: going on")
             self._staffed, self._notes = now, 0
@@ -132,7 +138,7 @@ class Watchdog:
         if waited >= (self._notes + 1) * self.note_every and waited < self.timeout:
             self._notes += 1
             self.notify(
-                f"waiting for a Dask worker: none has been connected to {self.address} for {waited:.0f} s; "
+                f"waiting for a Dask worker: none has been connected to {self.address} for {_seconds(waited)} s; "
                 f"stopping after {self.timeout:g} s without one (--dask-timeout)"
             )
 
@@ -176,7 +182,11 @@ class Watchdog:
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=2 * POLL_S)  # a thread stuck in a call to a dead scheduler is a daemon
+        self._thread.join(timeout=2 * self.poll_every)  # a thread stuck in a call to a dead scheduler is a daemon
+
+
+def _seconds(value: float) -> str:
+    return f"{value:.0f}" if value >= 10 else f"{value:.1f}"
 
 
 def _cancelled(exc: BaseException) -> bool:

@@ -8,6 +8,7 @@ results do not depend on the batch they are in (§9), so any chunking gives the 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import sys
 import time
@@ -97,16 +98,16 @@ class DaskEvaluator:
     def __init__(self, client, cluster=None, retries: int = 3, timeout: float = DEFAULT_TIMEOUT, notify=None):
         self.client, self.cluster, self.retries = client, cluster, retries
         address = getattr(client.scheduler, "address", "?")
-        workers = len(client.nthreads())
-        self.name = f"Dask scheduler {address} ({workers} workers)"
+        threads = client.nthreads()
+        self.name = f"Dask scheduler {address} ({len(threads)} workers)"
         self.token = uuid.uuid4().hex[:12]  # keys unique to this evolve call, per run and generation
         self.notify = notify if notify is not None else _to_stderr
-        self.watch = Watchdog(client, address, timeout, lambda line: self.notify(line))
+        self.watch = Watchdog(client, address, timeout, lambda line: self.notify(line), sum(threads.values()))
 
     def n_chunks(self, episodes: int) -> int:
-        # two chunks per worker thread: balances load and bounds the work a dead worker loses
-        threads = sum(self.client.nthreads().values()) or 1
-        return max(1, min(episodes, 2 * threads))
+        # two chunks per worker thread: balances load and bounds the work a dead worker loses; the
+        # watchdog's count, so that no call here can hang on a scheduler that stopped answering
+        return max(1, min(episodes, 2 * self.watch.threads))
 
     def evaluate(
         self,
@@ -118,6 +119,18 @@ class DaskEvaluator:
         label: str,
         measures: tuple[str, ...] = (),
     ) -> np.ndarray:
+        try:
+            self.watch.check()  # a cluster lost between generations: no submission to a closed client
+            return self._evaluate(task, networks, genomes, seed, keys, label, measures)
+        except interrupt.Interrupted:
+            raise
+        except (Exception, asyncio.CancelledError) as exc:
+            lost = self.watch.explain(exc)  # the cluster's failure is one line; anything else is ours
+            if lost is None:
+                raise
+            raise lost from None
+
+    def _evaluate(self, task, networks, genomes, seed, keys, label, measures) -> np.ndarray:
         from distributed import wait
 
         task, networks = task.to_dict(), networks.to_dict()  # plain values travel; files are read where they run
@@ -147,13 +160,9 @@ class DaskEvaluator:
                     pass
             return np.concatenate(self.client.gather(futures))
         except interrupt.Interrupted:
-            self.client.cancel(futures)
+            with contextlib.suppress(Exception):  # a cluster that is gone has nothing left to cancel
+                self.client.cancel(futures)
             raise
-        except (Exception, asyncio.CancelledError) as exc:
-            lost = self.watch.explain(exc)  # the cluster's failure is one line; anything else is ours
-            if lost is None:
-                raise
-            raise lost from None
 
     def close(self) -> None:
         self.watch.close()
