@@ -19,7 +19,7 @@ import numpy as np
 from hetswarm import interrupt
 from hetswarm.errors import UserError
 from hetswarm.evolve import measures as episode_measures
-from hetswarm.evolve.dask_watch import CONNECT_S, DEFAULT_TIMEOUT, Watchdog
+from hetswarm.evolve.dask_watch import CONNECT_S, DEFAULT_TIMEOUT, DaskLost, Watchdog
 from hetswarm.evolve.keys import EPISODE_KEY
 from hetswarm.model.controllers import Networks
 from hetswarm.model.task import Task
@@ -229,4 +229,9 @@ def make_evaluator(dask: str | None, timeout: float = DEFAULT_TIMEOUT):
         raise UserError(
             f"cannot reach Dask scheduler at {value!r} (gave up after {waited:.0f} s: {type(exc).__name__})"
         ) from None
-    return DaskEvaluator(client, timeout=timeout)
+    try:
+        return DaskEvaluator(client, timeout=timeout)
+    except (OSError, TimeoutError, asyncio.CancelledError):  # gone between the handshake and the first question
+        with contextlib.suppress(Exception):
+            client.close(timeout=CLOSE_S)
+        raise DaskLost(f"lost the connection to the Dask scheduler at {value}") from None
