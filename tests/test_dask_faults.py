@@ -195,6 +195,7 @@ def test_workers_killed_mid_run_wait_with_a_line_then_stop_at_the_timeout(tmp_pa
     assert_intact(capsys, out)
 
 
+@pytest.mark.slow
 def test_a_scheduler_without_workers_is_waited_for_then_given_up(tmp_path, cluster):
     """No worker ever: lines at intervals (every half timeout when it is short), then the one error."""
     out = tmp_path / "run"
