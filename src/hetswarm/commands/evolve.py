@@ -6,11 +6,12 @@ from pathlib import Path
 
 import typer
 
-from hetswarm import limits
+from hetswarm.commands import dask_timeout_option
 from hetswarm.errors import UserError
+from hetswarm.evolve.dask_watch import check_timeout
 from hetswarm.io import ensure_dir
 
-# other areas may add their figures to this group: `from hetswarm.commands.evolve import plot_app`
+# `hetswarm plot …`: a new figure of a run directory is one more command on this group, here
 plot_app = typer.Typer(name="plot", help="Figures from a run directory.", no_args_is_help=True)
 
 
@@ -49,7 +50,7 @@ def evolve(
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Run directory (default runs/<config name>)."),
     dask: str | None = typer.Option(None, help="Evaluate on Dask: a scheduler address, or local:N worker processes."),
-    dask_timeout: float = typer.Option(10.0, help="Seconds to wait for the Dask scheduler."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or log lines; one summary line per run."),
 ) -> None:
     """Evolve swarm controllers (SPEC §7; CMA-ES unless \\[optimiser] kind says otherwise); run again on the same
@@ -76,7 +77,7 @@ def evolve(
     }
     if groups is not None:
         overrides.update(_groups(groups))
-    limits.check_number("--dask-timeout", dask_timeout, 0.0, 3600.0, low_open=True, why="seconds")
+    check_timeout(dask_timeout)
     experiment = load_config(source, overrides)
     out_dir = out if out is not None else Path("runs") / experiment.name
     created = not out_dir.exists()  # (an existing one is the run directory's to check)

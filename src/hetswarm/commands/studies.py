@@ -11,7 +11,18 @@ from pathlib import Path
 
 import typer
 
+from hetswarm.commands import dask_timeout_option
 from hetswarm.io import writable_dir
+
+
+def check_dask(dask: str | None, dask_timeout: float) -> None:
+    """--dask and --dask-timeout checked before any stage writes (the scheduler is reached by the evolution)."""
+    from hetswarm.evolve.dask_watch import check_timeout
+    from hetswarm.evolve.evaluate import parse_dask
+
+    check_timeout(dask_timeout)
+    if dask is not None:
+        parse_dask(dask)
 
 
 def reproduce(
@@ -30,6 +41,8 @@ def reproduce(
     sizes: str | None = typer.Option(
         None, help="Swarm sizes of the scalability experiment, e.g. 10,20,50,200 (see validate; default 10,20,50)."
     ),
+    dask: str | None = typer.Option(None, help="Evaluate the evolution on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
 ) -> None:
     """Evolve, validate and report in one go: the paper's whole pipeline at the chosen scale."""
     from hetswarm.config import load_config
@@ -37,6 +50,7 @@ def reproduce(
     from hetswarm.studies.reproduction import Reproduction, check_scale
 
     check_scale(scale)
+    check_dask(dask, dask_timeout)
     swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
@@ -46,7 +60,7 @@ def reproduce(
         config, target, scale, seed=seed, select=select, reeval_reps=reeval_reps, sizes=swarm_sizes
     )
     start = time.perf_counter()
-    study.run(echo=typer.echo, quiet=quiet)
+    study.run(echo=typer.echo, quiet=quiet, dask=dask, dask_timeout=dask_timeout)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; report: {target / 'report.html'}")
 
 
@@ -66,6 +80,7 @@ def ablate(
         None, help="Re-test episodes per candidate (default: the scale's; smoke 3, else 60)."
     ),
     dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
     seeds: str | None = typer.Option(
         None,
@@ -86,13 +101,14 @@ def ablate(
     from hetswarm.studies.reproduction import check_scale
 
     check_scale(scale)
+    check_dask(dask, dask_timeout)
     names = variants(parse_aspects(aspects))
     target = out if out is not None else Path("runs") / f"ablate-{scale}"
     writable_dir(target)
     chosen = parse_seeds(seeds, load_config(scale).seed) if seeds is not None else None
     study = Ablation.plan(target, names, scale, seed=seed, select=select, reeval_reps=reeval_reps, seeds=chosen)
     start = time.perf_counter()
-    page = study.run(echo=typer.echo, quiet=quiet, dask=dask)
+    page = study.run(echo=typer.echo, quiet=quiet, dask=dask, dask_timeout=dask_timeout)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; ablation: {page}")
 
 
@@ -108,6 +124,7 @@ def replicate(
     ),
     seed: int = typer.Option(0, help="Validation seed, the same for every evolution seed."),
     dask: str | None = typer.Option(None, help="Evaluate the evolutions on Dask: a scheduler address or local:N."),
+    dask_timeout: float = dask_timeout_option(),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
 ) -> None:
     """`reproduce` once per evolution seed, then each finding across the seeds: verdicts, 'holds in k of n',
@@ -119,12 +136,13 @@ def replicate(
     from hetswarm.studies.reproduction import check_scale
 
     check_scale(scale)
+    check_dask(dask, dask_timeout)
     limits.check_count("--seed", seed, 0, limits.MAX_SEED, "the validation seed")
     chosen = parse_seeds(seeds, load_config(scale).seed)
     target = out if out is not None else Path("runs") / f"replicate-{scale}"
     study = Replication.plan(target, replication_settings(scale, model, chosen, seed, "training"))
     start = time.perf_counter()
-    page = study.run(echo=typer.echo, quiet=quiet, dask=dask)
+    page = study.run(echo=typer.echo, quiet=quiet, dask=dask, dask_timeout=dask_timeout)
     typer.echo(f"done in {time.perf_counter() - start:.0f} s; replication: {page}")
 
 

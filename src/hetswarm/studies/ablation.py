@@ -66,12 +66,13 @@ class Ablation:
     def replicated(self) -> bool:
         return "seeds" in self.settings
 
-    def run(self, *, echo=print, quiet: bool = False, dask: str | None = None) -> Path:
-        """Run (or resume) every variant's study, then write the table (`write`); returns its HTML page."""
+    def run(self, *, echo=print, **stages) -> Path:
+        """Run (or resume) every variant's study, then write the table (`write`); returns its HTML page.
+        `stages`: Reproduction.run's quiet, dask, dask_timeout."""
         for i, (m, study) in enumerate(self.variants.items()):
             seeds = f", evolution seeds {', '.join(map(str, self.settings['seeds']))}" if self.replicated else ""
             echo(f"== variant {i + 1}/{len(self.variants)}: model {m}{seeds}")
-            study.run(echo=echo, quiet=quiet, dask=dask, prefix="  ")
+            study.run(echo=echo, prefix="  ", **stages)
         return self.write()
 
     def write(self) -> Path:

@@ -55,9 +55,9 @@ class Replication:
         }
         return cls(target, settings, seeds)
 
-    def run(self, *, echo=print, quiet: bool = False, dask: str | None = None, prefix: str = "") -> Path:
+    def run(self, *, echo=print, prefix: str = "", **stages) -> Path:
         """Record the settings, run (or resume) each seed's reproduction, then write the replication's
-        tables and pages (`write`); returns the HTML page."""
+        tables and pages (`write`); returns the HTML page. `stages`: Reproduction.run's quiet, dask, dask_timeout."""
         from hetswarm import integrity
         from hetswarm.experiments.replication import SETTINGS
         from hetswarm.io import json_bytes
@@ -66,7 +66,7 @@ class Replication:
             integrity.write_files(self.target, {SETTINGS: json_bytes(self.settings)})
         for i, (s, study) in enumerate(self.seeds.items()):
             echo(f"{prefix}== evolution seed {s} ({i + 1}/{len(self.seeds)})")
-            study.run(echo=echo, quiet=quiet, dask=dask, prefix=prefix + "  ")
+            study.run(echo=echo, prefix=prefix + "  ", **stages)
         return self.write()
 
     def write(self) -> Path:

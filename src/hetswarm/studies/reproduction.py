@@ -14,6 +14,7 @@ from pathlib import Path
 
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
+from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT
 
 SCALES = ("smoke", "quick", "paper")
 
@@ -74,9 +75,18 @@ class Reproduction:
         )
         return cls(config, target, scale, seed, select, reeval_reps, sizes)
 
-    def run(self, *, echo=print, quiet: bool = False, dask: str | None = None, prefix: str = "") -> None:
+    def run(
+        self,
+        *,
+        echo=print,
+        quiet: bool = False,
+        dask: str | None = None,
+        dask_timeout: float = DEFAULT_TIMEOUT,
+        prefix: str = "",
+    ) -> None:
         """The stages: evolve, select and validate, report. `echo` gets one line per stage, and the
-        stages' own progress lines unless `quiet`; `prefix` goes before the stage lines."""
+        stages' own progress lines unless `quiet`; `prefix` goes before the stage lines; `dask` and
+        `dask_timeout` are the evolution's (docs/reliability.md, "Dask faults")."""
         from hetswarm.evolve import run_experiment
         from hetswarm.evolve.directory import RunDirectory
         from hetswarm.experiments.scales import validation_scale
@@ -91,7 +101,7 @@ class Reproduction:
             f"{prefix}[1/3] evolution ({self.scale}: {config.runs} run(s) × {config.optimiser.generations} "
             f"generations, model {config.to_task().model}) → {target}"
         )
-        run_experiment(config, target, dask=dask, quiet=quiet)
+        run_experiment(config, target, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
         t_evolve = time.perf_counter() - start
         echo(f"{prefix}[2/3] validation ({vscale.reps} repetitions per condition) after {t_evolve:.0f} s")
         settings = {"reps": vscale.reps, "seed": self.seed, "duration": vscale.duration, "sizes": self.sizes}
