@@ -1,4 +1,4 @@
-"""Evolution speed (issue 3): one paper-scale run, the time outside the kernel, Dask overhead.
+"""Evolution speed (docs/evolution.md): one paper-scale run, the time outside the kernel, Dask overhead.
 
     /work/venv/bin/python benchmarks/bench_evolve.py                 # both parts (~6 min on 2 cores)
     /work/venv/bin/python benchmarks/bench_evolve.py --generations 10 --dask-generations 3   # shorter

@@ -1,4 +1,4 @@
-"""Kernel and reference throughput (issue 2's targets): python benchmarks/bench_kernel.py [repeats].
+"""Kernel and reference throughput: python benchmarks/bench_kernel.py [repeats].
 
 Prints the JSON of `hetswarm bench --json`: per workload the median kernel time of `repeats` runs,
 robot-control-periods per second for the kernel and for the NumPy reference, and their ratio.

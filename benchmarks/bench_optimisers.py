@@ -1,4 +1,4 @@
-"""The optimiser's own time per generation against a paper-scale generation's evaluation (issue 12).
+"""The optimiser's own time per generation against a paper-scale generation's evaluation (docs/optimisers.md).
 
     .venv/bin/python benchmarks/bench_optimisers.py                  # λ 30 and 100, ~2 min on 2 cores
     .venv/bin/python benchmarks/bench_optimisers.py --popsizes 30 --generations 10 --json out.json

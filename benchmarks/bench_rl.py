@@ -1,4 +1,4 @@
-"""Throughput of the step API and the RL environments (issue 13; a benchmark, not a test).
+"""Throughput of the step API and the RL environments (docs/rl.md; a benchmark, not a test).
 
     .venv/bin/python benchmarks/bench_rl.py                 # ~1 min on 2 cores
     .venv/bin/python benchmarks/bench_rl.py --repeats 9 --json bench_rl.json

@@ -1,4 +1,4 @@
-"""Cost per robot-control-period against N and threads (issue 11): python benchmarks/bench_scaling.py.
+"""Cost per robot-control-period against N and threads (docs/performance.md): python benchmarks/bench_scaling.py.
 
 Prints the JSON of `hetswarm bench --scaling --json` (without writing its files): per (N, threads)
 the episodes, duration, median kernel seconds, robot-control-periods per second, ns per

@@ -1,4 +1,4 @@
-"""CMA-ES, two evosax strategies and MAP-Elites on the quick task, equal evaluation budgets (issue 12).
+"""CMA-ES, two evosax strategies and MAP-Elites on the quick task, equal evaluation budgets (docs/optimisers.md).
 
     .venv/bin/python benchmarks/compare_optimisers.py                      # 5 runs each, ~15 min on 2 cores
     .venv/bin/python benchmarks/compare_optimisers.py --runs 3 --out /tmp/compare

@@ -1,4 +1,4 @@
-"""Mutation testing of the model and the kernel with cosmic-ray (issue 15; see benchmarks/mutation.md).
+"""Mutation testing of the model and the kernel with cosmic-ray (see benchmarks/mutation.md).
 
     python benchmarks/mutation.py                 # every target of [tool.cosmic-ray.hetswarm], 2 workers
     python benchmarks/mutation.py --only kernel   # targets whose path contains 'kernel'

@@ -221,7 +221,7 @@ CHEAP_CONFIG = {  # one generation of 2 candidates × 1 episode of 0.5 s with 4 
     "controller": {"kind": "reservoir", "n_groups": 2, "hidden": 9},
     "optimiser": {"popsize": 2, "sigma0": 1.0, "bounds": [-5.0, 5.0], "generations": 1, "reps": 1},
 }
-# the same, evolved with MAP-Elites (issue 12): its own options instead of CMA-ES's sigma0
+# the same, evolved with MAP-Elites: its own options instead of CMA-ES's sigma0
 CHEAP_QD_CONFIG = {
     **CHEAP_CONFIG,
     "optimiser": {"kind": "map-elites", "popsize": 2, "bounds": [-5.0, 5.0], "generations": 1, "reps": 1},

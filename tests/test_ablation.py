@@ -1,4 +1,4 @@
-"""`hetswarm ablate` and `--model` through the pipeline (issue 10, docs/fidelity.md)."""
+"""`hetswarm ablate` and `--model` through the pipeline (docs/fidelity.md)."""
 
 import json
 

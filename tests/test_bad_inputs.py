@@ -1,4 +1,4 @@
-"""Bad inputs, generated: every command answers exit 0, or exit 2 with one `error:` line (issue 8).
+"""Bad inputs, generated: every command answers exit 0, or exit 2 with one `error:` line (docs/reliability.md).
 
 Command lines of simulate, bench, view, video and evolve with wrong types, huge, negative, NaN/inf
 and empty values; TOML configs with wrong types, ranges, unknown keys, huge numbers, NaN/inf,
@@ -457,7 +457,7 @@ def test_regulator_files(scale):
     case()
 
 
-# --- the cases the tester reported (issue 8), one by one -------------------------------------------
+# --- the cases a tester reported (docs/reliability.md), one by one -------------------------------
 
 
 @pytest.mark.parametrize(
@@ -465,6 +465,7 @@ def test_regulator_files(scale):
     [
         (["simulate", "--duration", "1e20"], "≤ 86,400"),
         (["simulate", "--robots", "99999999999999999999"], "10,000"),
+        (["simulate", "--robots", "10001"], "(placing the robots grows faster than N, and a heap of robots"),
         (["simulate", "--r-dist", "1e17"], "r_dist"),
         (["simulate", "--reps", "1000000000000"], "--reps"),
         (["simulate", "--reps", "900000", "--robots", "10000", "--duration", "1"], "1.48 TB"),
@@ -474,7 +475,7 @@ def test_regulator_files(scale):
     ],
 )
 def test_reported_huge_numbers_are_one_line(capsys, argv, needle):
-    """Issue 8: numbers past a limit (limits.py) are refused up front, naming the limit or the memory."""
+    """Numbers past a limit (limits.py) are refused up front, naming the limit or the memory."""
     code, _, err = run_guarded(capsys, argv, 10)
     assert code == 2 and err.startswith("error: ") and err.count("\n") == 1 and needle in err, err
 

@@ -1,4 +1,4 @@
-"""`hetswarm bench --scaling` (issue 11): the cost per robot-control-period against N and threads,
+"""`hetswarm bench --scaling` (docs/performance.md): the cost per robot-control-period against N and threads,
 its table and files, and its refusals. Tiny runs only; no timing is asserted."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`hetswarm simulate` and the CLI's handling of bad input (issue 2)."""
+"""`hetswarm simulate` and the CLI's handling of bad input (docs/model.md, docs/reliability.md)."""
 
 import json
 import subprocess

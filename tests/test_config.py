@@ -1,4 +1,4 @@
-"""The experiment config (issue 3): presets, validation, overrides, TOML round trip."""
+"""The experiment config (docs/evolution.md): presets, validation, overrides, TOML round trip."""
 
 from __future__ import annotations
 
@@ -129,7 +129,7 @@ def test_wrong_types_are_errors_naming_the_key(tmp_path, old, new, key):
     ],
 )
 def test_impossible_values_are_errors(override, match):
-    """Issue 3 bad input: popsize < 2, reps < 1, generations < 1, low ≥ high, counts not summing to N, …"""
+    """Bad input: popsize < 2, reps < 1, generations < 1, low ≥ high, counts not summing to N, …"""
     with pytest.raises(UserError, match=match):
         load_config("smoke", override)
 

@@ -1,5 +1,5 @@
 """Every `hetswarm` command of the README and docs/ works from an empty directory on a fresh
-install, as a new user types it, only scaled down (issue 8, docs/reliability.md)."""
+install, as a new user types it, only scaled down (docs/reliability.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Evolution (issue 3, SPEC §7, §9): pycma settings, seeds, median, run directory, resume, CLI, figure."""
+"""Evolution (SPEC §7, §9, docs/evolution.md): pycma settings, seeds, median, run directory, resume, CLI, figure."""
 
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ def history(out: Path, run: int = 0) -> dict[str, np.ndarray]:
 
 def rerecord(out: Path) -> None:
     """Record the files as they are now (what `hetswarm check --accept` does), so that a test of the
-    content checks behind the checksums (issue 8) reaches them."""
+    content checks behind the checksums reaches them."""
     integrity.accept(out, rundir.ROOT_FILES)
     for run in sorted((out / "runs").glob("run_*")):
         integrity.accept(run, rundir.RUN_FILES)
@@ -335,7 +335,7 @@ def test_resume_refuses_another_config_and_touches_nothing(finished):
     ],
 )
 def test_a_damaged_history_is_reported_not_restarted(tmp_path, damage, match):
-    """Issue 3: a truncated or corrupted history is an error naming the file; nothing is rewritten."""
+    """A truncated or corrupted history is an error naming the file; nothing is rewritten."""
     config = tiny(runs=1)
     out = tmp_path / "exp"
     run_experiment(config, out, quiet=True)
@@ -419,7 +419,7 @@ def test_homogeneous_and_three_group_swarms_evolve(tmp_path, groups, counts):
 
 
 def test_tiny_config_end_to_end_through_the_cli(tmp_path, capsys):
-    """Issue 3: `hetswarm evolve my.toml` runs, prints a summary per run, and `plot evolution` draws Figure 5."""
+    """`hetswarm evolve my.toml` runs, prints a summary per run, and `plot evolution` draws Figure 5."""
     path = tmp_path / "my.toml"
     path.write_text(tiny(runs=2, name="tiny").to_toml())
     out = tmp_path / "runs" / "tiny"
@@ -458,7 +458,7 @@ def test_default_out_is_runs_slash_config_name(tmp_path, monkeypatch):
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, match):
-    """Issue 3 bad input: one-line error, exit code 2, nothing written."""
+    """Bad input: one-line error, exit code 2, nothing written."""
     out = tmp_path / "never"
     assert cli("evolve", "smoke", "--out", out, *args) == 2
     err = capsys.readouterr().err
@@ -490,7 +490,7 @@ def test_a_foreign_non_empty_folder_is_refused(tmp_path, capsys):
 
 
 def test_unreachable_dask_scheduler_is_a_clear_error(tmp_path, capsys):
-    """Issue 3: an unreachable scheduler is a one-line error, exit 2, and no run directory appears."""
+    """An unreachable scheduler is a one-line error, exit 2, and no run directory appears."""
     out = tmp_path / "d"
     assert cli("evolve", "smoke", "--out", out, "--dask", "tcp://127.0.0.1:9", "--dask-timeout", 1) == 2
     err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""Dask evaluation (issue 3): bit-identical to local, and a worker killed mid-run changes nothing."""
+"""Dask evaluation (SPEC §9, docs/evolution.md): bit-identical to local, and a worker killed mid-run changes nothing."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ OPTIMISERS = {
 @pytest.mark.slow
 @pytest.mark.parametrize("optimiser", list(OPTIMISERS))
 def test_local_cluster_of_two_processes_is_bit_identical_to_local(tmp_path, optimiser):
-    """§9, issue 12: --dask local:2 splits generations in chunks over 2 worker processes; the same
+    """§9: --dask local:2 splits generations in chunks over 2 worker processes; the same
     numbers as local, for every optimiser kind (the optimiser runs here, the episodes there)."""
     config = load_config(
         "smoke", {"runs": 2, "n_robots": 6, "duration": 10.0, "generations": 3, "seed": 5, **OPTIMISERS[optimiser]}
@@ -58,7 +58,7 @@ def test_local_cluster_of_two_processes_is_bit_identical_to_local(tmp_path, opti
 
 @pytest.mark.slow
 def test_killing_a_worker_mid_run_still_finishes_identically(tmp_path):
-    """Issue 3: a worker process that dies mid-generation has its chunks retried elsewhere; the run
+    """A worker process that dies mid-generation has its chunks retried elsewhere; the run
     carries on and ends with the results of local evaluation."""
     from distributed import Client, LocalCluster
 

@@ -1,4 +1,4 @@
-"""Resume after a SIGKILL of `hetswarm evolve` mid-generation equals the uninterrupted run (issue 3, §7)."""
+"""Resume after a SIGKILL of `hetswarm evolve` mid-generation equals the uninterrupted run (§7, docs/evolution.md)."""
 
 from __future__ import annotations
 
@@ -59,9 +59,9 @@ def optimiser_files(out: Path) -> list[str]:
 def test_resume_after_sigkill_mid_generation_is_bit_identical(tmp_path, kind, fitness, optimiser):
     """§7: kill -9 while a generation is being evaluated; running the same command again ends
     with exactly the files of an uninterrupted run (genomes, fitnesses, bests), bit for bit —
-    for the paper's controller and fitness, for another kind and fitness (issue 9), and for an
+    for the paper's controller and fitness, for another kind and fitness (docs/extending.md), and for an
     evosax strategy, whose state is restored from optimiser.npz, and for MAP-Elites (CMA-ME), whose
-    archive.npz is rebuilt by replay (issue 12)."""
+    archive.npz is rebuilt by replay (docs/optimisers.md)."""
     # a generation of 16 episodes × 3000 steps takes ~0.2 s here: the kill lands inside one
     config = load_config(
         "smoke",

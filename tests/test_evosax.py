@@ -1,4 +1,4 @@
-"""`[optimiser] kind = "evosax"` (issue 12): evosax's strategies behind the ask / tell interface, state saved exactly."""
+"""`[optimiser] kind = "evosax"` (docs/optimisers.md): evosax's strategies behind the ask / tell interface, state saved exactly."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def restored(cfg, history, files, tmp_path):
 
 @pytest.mark.parametrize("strategy", HANDFUL)
 def test_a_handful_of_strategies_run_and_resume_from_their_saved_state_exactly(strategy, tmp_path):
-    """Issue 12: each strategy asks λ genomes within the bounds; its state written after a
+    """Each strategy asks λ genomes within the bounds; its state written after a
     generation and read back into a fresh optimiser asks exactly what the live one asks next."""
     cfg = config(strategy)
     live = optimisers.create(cfg, 0)
@@ -76,7 +76,7 @@ def test_the_same_seed_gives_the_same_run_and_another_run_another():
 
 
 def test_sigma0_and_hyper_parameters_reach_the_strategy():
-    """Issue 12: a strategy's own hyper-parameters are passed through; σ0 is its std_init (or Open_ES's std)."""
+    """A strategy's own hyper-parameters are passed through; σ0 is its std_init (or Open_ES's std)."""
     opt = optimisers.create(config("SNES", **{"optimiser.sigma0": 0.25, "optimiser.params": {"lr_std_init": 0.2}}), 0)
     assert float(opt.params.std_init) == 0.25 and float(opt.params.lr_std_init) == 0.2
     spread = []
@@ -113,7 +113,7 @@ def test_names_are_matched_loosely_and_the_label_names_the_strategy():
     ],
 )
 def test_a_bad_strategy_or_setting_is_one_line_and_nothing_is_written(tmp_path, capsys, extra, message):
-    """Issue 12: what only evosax can judge is refused before the run directory is made: one line, exit 2."""
+    """What only evosax can judge is refused before the run directory is made: one line, exit 2."""
     path = tmp_path / "bad.toml"
     path.write_text(config(**extra).to_toml())
     out = tmp_path / "out"
@@ -124,7 +124,7 @@ def test_a_bad_strategy_or_setting_is_one_line_and_nothing_is_written(tmp_path, 
 
 
 def test_an_option_of_another_kind_lists_the_kinds_own():
-    """Issue 12: options are validated per kind (a discriminated union): sigma0's neighbour `strategy` is not CMA-ES's."""
+    """Options are validated per kind (a discriminated union): sigma0's neighbour `strategy` is not CMA-ES's."""
     with pytest.raises(UserError, match=r"unknown key 'optimiser.strategy' for optimiser kind 'cma'; valid: kind, pop"):
         load_config("smoke", {"optimiser.strategy": "SNES"})
     with pytest.raises(UserError, match=r"unknown optimiser kind 'evosaxx'; valid: cma, evosax"):
@@ -152,7 +152,7 @@ def test_a_missing_or_foreign_saved_state_refuses_to_resume(tmp_path):
 @pytest.mark.slow
 @pytest.mark.registry
 def test_every_supported_strategy_of_the_registry_runs_and_resumes(tmp_path):
-    """Issue 12 (evosax's own habit: one smoke test over the whole registry): every strategy runs
+    """One smoke test over the whole registry (evosax's own habit): every strategy runs
     two generations and resumes exactly from its saved state. About 2 min of JAX compiling, so it is
     run on demand (`pytest -m registry`), and on a new evosax version; the handful above run always."""
     failures = []
@@ -167,7 +167,7 @@ def test_every_supported_strategy_of_the_registry_runs_and_resumes(tmp_path):
 
 
 def test_a_changed_saved_state_is_refused_before_anything_runs(tmp_path, capsys):
-    """Issue 8 for issue 12: optimiser.npz is in the run's checksums; a changed one stops the resume, untouched."""
+    """Integrity of an optimiser's state: optimiser.npz is in the run's checksums; a changed one stops the resume, untouched."""
     cfg = config("SNES", **{"generations": 2, "duration": 2.0, "popsize": 4, "reps": 1})
     path = tmp_path / "c.toml"
     path.write_text(cfg.to_toml())
@@ -193,7 +193,7 @@ def test_a_strategy_that_diverges_stops_with_one_line():
 
 
 def test_without_evosax_evolving_is_one_line_naming_the_extra_and_reading_is_not(tmp_path, monkeypatch, capsys):
-    """Issue 12: evosax is an optional extra; without it a config of its kind loads (a finished run can be
+    """evosax is an optional extra; without it a config of its kind loads (a finished run can be
     read, plotted and reported) and evolving it is one line naming the install command."""
     import sys
 

@@ -1,4 +1,4 @@
-"""Extension points (issue 9): controllers and fitness functions by name, one Task, [robot] in TOML.
+"""Extension points (docs/extending.md): controllers and fitness functions by name, one Task, [robot] in TOML.
 
 Every registered controller kind and fitness function goes through the same checks here, so a
 new kind or fitness is tested without new test code (the style of evosax's registry fixture).
@@ -88,7 +88,7 @@ def test_a_registered_kind_cannot_be_changed_in_place():
 
 
 def test_reservoir_is_the_papers_18_genes_and_mlp_evolves_all_180():
-    """§5 and issue 9: 2·9 genes per group for reservoirs, 9·9 + 9·9 + 2·9 = 180 for mlp."""
+    """§5 and docs/extending.md: 2·9 genes per group for reservoirs, 9·9 + 9·9 + 2·9 = 180 for mlp."""
     assert draw_networks("reservoir", generator(1), 2).genome_length == 36
     mlp = draw_networks("mlp", generator(1), 2)
     assert mlp.genome_length == 360 and mlp.fixed == {}
@@ -357,7 +357,7 @@ reps = 1
 
 @pytest.mark.slow
 def test_mlp_with_flocking_evolves_validates_and_is_named(capsys, tmp_path, monkeypatch):
-    """Issue 9: `[controller] kind = "mlp"` and `[task] fitness = "flocking"` evolve and validate like the
+    """`[controller] kind = "mlp"` and `[task] fitness = "flocking"` evolve and validate like the
     paper's path, and the run directory, the validation tables and the report name them (resume after
     a kill: tests/test_evolve_resume.py, for every kind and fitness)."""
     monkeypatch.chdir(tmp_path)

@@ -1,4 +1,4 @@
-"""Integrity of run and validation directories (issue 8): checksums, `hetswarm check`, refusals, no poisoning."""
+"""Integrity of run and validation directories (docs/reliability.md): checksums, `hetswarm check`, refusals, no poisoning."""
 
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ DAMAGES = {
 
 
 def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
-    """Issue 8: every directory hetswarm writes has a checksum list; `hetswarm check` finds it intact."""
+    """Every directory hetswarm writes has a checksum list; `hetswarm check` finds it intact."""
     code, out, err = cli(capsys, "check", made)
     assert code == 0 and "intact" in out and err == ""
     assert cli(capsys, "check", made / "validation")[0] == 0  # a validation directory on its own
@@ -120,7 +120,7 @@ def test_a_fresh_run_and_validation_directory_check_clean(made, capsys):
 @pytest.mark.parametrize("damage", DAMAGES)
 @pytest.mark.parametrize("rel", RUN_FILES + VALIDATION_FILES)
 def test_damage_is_named_and_nothing_is_rewritten(copy, capsys, rel, damage):
-    """Issue 8: a changed, truncated or removed file is named by `check`, by an evolve resume (run
+    """A changed, truncated or removed file is named by `check`, by an evolve resume (run
     files), by `validate` and by `report`; each exits 2 with one line and rewrites nothing."""
     act, words = DAMAGES[damage]
     act(copy / rel)
@@ -301,7 +301,7 @@ def test_a_row_with_a_missing_cell_is_refused(tmp_path):
 
 
 def test_a_directory_without_checksums_is_refused_until_accepted(copy, capsys):
-    """Issue 8 (decision): without checksums.json nothing can be verified, so commands refuse and
+    """Without checksums.json nothing can be verified, so commands refuse and
     point at `hetswarm check DIR --accept`, which records the files as they are (user-driven)."""
     for root in (copy, copy / "runs/run_000", copy / "validation"):
         (root / integrity.FILE).unlink()
@@ -326,7 +326,7 @@ def test_check_refuses_a_folder_that_is_not_hetswarms(tmp_path, capsys):
 
 
 def test_a_kill_between_the_pending_and_the_final_manifest_write_is_not_damage(copy):
-    """Issue 8: the two phases of an update, stopped after phase 1 or after the file write, verify clean."""
+    """The two phases of an update, stopped after phase 1 or after the file write, verify clean."""
     run = copy / "runs/run_000"
     files = integrity.read_manifest(run)
     new = b"new history bytes"
@@ -340,7 +340,7 @@ def test_a_kill_between_the_pending_and_the_final_manifest_write_is_not_damage(c
 
 
 def test_a_kill_during_an_evolve_checkpoint_resumes_cleanly(copy, capsys):
-    """Issue 8: the state a kill leaves mid-checkpoint (pending hashes, temp files) resumes without complaint."""
+    """The state a kill leaves mid-checkpoint (pending hashes, temp files) resumes without complaint."""
     run = copy / "runs/run_000"
     files = integrity.read_manifest(run)
     for rel in files:
@@ -380,7 +380,7 @@ def test_a_write_by_other_code_that_was_cut_short_is_settled_by_the_next_run(tmp
 
 
 def test_reproduce_with_a_bad_seed_fails_at_once_and_creates_nothing(tmp_path, capsys):
-    """Issue 8: `reproduce --seed -1` is refused before the evolution stage, in well under a second."""
+    """`reproduce --seed -1` is refused before the evolution stage, in well under a second."""
     start = time.perf_counter()
     code, _, err = cli(capsys, "reproduce", "--scale", "smoke", "--out", tmp_path / "r", "--seed", "-1")
     assert code == 2 and "--seed must be a non-negative integer" in err
@@ -393,7 +393,7 @@ class FailingEvaluator(LocalEvaluator):
 
 
 def test_an_evolve_that_fails_before_its_first_generation_does_not_block_another_config(tmp_path, capsys):
-    """Issue 8: nothing is written before the first generation, so a corrected command is not refused
+    """Nothing is written before the first generation, so a corrected command is not refused
     as 'made with another config'."""
     from hetswarm.config import load_config
 
@@ -413,7 +413,7 @@ def test_an_evolve_that_fails_before_its_first_generation_does_not_block_another
 
 
 def test_a_validate_that_fails_before_any_result_does_not_block_other_settings(made, tmp_path, capsys, monkeypatch):
-    """Issue 8: a validation directory with settings but no result yet takes the corrected settings."""
+    """A validation directory with settings but no result yet takes the corrected settings."""
     import hetswarm.sim.batch as batch
 
     def boom(*args, **kwargs):
@@ -447,7 +447,7 @@ def test_manifests_keep_every_number_bit_identical(made, tmp_path, capsys):
 
 
 def test_a_config_written_before_any_run_recorded_a_generation_does_not_block_another(tmp_path, capsys):
-    """Issue 8: a start killed inside its first checkpoint (config.toml written, no run file yet) does
+    """A start killed inside its first checkpoint (config.toml written, no run file yet) does
     not make the directory 'made with another config'; once a run has recorded work, it does."""
     from hetswarm.config import load_config
 
@@ -463,7 +463,7 @@ def test_a_config_written_before_any_run_recorded_a_generation_does_not_block_an
 
 @pytest.mark.slow
 def test_sigkills_at_random_moments_of_checkpointing_never_look_like_damage(tmp_path):
-    """Issue 8: kill -9 an evolve whose generations are short (checkpoints dominate) at several
+    """Kill -9 an evolve whose generations are short (checkpoints dominate) at several
     moments; after each kill `hetswarm check` finds the directory intact, and the resumed run ends
     with the files of an uninterrupted one (§7)."""
     import signal

@@ -1,5 +1,5 @@
 """Ctrl-C (SIGINT) and SIGTERM stop a command promptly, with one line and exit 130 / 143, and
-what is on disk resumes to the uninterrupted result (issue 8, docs/reliability.md)."""
+what is on disk resumes to the uninterrupted result (docs/reliability.md)."""
 
 from __future__ import annotations
 

@@ -174,7 +174,7 @@ def test_traced_and_untraced_runs_give_the_same_metrics(reservoirs, genome):
 
 
 def test_a_traced_600_s_episode_of_20_robots_is_under_10_mb(reservoirs, genome):
-    """Issue 2: the trace of one 600 s, 20-robot episode stays under 10 MB."""
+    """§6: the trace of one 600 s, 20-robot episode stays under 10 MB."""
     trace = hs.run_batch(hs.Task(duration=600.0), reservoirs, genome, [0], trace=True).trace
     assert sum(np.asarray(a).nbytes for a in trace.values()) < 10e6
 

@@ -4,7 +4,7 @@ tests/test_spec_rules.py pins the reference to SPEC; here the kernel's own copie
 (cell lookup, quadrants, range, regulator bands, draws, metrics) are pinned directly, and short
 episodes (a few robots, a few control periods) hold every other line of the kernel to the
 reference, bit for bit where they share arithmetic. Small enough to run with NUMBA_DISABLE_JIT=1,
-which is how benchmarks/mutation.py runs them for every kernel mutant (issue 15).
+which is how benchmarks/mutation.py runs them for every kernel mutant (benchmarks/mutation.md).
 """
 
 import math

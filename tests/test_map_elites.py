@@ -1,4 +1,4 @@
-"""`[optimiser] kind = "map-elites"` (issue 12): options, the archive file, replay, plot archive, validate --elite."""
+"""`[optimiser] kind = "map-elites"` (docs/optimisers.md): options, the archive file, replay, plot archive, validate --elite."""
 
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ def qd_config(folder: Path, overrides: dict | None = None, **optimiser):
 
 
 def test_default_descriptors_are_the_order_and_each_groups_light(tmp_path):
-    """Issue 12: by default the mean order Φ and the mean light of groups 0 and 1, 10 bins over [0, 1]
+    """By default the mean order Φ and the mean light of groups 0 and 1, 10 bins over [0, 1]
     each; with K = 1 the order and group 0's light."""
     opt = qd_config(tmp_path).optimiser
     assert opt.descriptors == ["order", "light_g0", "light_g1"]
@@ -92,7 +92,7 @@ def test_the_config_of_a_map_elites_run_survives_its_toml(tmp_path):
     ],
 )
 def test_bad_options_are_one_line_naming_the_setting_and_the_valid_values(tmp_path, overrides, message):
-    """Issue 12: an unknown descriptor, a grid that does not fit the descriptors, λ not a multiple of the
+    """An unknown descriptor, a grid that does not fit the descriptors, λ not a multiple of the
     emitters, an unknown emitter or an option of another kind: one UserError when the config is loaded."""
     with pytest.raises(UserError) as info:
         qd_config(tmp_path, overrides)
@@ -108,7 +108,7 @@ def test_a_preset_takes_any_kind_and_an_option_of_another_kind_lists_the_kinds_o
 
 
 def test_without_pyribs_evolving_is_one_line_naming_the_extra_and_reading_is_not(tmp_path, monkeypatch):
-    """Issue 12: pyribs is the optional extra hetswarm[qd]: evolving needs it (one line saying how to
+    """pyribs is the optional extra hetswarm[qd]: evolving needs it (one line saying how to
     install it), loading the config (and so a finished run directory) does not."""
     monkeypatch.setitem(sys.modules, "ribs", None)  # `import ribs` raises ImportError
     config = qd_config(tmp_path)
@@ -142,7 +142,7 @@ def evolved(tmp_path_factory):
 
 
 def test_the_archive_file_at_the_last_generation_is_the_live_pyribs_archive(evolved):
-    """Issue 12: archive.npz's last generation holds exactly pyribs' archive: per cell the genome,
+    """archive.npz's last generation holds exactly pyribs' archive: per cell the genome,
     fitness and descriptors of its elite, and pyribs' coverage, QD-score and best."""
     config, out, live = evolved
     for run in range(2):
@@ -249,7 +249,7 @@ def load_npz_bytes(data: bytes) -> dict[str, np.ndarray]:
     ],
 )
 def test_a_damaged_archive_file_is_one_line_naming_what_is_wrong(evolved, change, message):
-    """Issue 8 behind the checksums: archive.npz's arrays are checked against the history they point into."""
+    """Integrity behind the checksums: archive.npz's arrays are checked against the history they point into."""
     from hetswarm.evolve.optimisers.qd_archive import read_archive
 
     config, out, _ = evolved
@@ -264,7 +264,7 @@ def test_a_damaged_archive_file_is_one_line_naming_what_is_wrong(evolved, change
 
 
 def test_plot_archive_writes_the_heat_map_as_png_and_pdf(evolved, tmp_path, capsys):
-    """Issue 12: `hetswarm plot archive RUNS_DIR` writes STEM.png and STEM.pdf."""
+    """`hetswarm plot archive RUNS_DIR` writes STEM.png and STEM.pdf."""
     _, out, _ = evolved
     code, stdout, err = run_cli(capsys, "plot", "archive", str(out), "--out", str(tmp_path / "a"), "--generation", "1")
     assert code == 0, err
@@ -282,7 +282,7 @@ def test_a_pair_panel_is_the_best_elite_over_the_other_descriptor():
 
 
 def test_plot_archive_and_elite_refuse_a_run_directory_of_another_kind(tmp_path, capsys):
-    """Issue 12: a run directory of kind cma has no archive: one line naming its kind, exit 2."""
+    """A run directory of kind cma has no archive: one line naming its kind, exit 2."""
     cma = tmp_path / "cma"
     cma.mkdir()
     integrity.write_file(cma, "config.toml", load_config("smoke").to_toml().encode("utf-8"))
@@ -294,7 +294,7 @@ def test_plot_archive_and_elite_refuse_a_run_directory_of_another_kind(tmp_path,
 
 
 def test_plot_evolution_of_map_elites_adds_coverage_and_qd_score(evolved, tmp_path):
-    """Issue 12: for a kind with an archive the figure's numbers include coverage and QD-score per generation."""
+    """For a kind with an archive the figure's numbers include coverage and QD-score per generation."""
     _, out, _ = evolved
     curves = evolution_curves(RunDirectory.open(out))
     mean_coverage = (archive_of(out, 0).coverage + archive_of(out, 1).coverage) / 2
@@ -325,7 +325,7 @@ def run_cli_code(argv) -> int:
 
 
 def test_elite_picks_the_cells_elite_of_the_run_where_it_is_best(evolved):
-    """Issue 12: `--elite CELL` validates that cell's elite, from the run whose elite there is best
+    """`--elite CELL` validates that cell's elite, from the run whose elite there is best
     (or from --run R); `best` is the best elite of all, the training pick."""
     config, out, _ = evolved
     archives = [archive_of(out, r) for r in range(2)]
@@ -356,7 +356,7 @@ def test_a_cell_is_one_bin_index_per_descriptor_or_best():
 
 
 def test_bad_elites_are_one_line_exit_2_and_write_nothing(evolved, capsys):
-    """Issue 12: a wrong count of indices, an index outside the grid, an empty cell, a run that is not
+    """A wrong count of indices, an index outside the grid, an empty cell, a run that is not
     one, or --elite with --controller or --select reeval: exit 2, one line, nothing written."""
     _, out, _ = evolved
     filled = set(archive_of(out, 0).entries()) | set(archive_of(out, 1).entries())
@@ -381,7 +381,7 @@ def test_bad_elites_are_one_line_exit_2_and_write_nothing(evolved, capsys):
 
 @pytest.mark.slow
 def test_resuming_a_validation_with_another_elite_is_refused(evolved, tmp_path, capsys):
-    """Issue 12: a validation directory records the controller it validated (controller_sha256) and the
+    """A validation directory records the controller it validated (controller_sha256) and the
     --elite cell; another elite on it is refused like other mismatched settings."""
     _, out, _ = evolved
     cells = sorted(archive_of(out, 0).entries())
@@ -396,7 +396,7 @@ def test_resuming_a_validation_with_another_elite_is_refused(evolved, tmp_path, 
 
 
 def test_the_report_names_the_optimiser_the_elite_and_shows_the_archive(evolved, tmp_path, capsys):
-    """Issue 12: the report of a map-elites run names its optimiser and the validated elite, and draws the archive."""
+    """The report of a map-elites run names its optimiser and the validated elite, and draws the archive."""
     import shutil
 
     _, out, _ = evolved

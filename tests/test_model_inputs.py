@@ -1,7 +1,7 @@
 """The edges of every value a user can hand the model: fields, tasks, regulators, spawns (limits.py).
 
 Each check is pinned at its boundary — the largest value that passes and the first that does not —
-so that moving a limit or a comparison fails a test (issue 15's mutation run found them unpinned).
+so that moving a limit or a comparison fails a test (benchmarks/mutation.md: the mutation run found them unpinned).
 """
 
 import numpy as np
@@ -73,8 +73,9 @@ def test_a_field_side_may_be_up_to_100_km():
 def test_a_task_holds_1_to_10_000_robots_in_1_to_100_groups():
     """limits: N ∈ [1, 10 000], K ∈ [1, 100]; counts are integers (numpy integers too), never 2.5."""
     assert hs.Task(n_robots=limits.MAX_ROBOTS, counts=(limits.MAX_ROBOTS,)).n_robots == 10_000
-    with pytest.raises(hs.UserError, match="number of robots"):
+    with pytest.raises(hs.UserError, match="number of robots") as info:
         hs.Task(n_robots=limits.MAX_ROBOTS + 1, counts=(limits.MAX_ROBOTS + 1,))
+    assert limits.ROBOTS_WHY in str(info.value) and "N²" not in str(info.value)  # the grid is linear in N
     assert len(hs.Task(n_robots=100, counts=(1,) * 100).counts) == 100
     with pytest.raises(hs.UserError, match="at most 100 groups"):
         hs.Task(n_robots=101, counts=(1,) * 101)

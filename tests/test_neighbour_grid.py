@@ -1,4 +1,4 @@
-"""The kernel's uniform grid finds the same neighbours as the all-pairs loop (issue 11).
+"""The kernel's uniform grid finds the same neighbours as the all-pairs loop (docs/performance.md).
 
 Sensing (§4 quadrants, φ of §6) and the collision pass (§3) through the grid must give the very
 numbers of the all-pairs path: the same neighbours, the same tie rule (the lower index wins), the

@@ -1,4 +1,4 @@
-"""The optimiser registry (issue 12): every kind keeps the ask / tell contract, resumes exactly, and is named."""
+"""The optimiser registry (docs/optimisers.md): every kind keeps the ask / tell contract, resumes exactly, and is named."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def drive(opt, generations: int, rng):
 
 @pytest.mark.parametrize("kind", list(optimisers.KINDS))
 def test_every_kind_asks_within_the_bounds_and_resumes_to_the_same_next_ask(kind, tmp_path):
-    """Issue 12: λ genomes of length L within the bounds; the files a kind writes with a checkpoint
+    """λ genomes of length L within the bounds; the files a kind writes with a checkpoint
     (or none, for a kind that replays) bring a fresh optimiser to exactly where the live one is."""
     config = config_of(kind)
     live = optimisers.create(config, 0)
@@ -49,7 +49,7 @@ def test_every_kind_asks_within_the_bounds_and_resumes_to_the_same_next_ask(kind
 
 @pytest.mark.parametrize("kind", list(optimisers.KINDS))
 def test_every_kind_has_a_label_and_its_defaults_are_a_valid_config(kind):
-    """Issue 12: the report and the log name the optimiser; a kind's defaults alone make a valid config."""
+    """The report and the log name the optimiser; a kind's defaults alone make a valid config."""
     config = config_of(kind)
     assert config.optimiser.kind == kind and isinstance(optimisers.label(config), str)
     optimisers.check(config)
@@ -66,13 +66,13 @@ def _toml(config):
 
 
 def test_cma_is_the_default_and_a_config_without_a_kind_is_cma():
-    """Issue 12: `[optimiser] kind = "cma"` is the default; the presets leave it out."""
+    """`[optimiser] kind = "cma"` is the default; the presets leave it out."""
     assert load_config("paper").optimiser.kind == "cma"
     assert load_config("paper").optimiser.sigma0 == 1.0
 
 
 def test_the_optimiser_option_sets_the_kind_and_the_report_names_it(tmp_path, capsys):
-    """Issue 12: `hetswarm evolve --optimiser KIND`; the report's configuration names the optimiser."""
+    """`hetswarm evolve --optimiser KIND`; the report's configuration names the optimiser."""
     from hetswarm.evolve.directory import RunDirectory
     from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
     from hetswarm.report.report import _configuration

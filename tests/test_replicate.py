@@ -1,4 +1,4 @@
-"""`hetswarm replicate` (issue 14, docs/replication.md): the statistics, the verdicts across seeds, the report."""
+"""`hetswarm replicate` (docs/replication.md): the statistics, the verdicts across seeds, the report."""
 
 from __future__ import annotations
 

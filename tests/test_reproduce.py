@@ -1,4 +1,4 @@
-"""`reproduce`: evolve + validate + report in one command (issue 4)."""
+"""`reproduce`: evolve + validate + report in one command (docs/reproduce.md)."""
 
 import re
 import subprocess

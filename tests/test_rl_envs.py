@@ -1,4 +1,4 @@
-"""The Gymnasium and PettingZoo environments (hetswarm.envs, issue 13): the libraries' own checks, seeds, pictures."""
+"""The Gymnasium and PettingZoo environments (hetswarm.envs, docs/rl.md): the libraries' own checks, seeds, pictures."""
 
 import warnings
 

@@ -1,4 +1,4 @@
-"""The batched step API (hetswarm.sim.step, issue 13): the same episodes as `run_batch` (SPEC §2–§6, §9)."""
+"""The batched step API (hetswarm.sim.step, docs/rl.md): the same episodes as `run_batch` (SPEC §2–§6, §9)."""
 
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """Every boundary, constant and distribution of SPEC §1–§8 stated as a test of the NumPy reference.
 
-Kernel and reference can agree and both be wrong; these tests state the rule itself (issue 15).
+Kernel and reference can agree and both be wrong; these tests state the rule itself (benchmarks/mutation.md).
 The same rules on the numba kernel: tests/test_kernel_rules.py.
 """
 

@@ -1,4 +1,4 @@
-"""Videos (MP4, GIF), snapshot strips and stills of a trace, and the `video` command."""
+"""Videos (MP4, GIF), snapshot strips and stills of a trace, and the `video` command (docs/viewer.md)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from test_viewer_traces import trace_of
 
 @pytest.mark.parametrize("ext", ["mp4", "gif"])
 def test_video_has_the_expected_frames_and_size(tmp_path, ext):
-    """Issue 5: a 4 s trace at fps 10 and speed ×2 gives 4·10/2 + 1 = 21 frames of size × size px."""
+    """A 4 s trace at fps 10 and speed ×2 gives 4·10/2 + 1 = 21 frames of size × size px."""
     path = write_video(trace_of("pair"), tmp_path / f"v.{ext}", fps=10, speed=2.0, size=128, progress=False)
     frames = iio.imread(path, index=None)
     assert frames.shape[:3] == (21, 128, 128)
@@ -67,7 +67,7 @@ def test_snapshot_strip_writes_png_and_pdf(tmp_path):
 
 @pytest.mark.parametrize("kind", ["one", "three", "outside", "adaptive"])
 def test_edge_traces_render_stills_snapshots_and_videos(tmp_path, kind):
-    """Issue 5: 1 robot, K = 3 groups, robots outside the arena, adaptive networks: all render."""
+    """1 robot, K = 3 groups, robots outside the arena, adaptive networks: all render."""
     trace = trace_of(kind)
     still = render_still(trace, tmp_path / "still.png", time=1.0)
     assert Image.open(still).size[0] > 100
@@ -100,7 +100,7 @@ def test_video_command_with_progress_bar(capsys, tmp_path):
 
 
 def test_video_bad_input_is_one_line_exit_2(capsys, tmp_path):
-    """Issue 5: unknown extension, missing trace, not an .npz, missing arrays, missing output dir,
+    """Unknown extension, missing trace, not an .npz, missing arrays, missing output dir,
     bad fps / speed / size, unknown episode: one line on stderr, exit 2, nothing written or lost."""
     hs.save_trace(tmp_path / "good.npz", trace_of("one"))
     (tmp_path / "text.npz").write_text("not a zip")

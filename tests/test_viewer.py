@@ -1,4 +1,4 @@
-"""The HTML replay file: what it embeds, how big it is, and the `view` command (no browser here)."""
+"""The HTML replay file: what it embeds, how big it is, and the `view` command (no browser here; docs/viewer.md)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def decode(b64: str, dtype) -> np.ndarray:
 
 
 def test_replay_is_one_self_contained_file(tmp_path):
-    """Issue 5: no network, no CDN: nothing is loaded from elsewhere; the script is inlined."""
+    """No network, no CDN: nothing is loaded from elsewhere; the script is inlined."""
     path = write_replay(trace_of("pair"), tmp_path / "r.html")
     text = path.read_text(encoding="utf-8")
     assert not re.search(r"(src|href)\s*=\s*[\"'](https?:)?//", text)
@@ -114,7 +114,7 @@ def test_curves_carry_swarm_and_group_metrics():
 
 
 def test_600_s_of_50_robots_is_under_5_mb(tmp_path):
-    """Issue 5: a full 600 s × 50-robot episode (adaptive, worst case) gives a page under 5 MB."""
+    """A full 600 s × 50-robot episode (adaptive, worst case) gives a page under 5 MB."""
     path = write_replay(long_trace(), tmp_path / "long.html")
     size = path.stat().st_size
     print(f"600 s x 50 robots replay: {size / 1e6:.2f} MB")
@@ -150,7 +150,7 @@ def test_view_open_uses_webbrowser(capsys, tmp_path, monkeypatch):
 
 
 def test_simulate_trace_also_writes_the_replay(capsys, tmp_path):
-    """Issue 5: `hetswarm simulate --trace FILE.npz` writes FILE.html beside the trace."""
+    """`hetswarm simulate --trace FILE.npz` writes FILE.html beside the trace."""
     code, out, _ = run_cli(capsys, "simulate", "--duration", "1", "-n", "4", "--trace", str(tmp_path / "s.npz"))
     assert code == 0
     assert (tmp_path / "s.html").is_file() and f"replay written to {tmp_path / 's.html'}" in out
@@ -175,7 +175,7 @@ def _bad_inputs(tmp_path):
 
 
 def test_view_bad_input_is_one_line_exit_2(capsys, tmp_path):
-    """Issue 5: missing / non-.npz / incomplete traces, missing output dirs: one line, exit 2."""
+    """Missing / non-.npz / incomplete traces, missing output dirs: one line, exit 2."""
     for argv, needle in _bad_inputs(tmp_path):
         code, out, err = run_cli(capsys, *argv)
         assert code == 2, argv

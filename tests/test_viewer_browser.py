@@ -1,4 +1,4 @@
-"""The replay page in a real headless Chromium (Debian's `chromium`, driven by Playwright)."""
+"""The replay page in a real headless Chromium (Debian's `chromium`, driven by Playwright; docs/viewer.md)."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def pair(browser, tmp_path_factory):
 
 
 def test_canvas_is_not_blank_and_shows_the_group_colours(pair):
-    """Issue 5: the arena canvas is drawn (field, many colours) and both group colours appear."""
+    """The arena canvas is drawn (field, many colours) and both group colours appear."""
     page, _ = pair
     page.evaluate("window.hetswarmViewer.seek(0)")
     pixels = canvas_pixels(page)
@@ -136,7 +136,7 @@ def test_clicking_a_chart_jumps_to_that_time(pair):
 
 
 def test_scrub_to_end_draws_robots_at_the_last_positions(pair):
-    """Issue 5: the timeline's end shows every robot where the trace's last frame has it (§6)."""
+    """The timeline's end shows every robot where the trace's last frame has it (§6)."""
     page, trace = pair
     page.evaluate("""() => { const t = document.getElementById('timeline');
                       t.value = t.max; t.dispatchEvent(new Event('input')); }""")
@@ -192,7 +192,7 @@ def test_clicking_a_robot_shows_its_sensing_range(pair):
 
 
 def test_no_console_errors(pair):
-    """Issue 5: after all the above on one page, the browser reported no error."""
+    """After all the above on one page, the browser reported no error."""
     page, _ = pair
     assert page.errors == [], page.errors
 

@@ -1,4 +1,4 @@
-"""Checksums of what hetswarm wrote (issue 8): one manifest per directory, crash-safe updates, verification.
+"""Checksums of what hetswarm wrote (docs/reliability.md): one manifest per directory, crash-safe updates, verification.
 
 DIR/checksums.json lists the files hetswarm wrote in DIR by path relative to DIR:
 
@@ -208,7 +208,7 @@ def problems(root, tracked=()) -> list[str]:
 
 def require(scopes, top) -> None:
     """Refuse, with one line naming the first problem and how many there are, a set of directories
-    [(root, tracked names), …] any of whose files differ from what hetswarm wrote (issue 8)."""
+    [(root, tracked names), …] any of whose files differ from what hetswarm wrote."""
     found = [line for root, tracked in scopes for line in problems(root, tracked)]
     if not found:
         return

@@ -109,7 +109,7 @@ def simulate(
     """Run episodes of a swarm and print their fitness, per-group fitness and order."""
     from hetswarm.sim.batch import run_batch, save_trace
 
-    limits.check_count("--robots", robots, 1, limits.MAX_ROBOTS, "the kernel's cost grows with N² per control period")
+    limits.check_count("--robots", robots, 1, limits.MAX_ROBOTS, limits.ROBOTS_WHY)
     limits.check_count("--reps", reps, 1, limits.MAX_EPISODES, "episodes in one batch")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
     limits.check_count("--trace-every", trace_every, 1, 10**9)

@@ -1,4 +1,4 @@
-"""hetswarm's task and dynamics through the standard RL interfaces (issue 13, docs/rl.md).
+"""hetswarm's task and dynamics through the standard RL interfaces (docs/rl.md).
 
 `SwarmEnv` (Gymnasium, registered as `hetswarm/Swarm-v0` when this package is imported),
 `SwarmVectorEnv` (its batched version, `gymnasium.make_vec`), and `parallel_env` (PettingZoo). All

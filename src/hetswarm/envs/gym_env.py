@@ -1,4 +1,4 @@
-"""Gymnasium environments over the step API (issue 13, docs/rl.md): one shared policy drives all N robots.
+"""Gymnasium environments over the step API (docs/rl.md): one shared policy drives all N robots.
 
 `SwarmEnv` is one episode: observation Box (N, 9) of the §4 inputs, action Box (N, 2) of the §3
 outputs (v, w) ∈ [−1, 1], reward the team reward l_t / 255 (the swarm's mean light after the move,

@@ -1,4 +1,4 @@
-"""The PettingZoo environment (issue 13, docs/rl.md): one agent per robot, all acting at once.
+"""The PettingZoo environment (docs/rl.md): one agent per robot, all acting at once.
 
 Agents `robot_0` … `robot_{N−1}` in the robot index order of §5 (so the first n_1 are group 0). Each
 observes its own (9,) §4 inputs and sends its (2,) §3 outputs (v, w) ∈ [−1, 1]. Its reward is its own

@@ -10,7 +10,7 @@ crash anywhere) the directory is a valid checkpoint. Every write is atomic (hets
 DIR/machine.json records where the directory was made, and the later sessions' machines when they
 differ (hetswarm.machine); it is written with the first checkpoint of each session.
 
-Integrity (issue 8): DIR/checksums.json lists config.toml, best.json and machine.json, and each run folder's own
+Integrity (docs/reliability.md): DIR/checksums.json lists config.toml, best.json and machine.json, and each run folder's own
 checksums.json lists that run's files (so concurrent runs never write the same manifest); both are
 updated two-phase with every checkpoint (hetswarm.integrity). Resuming verifies them first.
 Nothing is written before the first generation is done: a command that fails before then leaves at
@@ -245,7 +245,7 @@ def open_run(out_dir: Path, config: ExperimentConfig, run: int) -> tuple[Network
     history = History.empty(config)
     if not run_dir.exists():
         return networks, history
-    integrity.require_intact(run_dir, RUN_FILES, top=out_dir)  # issue 8: what is read is what hetswarm wrote
+    integrity.require_intact(run_dir, RUN_FILES, top=out_dir)  # what is read is what hetswarm wrote
     res_file, hist_file = run_dir / RESERVOIRS, run_dir / HISTORY
     if res_file.exists():
         try:
@@ -323,7 +323,7 @@ def check_out_dir(out_dir: Path, config: ExperimentConfig) -> bool:
         return False
     cfg = out_dir / CONFIG
     if (out_dir / integrity.FILE).exists() or cfg.exists():
-        verify_run_dir(out_dir)  # issue 8: a resume reads only what hetswarm wrote (every run, before any runs)
+        verify_run_dir(out_dir)  # a resume reads only what hetswarm wrote (every run, before any runs)
     if not cfg.is_file():
         if not _leftovers_only(out_dir):
             raise UserError(

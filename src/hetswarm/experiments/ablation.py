@@ -205,7 +205,7 @@ def read_table(out_dir) -> list[dict] | None:
     return rows
 
 
-# `ablate --seeds` (issue 14): each variant is a replication directory (OUT/<model>/seed-<s>), and the
+# `ablate --seeds`: each variant is a replication directory (OUT/<model>/seed-<s>), and the
 # table shows per variant "holds in k of n" and the pooled effects, so that a difference between
 # variants is read against the spread between seeds (docs/replication.md)
 SEED_EFFECTS = {

@@ -8,7 +8,7 @@ The paper validates the candidate with the highest training fitness (the median 
 
 The results lie in VAL/selection/ of the validation directory VAL they choose for: its seed and
 episode length are the validation's, and its checksums.json lists them like every other result
-(issue 8), so `hetswarm check` and the report verify them with the rest. settings.json holds this
+(hetswarm.integrity), so `hetswarm check` and the report verify them with the rest. settings.json holds this
 folder's own settings; other settings on a folder with results are refused, a resume skips the
 runs whose episodes are all recorded.
 """
@@ -142,7 +142,7 @@ def _has_results(out: Path) -> bool:
 
 
 def _check_old(out: Path, mine: dict, skip=()) -> None:
-    integrity.require_intact(out, (MANIFEST, SETTINGS_FILE))  # issue 8: verify before reading
+    integrity.require_intact(out, (MANIFEST, SETTINGS_FILE))  # verify before reading
     if not (out / SETTINGS_FILE).is_file():
         return
     old = read_json(out / SETTINGS_FILE)

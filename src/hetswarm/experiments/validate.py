@@ -3,7 +3,7 @@
 This writes results only (episodes, summaries, the re-test's trace); the figures, replay and video
 drawn from them are hetswarm.studies.validation's, above the report.
 
-Integrity (issue 8): every file hetswarm writes in the directory is listed in its checksums.json
+Integrity (docs/reliability.md): every file hetswarm writes in the directory is listed in its checksums.json
 (hetswarm.integrity), and a resumed validation verifies them before it reads any. machine.json records
 where it was computed (hetswarm.machine). manifest.json holds
 the settings; a directory whose settings differ is refused only once it holds results (a command that
@@ -79,7 +79,7 @@ def check_settings(
 ):
     """Every validation setting checked, nothing written: (training, main label, main regulator).
 
-    `reproduce` calls it before its evolution stage (issue 8), `Validation` before its first write.
+    `reproduce` calls it before its evolution stage (a bad setting wastes no evolution), `Validation` before its first write.
     """
     limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
@@ -194,7 +194,7 @@ class Validation:
 
     # ---- settings and resume -------------------------------------------------------------
     def _check_manifest(self) -> None:
-        """Verify the directory's files (issue 8), then that its settings are ours, if it holds any result."""
+        """Verify the directory's files, then that its settings are ours, if it holds any result."""
         integrity.require_intact(self.out, (MANIFEST,))
         machine.read(self.out)  # a damaged machine record is refused before any work (it is appended to)
         path = self.out / MANIFEST
@@ -209,7 +209,7 @@ class Validation:
             )
 
     def write(self, rel: str, data: bytes) -> None:
-        """Write OUT/rel atomically and record it in OUT/checksums.json (two-phase, issue 8)."""
+        """Write OUT/rel atomically and record it in OUT/checksums.json (two-phase)."""
         integrity.write_file(self.out, rel, data)
 
     def _write_manifest(self) -> None:

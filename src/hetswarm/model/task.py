@@ -81,13 +81,7 @@ class Task:
         object.__setattr__(self, "counts", counts)
         object.__setattr__(self, "arena", self.arena if isinstance(self.arena, Arena) else str(self.arena))
         get_arena(self.arena)  # unknown names fail here, with the valid ones listed
-        limits.check_count(
-            "number of robots",
-            self.n_robots,
-            1,
-            limits.MAX_ROBOTS,
-            "the kernel's cost grows with N² per control period",
-        )
+        limits.check_count("number of robots", self.n_robots, 1, limits.MAX_ROBOTS, limits.ROBOTS_WHY)
         if not self.counts:
             raise UserError("groups must list at least one count")
         if len(self.counts) > limits.MAX_GROUPS:

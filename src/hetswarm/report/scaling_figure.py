@@ -27,7 +27,7 @@ def scaling_png(report: dict) -> bytes:
         label = f"{t} thread{'s' if t > 1 else ''}"
         cost.plot([p["robots"] for p in mine], [p["ns_per_rcp"] for p in mine], "o-", color=_colour(i), label=label)
         base = [p["ns_per_rcp"] for p in mine if p["robots"] == reference]
-        if base:  # issue 11's target: at N = 1000 at most 2× the cost at N = 20
+        if base:  # docs/performance.md's target: at N = 1000 at most 2× the cost at N = 20
             cost.axhline(2.0 * base[0], color=_colour(i), linestyle="--", linewidth=0.8, label=f"2× N = {reference}")
     cost.set_xscale("log")
     cost.set_xticks(sizes, [f"{n:,}" for n in sizes], minor=False)

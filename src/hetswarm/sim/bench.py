@@ -81,11 +81,11 @@ def run_benchmarks(repeats: int = 3, reference_steps: int = 300, threads: int | 
     }
 
 
-# ---- scaling: cost per robot-control-period against N and the number of threads (issue 11) ----
+# ---- scaling: cost per robot-control-period against N and the number of threads (docs/performance.md) ----
 
 SCALING_SIZES = (10, 20, 50, 100, 200, 500, 1000, 2000)
 REFERENCE_ROBOTS = 20  # the paper's swarm: every size's cost is given relative to it
-TARGETS = {1000: 2.0, 2000: 2.5}  # issue 11: cost per robot-control-period at most this × N = 20's
+TARGETS = {1000: 2.0, 2000: 2.5}  # docs/performance.md: cost per robot-control-period at most this × N = 20's
 PAPER_STEPS = 6_000  # §6: a 600 s episode
 MIN_AUTO_STEPS = 100  # an automatic duration is never shorter than 10 s (call overheads, the spawn phase)
 MAX_MIN_SECONDS = 600.0  # a point's timed batch: 10 min at most

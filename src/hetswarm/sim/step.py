@@ -1,4 +1,4 @@
-"""The batched step API (issue 13): E episodes of one task, advanced one control period per `step`.
+"""The batched step API (docs/rl.md): E episodes of one task, advanced one control period per `step`.
 
 Arrays in, arrays out, batch first, no per-robot Python: `reset(seeds)` → observations (E, N, 9),
 the inputs of SPEC §4; `step(actions)` with actions (E, N, 2), the outputs (v, w) ∈ [−1, 1]² of §3

@@ -1,4 +1,4 @@
-"""Optimisers by name (SPEC §7, issue 12): the registry of kinds, and the config's discriminated union.
+"""Optimisers by name (SPEC §7, docs/optimisers.md): the registry of kinds, and the config's discriminated union.
 
 A kind is one module of this package (see `base.py` for what it defines); `KINDS` registers it by
 name, here and only here. `[optimiser] kind = "…"` in an experiment's TOML picks one; its options are

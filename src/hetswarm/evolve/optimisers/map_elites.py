@@ -1,4 +1,4 @@
-"""`kind = "map-elites"` (issue 12): quality-diversity with pyribs, a grid of behaviour cells each keeping its elite.
+"""`kind = "map-elites"` (docs/optimisers.md): quality-diversity with pyribs, a grid of behaviour cells each keeping its elite.
 
 The behaviour descriptors are episode measures the kernel already has (hetswarm.evolve.measures), by
 default the mean order Φ and the mean light of groups 0 and 1: a map of specialisations. Emitters

@@ -1,4 +1,4 @@
-"""The file of a quality-diversity run's archive (issue 12): archive.npz, written with every checkpoint.
+"""The file of a quality-diversity run's archive (docs/optimisers.md): archive.npz, written with every checkpoint.
 
 The archive is a grid over D behaviour descriptors; each occupied cell holds one elite, the best
 candidate whose descriptors fall in it. archive.npz stores no genome: an elite is its row
