@@ -125,7 +125,9 @@ def test_simulate_command_lines(scale, capsys, good):
         if "--duration" not in argv:
             argv += ["--duration", "0.5"]
         with Workdir() as work:
-            check(capsys, ["simulate", "--robots", "4", *argv], work)
+            # 60 s, not 20: a new --hidden or --controller compiles a kernel first (≈ 20–40 s on a busy
+            # 2-core machine); a hang is still caught
+            check(capsys, ["simulate", "--robots", "4", *argv], work, seconds=60)
 
     case()
 
