@@ -8,8 +8,8 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# folders and files checked, relative to the repository root; extend it with "docs" and "README.md"
-COVERED = ("src", "tests", "benchmarks", "pyproject.toml")
+# folders and files checked, relative to the repository root: everything a reader of the repository reads
+COVERED = ("src", "tests", "benchmarks", "docs", "README.md", "pyproject.toml")
 MENTION = re.compile(r"\bissues?\s*#?\d+", re.I)
 TEXT = {".py", ".md", ".toml", ".txt", ".cfg", ".ini", ".yml", ".yaml", ".json", ".js", ".html", ".css", ".sh"}
 
