@@ -1,5 +1,7 @@
 """Shared fixtures: small tasks, seeded reservoirs and genomes."""
 
+from pathlib import Path
+
 import pytest
 from hypothesis import settings
 
@@ -35,3 +37,19 @@ def run_cli(capsys, *argv):
         code = exc.code or 0
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def made_directory(tmp_path_factory, name: str, *argvs) -> Path:
+    """A run directory made by running the CLI command lines `argvs` in order (each must exit 0); the
+    module-scoped fixtures that share one evolution across a test file build theirs with it."""
+    out = tmp_path_factory.mktemp(name) / "r"
+    for argv in argvs:
+        argv = [out if a is OUT else a for a in argv]
+        try:
+            main([str(a) for a in argv])
+        except SystemExit as exc:
+            assert not exc.code, argv
+    return out
+
+
+OUT = object()  # stands for the directory in `made_directory`'s command lines

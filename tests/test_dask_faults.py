@@ -128,6 +128,16 @@ def assert_clean(err: str) -> None:
     assert "distributed." not in err and " - ERROR - " not in err and " - INFO - " not in err, err
 
 
+def assert_lost_scheduler(code: int, err: str, address: str, kept: Path) -> None:
+    """Exit 2 and one clean line naming the scheduler and the directory whose generations are kept."""
+    assert code == 2, err
+    assert_clean(err)
+    assert err.count("\n") == 1, err
+    assert err.startswith(
+        f"error: lost the connection to the Dask scheduler at {address}; the finished generations are kept in {kept}:"
+    ), err
+
+
 def assert_intact(capsys, out: Path) -> None:
     code, stdout, err = run_cli(capsys, "check", str(out))
     assert code == 0 and "intact" in stdout, stdout + err
@@ -156,12 +166,8 @@ def test_a_scheduler_killed_mid_run_is_one_line_and_a_local_resume_is_bit_identi
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert code == 2, err
-    assert_clean(err)
-    assert err.count("\n") == 1 and err.startswith(
-        f"error: lost the connection to the Dask scheduler at {cluster.address}; the finished generations are "
-        f"kept in {out}: run the same command again to resume"
-    ), err
+    assert_lost_scheduler(code, err, cluster.address, out)
+    assert err.split(f"kept in {out}:", 1)[1].startswith(" run the same command again to resume"), err
     assert "without --dask" in err
     assert 2 <= generations_done(out) < generations
     keeps_and_resumes(capsys, tmp_path, out, generations)
@@ -333,12 +339,7 @@ def test_a_killed_scheduler_is_one_line_for_replicate_too(tmp_path, capsys, clus
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert code == 2, err
-    assert_clean(err)
-    assert err.count("\n") == 1 and err.startswith(
-        f"error: lost the connection to the Dask scheduler at {cluster.address}; the finished generations are "
-        f"kept in {seed_dir}:"
-    ), err
+    assert_lost_scheduler(code, err, cluster.address, seed_dir)
     assert_intact(capsys, seed_dir)
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import OUT, made_directory, run_cli
 from hetswarm import integrity
 from hetswarm.errors import UserError
 from hetswarm.evolve import run_experiment, rundir
@@ -49,15 +49,10 @@ def state(folder: Path) -> dict[str, tuple[bytes, int]]:
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
     """A smoke run directory (1 run, 2 generations) with a small validation and a report."""
-    from hetswarm.cli import main  # capsys is function-scoped: run the CLI without it here
-
-    out = tmp_path_factory.mktemp("made") / "r"
-    for argv in ([*EVOLVE, "--out", out], ["validate", out, *VALIDATE], ["report", out]):
-        try:
-            main([str(a) for a in argv])
-        except SystemExit as exc:
-            assert not exc.code, argv
-    return out
+    # capsys is function-scoped: the CLI runs without it here
+    return made_directory(
+        tmp_path_factory, "made", [*EVOLVE, "--out", OUT], ["validate", OUT, *VALIDATE], ["report", OUT]
+    )
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
+from conftest import OUT, made_directory, run_cli
 from hetswarm import locks
 
 EVOLVE = ("evolve", "smoke", "--duration", "5", "--generations", "2", "-q")
@@ -50,15 +50,7 @@ def held_elsewhere(directory: Path, stage: str, shared: bool = False):
 
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
-    from hetswarm.cli import main
-
-    out = tmp_path_factory.mktemp("locks") / "r"
-    for argv in ([*EVOLVE, "--out", out], ["validate", out, *VALIDATE]):
-        try:
-            main([str(a) for a in argv])
-        except SystemExit as exc:
-            assert not exc.code, argv
-    return out
+    return made_directory(tmp_path_factory, "locks", [*EVOLVE, "--out", OUT], ["validate", OUT, *VALIDATE])
 
 
 @pytest.fixture

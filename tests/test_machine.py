@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import OUT, made_directory, run_cli
 from hetswarm import integrity, machine
 from hetswarm.evolve import rundir
 
@@ -26,15 +26,7 @@ def cli(capsys, *args):
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
     """A smoke run directory (1 run, 2 generations) with a validation of the ratios only."""
-    from hetswarm.cli import main
-
-    out = tmp_path_factory.mktemp("machine") / "r"
-    for argv in ([*EVOLVE, "--out", out], ["validate", out, *VALIDATE]):
-        try:
-            main([str(a) for a in argv])
-        except SystemExit as exc:
-            assert not exc.code, argv
-    return out
+    return made_directory(tmp_path_factory, "machine", [*EVOLVE, "--out", OUT], ["validate", OUT, *VALIDATE])
 
 
 @pytest.fixture
