@@ -235,7 +235,7 @@ def test_cli_bad_regulator_file_is_refused_without_writing(validated, tmp_path, 
     out, _ = validated
     controller().save(tmp_path / "c.json")
     (tmp_path / "r.toml").write_text(toml)
-    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != ".lock"}
     code, err = _cli(
         [
             "validate",
@@ -250,7 +250,7 @@ def test_cli_bad_regulator_file_is_refused_without_writing(validated, tmp_path, 
         capsys,
     )
     assert code == 2 and err.count("\n") == 1 and words in err
-    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != ".lock"} == before
 
 
 def test_cli_unknown_only_is_refused(tmp_path, capsys):

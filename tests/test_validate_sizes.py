@@ -205,13 +205,14 @@ def test_resuming_with_the_same_sizes_runs_nothing(sized, capsys):
 def test_resuming_with_other_sizes_is_refused_naming_the_setting(sized, capsys):
     """Resume: other sizes in a directory with results is one line naming `sizes`, exit 2, nothing changed."""
     root, out, args = sized
-    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    # the lock file is no result: a refused command names itself in it while it checks (docs/reliability.md)
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != ".lock"}
     other = [a if a != "30,10" else "10,20,30" for a in args]
     code, _, err = _cli(other, capsys)
     assert code == 2 and err.count("\n") == 1 and "(sizes differ)" in err
     code, _, err = _cli([a for a in args if a not in ("--sizes", "30,10")], capsys)  # the default: 10, 20, 50
     assert code == 2 and "(sizes differ)" in err
-    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != ".lock"} == before
     training = h.Task.from_dict(TASK).replace(duration=5.0)
     with pytest.raises(UserError, match=r"\(sizes differ\)"):  # what `reproduce` and `--select` check first
         check_resumable(out, training, 2, 0, "paper", h.regulator_preset("paper"), (10, 20, 50))
