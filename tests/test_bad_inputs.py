@@ -203,7 +203,9 @@ def test_evolve_configs(scale, capsys):
         with Workdir() as work:
             (work / "exp.toml").write_bytes(data)
             assume(_cheap_or_invalid(work / "exp.toml"))  # a truncated file falls back on the paper's settings
-            check(capsys, ["evolve", "{work}/exp.toml", "--quiet", "--out", "{work}/run"], work, seconds=30)
+            # 90 s: a config of a new kind or size compiles first (numba's kernel, JAX for evosax), over 30 s
+            # from a cold cache on a 2-core machine; a hang is still caught
+            check(capsys, ["evolve", "{work}/exp.toml", "--quiet", "--out", "{work}/run"], work, seconds=90)
 
     case()
 
