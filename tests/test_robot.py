@@ -84,3 +84,11 @@ def test_bad_robot_parameters_are_user_errors():
         hs.RobotParams(axle=0.0)
     with pytest.raises(hs.UserError, match="substeps"):
         hs.RobotParams(substeps=0)
+
+
+def test_an_integer_beyond_any_float_is_one_user_error():
+    """Bad input: `substeps = 10**400` in [robot] is refused by name (it overflowed math.isfinite)."""
+    from hetswarm.errors import UserError
+
+    with pytest.raises(UserError, match=r"substeps must be finite and within its limits, got 1000.*\(401 digits\)"):
+        hs.RobotParams(substeps=10**400)

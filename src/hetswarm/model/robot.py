@@ -29,8 +29,13 @@ class RobotParams:
     def __post_init__(self):
         for f in fields(self):
             value = getattr(self, f.name)
-            if not math.isfinite(value):
-                raise UserError(f"robot parameter {f.name} must be finite, got {value!r}")
+            try:
+                finite = math.isfinite(value)
+            except OverflowError:  # an integer beyond any float (a TOML `substeps = 10**100`)
+                finite = False
+            if not finite:
+                shown = repr(value) if len(repr(value)) <= 40 else f"{repr(value)[:20]}… ({len(repr(value))} digits)"
+                raise UserError(f"robot parameter {f.name} must be finite and within its limits, got {shown}")
         for name in ("radius", "axle", "wheel_max", "control_dt", "sense_range"):
             if getattr(self, name) <= 0:
                 raise UserError(f"robot parameter {name} must be > 0, got {getattr(self, name)!r}")
