@@ -29,7 +29,7 @@ from pathlib import Path
 
 from hetswarm import integrity
 from hetswarm.errors import UserError
-from hetswarm.io import json_bytes
+from hetswarm.io import json_bytes, read_json
 
 FILE = "machine.json"
 FORMAT, VERSION = "hetswarm-machine", 1
@@ -220,10 +220,7 @@ def read(root) -> dict | None:
     path = Path(root) / FILE
     if not path.is_file():
         return None
-    try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{str(path)!r} is damaged: {exc}") from None
+    data = read_json(path)
     sessions = data.get("sessions") if isinstance(data, dict) and data.get("format") == FORMAT else None
     if not (isinstance(sessions, list) and sessions and all(_valid_session(s) for s in sessions)):
         raise UserError(f"{str(path)!r} is damaged: not the machine record hetswarm writes")
