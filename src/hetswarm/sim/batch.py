@@ -19,6 +19,7 @@ from hetswarm.model.regulator import Regulator
 from hetswarm.model.spawn import spawn
 from hetswarm.model.task import Task
 from hetswarm.seeds import REGULATOR, SPAWN, generator, seed_sequence
+from hetswarm.sim import kernel as _kernel_module
 from hetswarm.sim.kernel import (
     GRID_FROM,
     Means,
@@ -244,6 +245,7 @@ def task_world(task: Task, hidden: int, neighbours: str = "auto") -> World:
         task.n_steps,
         hidden,
         grid_from(neighbours),
+        _kernel_module.LANED,
     )
 
 

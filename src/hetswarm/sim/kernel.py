@@ -41,7 +41,10 @@ RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBS
 NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`grid_from`)
 GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
 
-World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from", defaults=(GRID_FROM,))
+# `laned`: whether blocks of episodes run in SIMD lanes (`hetswarm.sim.lanes`) where they can: the
+# same numbers either way; False selects the scalar kernel (for benchmarks and tests)
+LANED = True  # what `batch.task_world` asks for: lanes where they apply (False: the scalar kernel)
+World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from laned", defaults=(GRID_FROM, True))
 State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi cos_h sin_h sensed")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
@@ -665,7 +668,8 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
 
 # each kind's copies of `_episode` and `_run_kernel` read their own `_ACT` and `_WORK` (the kind's
 # act step and scratch) and `_EPISODE` (the kind's `_episode`): see `kernel_for`
-_ACT = _WORK = _EPISODE = None
+_ACT = _WORK = _EPISODE = _BLOCK = None
+_LANES = 4  # `lanes.LANES`, read here as a constant
 
 
 def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
@@ -681,8 +685,13 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     (E, updates, N). `tr.every` > 0 fills the trace (E, frames, N, …)
     and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
-    for e in prange(st.x.shape[0]):
-        _EPISODE(e, ctrl, world, st, sw, tr, out, t0, t1)
+    n_ep = st.x.shape[0]
+    if world.laned and st.x.shape[1] < world.grid_from:  # all pairs: blocks of episodes in lanes
+        for b in prange((n_ep + _LANES - 1) // _LANES):
+            _BLOCK(b, ctrl, world, st, sw, tr, out, t0, t1)
+    else:  # the grid (its candidates differ per episode), or the scalar kernel asked for
+        for e in prange(n_ep):
+            _EPISODE(e, ctrl, world, st, sw, tr, out, t0, t1)
 
 
 # ---- one compiled kernel per controller kind, and its cache --------------------------------------
@@ -695,7 +704,13 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
 # compiled into it (this file, the controller kinds, the sensors). A kind defined outside the
 # package (a script, a test) is compiled once per process, never cached, since its source is not
 # among them.
-_SOURCES = (Path(__file__), Path(sensors.__file__), *sorted(Path(controllers.__file__).parent.glob("*.py")))
+_SOURCES = (
+    Path(__file__),
+    Path(__file__).with_name("lanes.py"),
+    Path(__file__).parent.parent / "simd.py",
+    Path(sensors.__file__),
+    *sorted(Path(controllers.__file__).parent.glob("*.py")),
+)
 
 
 def _sources_stamp() -> str:
@@ -761,7 +776,20 @@ def _new_kernel(kind):
     episode = njit(
         specialise(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work)
     )  # compiled into the kernel
-    copy = specialise(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode)
+    from hetswarm.sim import lanes  # it imports this module's helpers
+
+    laned_act = getattr(kind, "act_lanes", None)
+    block = njit(
+        specialise(
+            lanes._block,
+            f"_block_{suffix}",
+            _ACT=kind.act,
+            _WORK=kind.work,
+            _ACT_LANES=laned_act or lanes.no_act_lanes,
+            _LANED_ACT=laned_act is not None,
+        )
+    )
+    copy = specialise(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode, _BLOCK=block, _LANES=lanes.LANES)
     kernel = njit(parallel=True, cache=cached)(copy)
     if cached:
         kernel._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above

@@ -44,6 +44,11 @@ class ControllerKind:
     - `act(arrays, e, inputs, network, out, work)`: numba step of episode e, writing out (N, 2).
     - `work(hidden)`: a numba function giving `act`'s scratch (e.g. a tuple of arrays); the kernel
       calls it once per episode, so `act` allocates nothing per control period.
+    - `act_lanes` (optional): the same step for a block of episodes side by side in SIMD lanes,
+      `act_lanes(arrays, eps, active, inputs, network, out, scratch)` with eps, active (LANES,) the
+      block's episodes and which are real, inputs (LANES, N, 9), network (LANES, N), out
+      (LANES, N, 2), scratch a float64 (4 + 2·H, LANES) array: it must give every lane `act`'s
+      bits (docs/performance.md, "Lanes"). Without it the laned kernel calls `act` per lane.
     """
 
     name: str
@@ -55,3 +60,4 @@ class ControllerKind:
     kernel_arrays: Callable[[dict, np.ndarray, int], tuple]
     act: Any  # a numba dispatcher
     work: Any  # a numba dispatcher
+    act_lanes: Any = None  # a numba dispatcher, or None: `act` once per lane

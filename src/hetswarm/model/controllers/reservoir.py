@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm.model.controllers.base import HIDDEN, N_INPUTS, N_OUTPUTS, ControllerKind, specialise
+from hetswarm.simd import WIDTH, add, any_of, eq, gt, load, mul, select, splat, store
 
 
 def genes(hidden: int) -> int:
@@ -123,6 +124,81 @@ def work(hidden):
     return np.empty(hidden), np.empty(hidden)
 
 
+@njit(cache=True, error_model="numpy")
+def act_lanes(arrays, eps, active, inputs, network, out, scratch):
+    """`act` for a block of WIDTH episodes side by side (docs/performance.md, "Lanes").
+
+    Robot i of every lane at once: each hidden unit is a vector of the lanes' sums, built in
+    `_layers`' order (inputs b = 0 … 8 outside, units inside, from 0.0), ReLU a select, so each
+    lane's numbers are `act`'s bit for bit. W_1 and W_2 are the group's (shared by the episodes);
+    W_out is each lane's own episode's. Where the lanes' robot i express different networks (the
+    adaptive controller, §8.4), each network present is computed for all lanes and every lane
+    keeps its own. tanh stays one libm call per lane (a vector tanh would round differently).
+    scratch: (4 + 2·H, WIDTH), rows 0-1 the outputs, 2 the network, then hid1, hid2; then the
+    9 inputs' rows follow in `inputs_t`.
+    """
+    w1t, w2t, w_out = arrays
+    k_groups = w1t.shape[0]
+    n_in = w1t.shape[1]
+    n_hidden = w1t.shape[2]
+    n = inputs.shape[1]
+    zero = splat(0.0)
+    hid1 = scratch[4 : 4 + n_hidden]
+    hid2 = scratch[4 + n_hidden : 4 + 2 * n_hidden]
+    inputs_t = np.empty((n_in, WIDTH))
+    w_lane = np.empty((2 * n_hidden, WIDTH))
+    for i in range(n):
+        for b in range(n_in):
+            for ln in range(WIDTH):
+                inputs_t[b, ln] = inputs[ln, i, b]
+        for ln in range(WIDTH):
+            scratch[2, ln] = float(network[ln, i]) if active[ln] else -1.0
+        net = load(scratch, 2)
+        v_all = zero
+        w_all = zero
+        for k in range(k_groups):
+            mine = eq(net, splat(float(k)))
+            if not any_of(mine):
+                continue
+            for a in range(n_hidden):
+                store(hid1, a, zero)
+                store(hid2, a, zero)
+            for b in range(n_in):
+                s = load(inputs_t, b)
+                for a in range(n_hidden):
+                    store(hid1, a, add(load(hid1, a), mul(splat(w1t[k, b, a]), s)))
+            for b in range(n_hidden):
+                h = load(hid1, b)
+                s = select(gt(h, zero), h, zero)  # ReLU
+                for a in range(n_hidden):
+                    store(hid2, a, add(load(hid2, a), mul(splat(w2t[k, b, a]), s)))
+            for a in range(n_hidden):
+                for ln in range(WIDTH):
+                    jo = eps[ln] * k_groups + k
+                    w_lane[a, ln] = w_out[jo, 0, a]
+                    w_lane[n_hidden + a, ln] = w_out[jo, 1, a]
+            v = zero
+            w = zero
+            for a in range(n_hidden):
+                h = load(hid2, a)
+                s = select(gt(h, zero), h, zero)
+                v = add(v, mul(load(w_lane, a), s))
+                w = add(w, mul(load(w_lane, n_hidden + a), s))
+            v_all = select(mine, v, v_all)
+            w_all = select(mine, w, w_all)
+        store(scratch, 0, v_all)
+        store(scratch, 1, w_all)
+        for ln in range(WIDTH):
+            out[ln, i, 0] = scratch[0, ln]
+            out[ln, i, 1] = scratch[1, ln]
+    for ln in range(WIDTH):  # the tanh apart, as in `_layers`
+        if active[ln]:
+            o = out[ln]
+            for i in range(n):
+                o[i, 0] = math.tanh(o[i, 0])
+                o[i, 1] = math.tanh(o[i, 1])
+
+
 KIND = ControllerKind(
     name="reservoir",
     summary="the paper's network: fixed random reservoirs, evolved output weights (2·H genes per group)",
@@ -133,4 +209,5 @@ KIND = ControllerKind(
     kernel_arrays=kernel_arrays,
     act=act,
     work=work,
+    act_lanes=act_lanes,
 )

@@ -1,0 +1,528 @@
+"""The kernel with episodes side by side in SIMD lanes (SPEC §3–§6; docs/performance.md, "Lanes").
+
+A block of `LANES` episodes runs through one time loop: every per-robot array is laid out robot ×
+lane, (N, LANES), so the innermost loops run over the block's episodes with the same operations
+in each lane, and LLVM packs them into one vector register (4 doubles with AVX2). Each lane
+performs, for its own episode, exactly the floating-point operations of `kernel._episode` in the
+same order: where the scalar code branches (a neighbour out of range, an empty quadrant, a pair
+that does not touch), a lane computes both sides and selects, or the block branches on whether
+any lane needs the rare side. So every number is the scalar kernel's, bit for bit
+(`tests/test_lanes.py`, `tests/test_golden.py`).
+
+What runs in lanes: the all-pairs sensing of §4 and φ of §6 (the N² part), the wheels of §3, the
+arcs' arithmetic and the collision passes. What stays one episode at a time, in the lane loop:
+the controller kind's act step (any kind, plugins included: it is called per lane exactly as the
+scalar kernel calls it), sin, cos and tanh (libm calls: a vectorised transcendental would change
+bits; numba's SVML is never asked for, see `tests/test_lanes.py`), the adaptive controller's
+draws, the light lookup, the §6 metrics and the trace. The grid (N ≥ `grid_from`) runs the scalar
+kernel: its candidates differ per episode.
+
+The divisions of the lane loops are compiled with numba's `error_model="numpy"` (IEEE division,
+no ZeroDivisionError check: the check is a branch that stops vectorisation); every division whose
+divisor may be 0 is one whose result a select discards, exactly as the scalar code never reaches it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hetswarm.sim.kernel import (
+    AXLE,
+    CONTROL_DT,
+    EMPTY,
+    RADIUS,
+    RANGE,
+    SPEED_OFFSET,
+    SPEED_SCALE,
+    SUBSTEPS,
+    TURN_SCALE,
+    WHEEL_MAX,
+    _light,
+    _quadrant,
+    _wrap,
+)
+from hetswarm.simd import (
+    WIDTH,
+    absolute,
+    add,
+    any_of,
+    both,
+    div,
+    either,
+    eq,
+    ge,
+    gt,
+    load,
+    lt,
+    mul,
+    neg,
+    negate,
+    select,
+    splat,
+    sqrt,
+    store,
+    sub,
+)
+
+LANES = WIDTH  # episodes per block: one AVX2 register of float64 (docs/performance.md, "Lanes")
+_L = LANES
+
+lane_jit = njit(cache=True, error_model="numpy")
+
+
+@lane_jit
+def _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi):
+    """§4 and §6 of robot i in lane ln, the scalar way (`kernel._sense_rows` over all pairs): for the
+    rare robot that shares its centre with a neighbour, whose quadrant needs cos and sin of −h."""
+    n = x.shape[0]
+    rng = p[RANGE]
+    surely_in = rng * rng * (1.0 - 1e-9)
+    surely_out = rng * rng * (1.0 + 1e-9)
+    best_q = np.empty(4)
+    best_j = np.empty(4, dtype=np.int64)
+    xi = x[i, ln]
+    yi = y[i, ln]
+    ci = cos_h[i, ln]
+    si = sin_h[i, ln]
+    for q in range(4):
+        best_q[q] = math.inf
+        best_j[q] = -1
+    sum_c = ci
+    sum_s = si
+    seen = 0
+    for j in range(n):
+        dx = x[j, ln] - xi
+        dy = y[j, ln] - yi
+        q2 = dx * dx + dy * dy
+        if q2 >= surely_out or j == i:
+            continue
+        if q2 >= surely_in and not math.sqrt(q2) < rng:
+            continue
+        seen += 1
+        sum_c += cos_h[j, ln]
+        sum_s += sin_h[j, ln]
+        if q2 == 0.0:
+            q = _quadrant(math.cos(-h[i, ln]), math.sin(-h[i, ln]))
+        else:
+            q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
+        if q2 < best_q[q]:
+            best_q[q] = q2
+            best_j[q] = j
+    _finish(i, ln, h, best_q, best_j, sum_c, sum_s, seen, grid, cell, ceil, p, xi, yi, inputs, light, phi)
+
+
+@njit(cache=True, inline="always")
+def _finish(i, ln, h, best_q, best_j, sum_c, sum_s, seen, grid, cell, ceil, p, xi, yi, inputs, light, phi):
+    """The inputs, φ and light of robot i in lane ln from its nearest per quadrant and φ's sums,
+    as `kernel._sense_rows` writes them (inputs is the lane's own (N, 9) array)."""
+    for q in range(4):
+        j = best_j[q]
+        if j < 0:  # §4: an empty quadrant reads 2.01 and 0
+            inputs[i, q] = p[EMPTY] - 1.0
+            inputs[i, 4 + q] = 0.0
+        else:
+            inputs[i, q] = math.sqrt(best_q[q]) - 1.0
+            inputs[i, 4 + q] = _wrap(h[j, ln] - h[i, ln]) / math.pi
+    phi[i, ln] = math.sqrt(sum_c * sum_c + sum_s * sum_s) / (seen + 1) if seen > 0 else 0.0
+    light[i, ln] = _light(grid, cell, ceil, xi, yi)
+    inputs[i, 8] = light[i, ln] / 127.5 - 1.0
+
+
+@lane_jit
+def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh):
+    """§4 inputs, §1 light and §6 φ of every robot of the lanes `fresh` says, over all pairs.
+
+    x, y, h, cos_h, sin_h, light, phi (N, LANES); inputs (LANES, N, 9), one (N, 9) per lane (what the
+    act step reads); scratch (12, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
+    lane, as `kernel._sense_rows` does: φ's sums take cos h_j, sin h_j where j is in range (a
+    select, so an out-of-range neighbour leaves the sum as it was, bit for bit), and each quadrant
+    keeps a strictly nearer neighbour (ties to the lower index, §4). The scalar code skips a
+    neighbour no nearer than the farthest of its four nearest so far: such a one can never be
+    kept, so not skipping it changes nothing. sqrt decides the range only where a lane's squared
+    distance is within 1e-9 of it (the block branches on any lane being there, as rarely as the
+    scalar code does); a neighbour on the robot's own centre (q2 = 0: its quadrant needs cos and
+    sin of −h) sends that robot and lane to `_sense_one`.
+    """
+    n = x.shape[0]
+    rng = p[RANGE]
+    surely_in = splat(rng * rng * (1.0 - 1e-9))
+    surely_out = splat(rng * rng * (1.0 + 1e-9))
+    in_range = splat(rng)
+    inf = splat(math.inf)
+    none = splat(-1.0)
+    zero = splat(0.0)
+    one = splat(1.0)
+    best_q = np.empty(4)
+    best_j = np.empty(4, dtype=np.int64)
+    for i in range(n):
+        xi = load(x, i)
+        yi = load(y, i)
+        ci = load(cos_h, i)
+        si = load(sin_h, i)
+        bq0 = bq1 = bq2 = bq3 = inf
+        bj0 = bj1 = bj2 = bj3 = none
+        sum_c = ci
+        sum_s = si
+        seen = zero
+        coincide = zero
+        for j in range(n):
+            if j == i:
+                continue
+            dx = sub(load(x, j), xi)
+            dy = sub(load(y, j), yi)
+            q2 = add(mul(dx, dx), mul(dy, dy))
+            # the scalar code's two `continue`s, negated (NaN counts as in range, as there)
+            if any_of(both(ge(q2, surely_in), lt(q2, surely_out))):
+                edge = both(ge(q2, surely_in), negate(lt(sqrt(q2), in_range)))
+                inside = both(negate(ge(q2, surely_out)), negate(edge))
+            else:
+                inside = negate(ge(q2, surely_in))
+            seen = select(inside, add(seen, one), seen)
+            sum_c = select(inside, add(sum_c, load(cos_h, j)), sum_c)
+            sum_s = select(inside, add(sum_s, load(sin_h, j)), sum_s)
+            coincide = select(both(inside, eq(q2, zero)), one, coincide)
+            # `_quadrant` of (fx, fy) as four masks: front 0 (below, above), left 1, back 2, right 3
+            fx = add(mul(dx, ci), mul(dy, si))
+            fy = sub(mul(dy, ci), mul(dx, si))
+            minus_fx = neg(fx)
+            below = either(lt(fy, fx), both(eq(fy, fx), lt(fx, zero)))
+            above = either(gt(fy, minus_fx), both(eq(fy, minus_fx), gt(fx, zero)))
+            fj = splat(float(j))
+            m = both(both(inside, both(below, above)), lt(q2, bq0))
+            bq0 = select(m, q2, bq0)
+            bj0 = select(m, fj, bj0)
+            m = both(both(inside, both(negate(below), above)), lt(q2, bq1))
+            bq1 = select(m, q2, bq1)
+            bj1 = select(m, fj, bj1)
+            m = both(both(inside, both(negate(below), negate(above))), lt(q2, bq2))
+            bq2 = select(m, q2, bq2)
+            bj2 = select(m, fj, bj2)
+            m = both(both(inside, both(below, negate(above))), lt(q2, bq3))
+            bq3 = select(m, q2, bq3)
+            bj3 = select(m, fj, bj3)
+        store(scratch, 0, bq0)
+        store(scratch, 1, bq1)
+        store(scratch, 2, bq2)
+        store(scratch, 3, bq3)
+        store(scratch, 4, bj0)
+        store(scratch, 5, bj1)
+        store(scratch, 6, bj2)
+        store(scratch, 7, bj3)
+        store(scratch, 8, sum_c)
+        store(scratch, 9, sum_s)
+        store(scratch, 10, seen)
+        store(scratch, 11, coincide)
+        for ln in range(_L):
+            if not fresh[ln]:
+                continue
+            lane_inputs = inputs[ln]
+            if scratch[11, ln] != 0.0:
+                _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, lane_inputs, light, phi)
+                continue
+            for q in range(4):
+                best_q[q] = scratch[q, ln]
+                best_j[q] = np.int64(scratch[4 + q, ln])
+            _finish(
+                i,
+                ln,
+                h,
+                best_q,
+                best_j,
+                scratch[8, ln],
+                scratch[9, ln],
+                np.int64(scratch[10, ln]),
+                grid,
+                cell,
+                ceil,
+                p,
+                x[i, ln],
+                y[i, ln],
+                lane_inputs,
+                light,
+                phi,
+            )
+
+
+@lane_jit
+def wheels_lanes(out, p, u, omega, active):
+    """§3 of every robot and lane: `kernel._wheels`, the outputs (LANES, N, 2) of each lane."""
+    n = u.shape[0]
+    for ln in range(_L):
+        if not active[ln]:
+            continue
+        o = out[ln]
+        for i in range(n):
+            u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * o[i, 0]
+            om = p[TURN_SCALE] * o[i, 1]
+            half = om * p[AXLE] / 2.0
+            vmax = p[WHEEL_MAX]
+            vl = min(max(u0 - half, -vmax), vmax)
+            vr = min(max(u0 + half, -vmax), vmax)
+            u[i, ln] = (vl + vr) / 2.0
+            omega[i, ln] = (vr - vl) / p[AXLE]
+
+
+@lane_jit
+def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn):
+    """§3: `kernel._arcs` in every lane. The new heading and the arithmetic run in lanes; sin and cos
+    stay one libm call each per robot and lane (nh, sn, cn (N, LANES) scratch). Both sides of the
+    straight/turning choice are computed and one is selected (u / ω of a robot going straight is
+    discarded, never used)."""
+    n = x.shape[0]
+    step = splat(dt)
+    tiny = splat(1e-9)
+    for i in range(n):
+        store(nh, i, add(load(h, i), mul(load(omega, i), step)))
+    for i in range(n):
+        for ln in range(_L):
+            sn[i, ln] = math.sin(nh[i, ln])
+            cn[i, ln] = math.cos(nh[i, ln])
+    for i in range(n):
+        c = load(cos_h, i)
+        s = load(sin_h, i)
+        ui = load(u, i)
+        om = load(omega, i)
+        new_s = load(sn, i)
+        new_c = load(cn, i)
+        turning = ge(absolute(om), tiny)
+        xi = load(x, i)
+        yi = load(y, i)
+        radius = div(ui, om)
+        store(x, i, select(turning, add(xi, mul(radius, sub(new_s, s))), add(xi, mul(mul(ui, c), step))))
+        minus_radius = div(neg(ui), om)  # -u / ω: the scalar code negates u first
+        store(y, i, select(turning, add(yi, mul(minus_radius, sub(new_c, c))), add(yi, mul(mul(ui, s), step))))
+        store(cos_h, i, new_c)
+        store(sin_h, i, new_s)
+    for i in range(n):  # §3's wrap into [−π, π), scalar (floor): cheap beside the rest
+        for ln in range(_L):
+            wrapped = _wrap(nh[i, ln])
+            h[i, ln] = wrapped
+            if wrapped != nh[i, ln]:  # wrapped past ±π: its sine and cosine anew, as `kernel._arcs` does
+                cos_h[i, ln] = math.cos(wrapped)
+                sin_h[i, ln] = math.sin(wrapped)
+
+
+@lane_jit
+def collide_lanes(x, y, contact):
+    """§3: `kernel._collide` in every lane, pairs i < j in index order, each overlap split half-half.
+
+    A pair is looked at further only when it is close along x in some lane (`abs(dx) < contact`,
+    the scalar code's first test); then every lane computes the push and keeps it where the scalar
+    code would have pushed (a select; coincident centres separate along +x)."""
+    n = x.shape[0]
+    reach = splat(contact)
+    reach2 = splat(contact * contact * (1.0 + 1e-9))
+    half = splat(0.5)
+    zero = splat(0.0)
+    one = splat(1.0)
+    for i in range(n - 1):
+        for j in range(i + 1, n):
+            xi = load(x, i)
+            xj = load(x, j)
+            dx = sub(xj, xi)
+            near = lt(absolute(dx), reach)
+            if not any_of(near):
+                continue
+            yi = load(y, i)
+            yj = load(y, j)
+            dy = sub(yj, yi)
+            q = add(mul(dx, dx), mul(dy, dy))
+            d = sqrt(q)
+            push = mul(half, sub(reach, d))
+            apart = gt(d, zero)
+            nx = select(apart, div(dx, d), one)
+            ny = select(apart, div(dy, d), zero)
+            hit = both(both(near, lt(q, reach2)), both(lt(d, reach), gt(push, zero)))
+            store(x, i, select(hit, sub(xi, mul(push, nx)), xi))
+            store(y, i, select(hit, sub(yi, mul(push, ny)), yi))
+            store(x, j, select(hit, add(xj, mul(push, nx)), xj))
+            store(y, j, select(hit, add(yj, mul(push, ny)), yj))
+
+
+def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
+    """Control periods t0 … t1 − 1 of the episodes b·LANES … b·LANES + LANES − 1, from and back into
+    their state `st`: `kernel._episode` for each of them, the same numbers. A block past the last
+    episode repeats it in its idle lanes, which run (act skipped) and are never written back."""
+    n_ep = st.x.shape[0]
+    n = st.x.shape[1]
+    k = st.g_steps.shape[1]
+    n_steps = world.n_steps
+    grid = world.grid
+    cell = world.cell
+    ceil = world.light_ceil
+    p = world.robot
+    adaptive = sw.period > 0
+    eps = np.empty(_L, dtype=np.int64)
+    active = np.zeros(_L, dtype=np.bool_)
+    for ln in range(_L):
+        eps[ln] = min(b * _L + ln, n_ep - 1)
+        active[ln] = b * _L + ln < n_ep
+    x = np.empty((n, _L))
+    y = np.empty((n, _L))
+    h = np.empty((n, _L))
+    cos_h = np.empty((n, _L))
+    sin_h = np.empty((n, _L))
+    light = np.empty((n, _L))
+    phi = np.empty((n, _L))
+    u = np.zeros((n, _L))
+    omega = np.zeros((n, _L))
+    nh = np.empty((n, _L))
+    sn = np.empty((n, _L))
+    cn = np.empty((n, _L))
+    inputs = np.empty((_L, n, st.inputs.shape[2]))
+    network = np.empty((_L, n), dtype=np.int64)
+    outputs = np.zeros((_L, n, 2))
+    scratch = np.empty((12, _L))
+    fresh = np.zeros(_L, dtype=np.bool_)
+    any_fresh = False
+    for ln in range(_L):
+        e = eps[ln]
+        for i in range(n):
+            x[i, ln] = st.x[e, i]
+            y[i, ln] = st.y[e, i]
+            h[i, ln] = st.h[e, i]
+            cos_h[i, ln] = st.cos_h[e, i]
+            sin_h[i, ln] = st.sin_h[e, i]
+            light[i, ln] = st.light[e, i]
+            phi[i, ln] = st.phi[e, i]
+            network[ln, i] = st.network[e, i]
+            for q in range(st.inputs.shape[2]):
+                inputs[ln, i, q] = st.inputs[e, i, q]
+        if not st.sensed[e]:  # §4 of the state as it is (the spawn): `kernel._episode`'s first sensing
+            fresh[ln] = True
+            any_fresh = True
+            for i in range(n):
+                cos_h[i, ln] = math.cos(h[i, ln])
+                sin_h[i, ln] = math.sin(h[i, ln])
+    if any_fresh:
+        sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
+    for ln in range(_L):
+        fresh[ln] = active[ln]  # idle lanes move but are never sensed
+    act_scratch = np.empty((4 + 2 * max(world.hidden, 1), _L))
+    work = _WORK(world.hidden)  # the kind's scratch, shared by the block's lanes one after another
+    substeps = int(p[SUBSTEPS])
+    dt = p[CONTROL_DT] / substeps
+    contact = 2.0 * p[RADIUS]
+    g_light = np.zeros(k)
+    g_phi = np.zeros(k)
+    g_count = np.zeros(k, dtype=np.int64)
+    light_acc = np.empty(_L)
+    phi_acc = np.empty(_L)
+    frame = np.zeros(_L, dtype=np.int64)
+    for ln in range(_L):
+        e = eps[ln]
+        light_acc[ln] = st.acc[e, 0]
+        phi_acc[ln] = st.acc[e, 1]
+        if tr.every > 0 and active[ln]:
+            if t0 == 0:
+                _record_lane(e, 0, ln, x, y, h, network, light, tr)
+            frame[ln] = 1 + t0 // tr.every
+    for t in range(t0, t1):
+        for ln in range(_L):
+            if not active[ln]:
+                continue
+            e = eps[ln]
+            net = network[ln]
+            if adaptive and t % sw.period == 0:
+                row = t // sw.period
+                for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
+                    band = 0
+                    for q in range(sw.thresholds.shape[0]):
+                        if light[i, ln] <= sw.thresholds[q]:
+                            band += 1
+                    net[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
+            if not _LANED_ACT:
+                _ACT(ctrl, e, inputs[ln], net, outputs[ln], work)
+        if _LANED_ACT:  # the kind's own laned step (the reservoir's: every lane at once)
+            _ACT_LANES(ctrl, eps, active, inputs, network, outputs, act_scratch)
+        wheels_lanes(outputs, p, u, omega, active)
+        for _ in range(substeps):  # §3: the arcs, then one collision pass
+            arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn)
+            collide_lanes(x, y, contact)
+        sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
+        for ln in range(_L):  # §6 metrics of the state after the move, swarm and per group
+            if not active[ln]:
+                continue
+            e = eps[ln]
+            net = network[ln]
+            s_light = 0.0
+            s_phi = 0.0
+            for g in range(k):
+                g_light[g] = 0.0
+                g_phi[g] = 0.0
+                g_count[g] = 0
+            for i in range(n):
+                s_light += light[i, ln]
+                s_phi += phi[i, ln]
+                g = net[i]
+                g_light[g] += light[i, ln]
+                g_phi[g] += phi[i, ln]
+                g_count[g] += 1
+            l_t = s_light / n
+            phi_t = s_phi / n
+            light_acc[ln] += l_t
+            phi_acc[ln] += phi_t
+            for g in range(k):
+                if g_count[g] > 0:
+                    st.g_acc[e, g, 0] += g_light[g] / g_count[g]
+                    st.g_acc[e, g, 1] += g_phi[g] / g_count[g]
+                    st.g_steps[e, g] += 1
+            if tr.every > 0:
+                tr.lt[e, t, 0] = l_t
+                tr.phi[e, t, 0] = phi_t
+                for g in range(k):
+                    tr.lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
+                    tr.phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
+                if (t + 1) % tr.every == 0:
+                    _record_lane(e, frame[ln], ln, x, y, h, network, light, tr)
+                    frame[ln] += 1
+    for ln in range(_L):
+        if not active[ln]:
+            continue
+        e = eps[ln]
+        for i in range(n):
+            st.x[e, i] = x[i, ln]
+            st.y[e, i] = y[i, ln]
+            st.h[e, i] = h[i, ln]
+            st.cos_h[e, i] = cos_h[i, ln]
+            st.sin_h[e, i] = sin_h[i, ln]
+            st.light[e, i] = light[i, ln]
+            st.phi[e, i] = phi[i, ln]
+            st.network[e, i] = network[ln, i]
+            for q in range(st.inputs.shape[2]):
+                st.inputs[e, i, q] = inputs[ln, i, q]
+        st.sensed[e] = True
+        st.acc[e, 0] = light_acc[ln]
+        st.acc[e, 1] = phi_acc[ln]
+        if t1 == n_steps:
+            out.light[e] = light_acc[ln] / n_steps
+            out.order[e] = phi_acc[ln] / n_steps
+            for g in range(k):
+                steps = st.g_steps[e, g]
+                out.group_light[e, g] = st.g_acc[e, g, 0] / steps if steps > 0 else np.nan
+                out.group_order[e, g] = st.g_acc[e, g, 1] / steps if steps > 0 else np.nan
+
+
+@njit(cache=True)
+def _record_lane(e, frame, ln, x, y, h, network, light, tr):
+    """One trace frame of episode e from lane ln (`kernel._record`)."""
+    for i in range(x.shape[0]):
+        tr.pos[e, frame, i, 0] = x[i, ln]
+        tr.pos[e, frame, i, 1] = y[i, ln]
+        tr.head[e, frame, i] = h[i, ln]
+        tr.network[e, frame, i] = network[ln, i]
+        tr.light[e, frame, i] = light[i, ln]
+
+
+@njit(cache=True)
+def no_act_lanes(arrays, eps, active, inputs, network, out, scratch):
+    """The laned step of a kind without one: never called (`_LANED_ACT` is False)."""
+
+
+# each kind's copy of `_block` reads its own (see `kernel._new_kernel`)
+_ACT = _WORK = None
+_ACT_LANES = no_act_lanes
+_LANED_ACT = False

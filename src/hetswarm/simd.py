@@ -1,0 +1,204 @@
+"""Four float64 lanes as one LLVM vector, for the laned kernel (`hetswarm.sim.lanes`, and the reservoir controller's `act_lanes`).
+
+numba does not vectorise a loop over four lanes by itself (the lanes' accumulators live in arrays
+it cannot prove distinct from the positions, so no load may move past a store: benchmarks/NOTES.md,
+"Lanes"). These intrinsics give numba a value type `vec` that *is* an LLVM `<4 x double>` (and
+`mask`, a `<4 x i1>`), with the operations the kernel needs: LLVM keeps such values in one AVX2
+register and emits packed instructions (vaddpd, vmulpd, vcmppd, vblendvpd, vsqrtpd).
+
+Every operation is the IEEE-754 operation of the scalar code, lane by lane: add, subtract,
+multiply, divide and sqrt are correctly rounded whatever the register width, compares and
+selects are exact, and nothing here lets LLVM contract a multiply and an add into a fused
+multiply-add (no fast-math flag is set), so a lane computes the scalar kernel's bits. There is no
+transcendental here on purpose: sin, cos and tanh stay libm calls, one per lane (a vector library
+such as SVML would round differently).
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic, models, register_model
+
+WIDTH = 4  # lanes per vector: one AVX2 register of float64
+
+
+class Vec(types.Type):
+    def __init__(self):
+        super().__init__(name=f"Vec{WIDTH}f64")
+
+
+class Mask(types.Type):
+    def __init__(self):
+        super().__init__(name=f"Mask{WIDTH}")
+
+
+vec = Vec()
+mask = Mask()
+_VT = ir.VectorType(ir.DoubleType(), WIDTH)
+_MT = ir.VectorType(ir.IntType(1), WIDTH)
+
+
+@register_model(Vec)
+class _VecModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _VT)
+
+
+@register_model(Mask)
+class _MaskModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):
+        super().__init__(dmm, fe_type, _MT)
+
+
+def _row(context, builder, aty, arr, i):
+    """A pointer to arr[i, 0:WIDTH] of a C-contiguous 2-d float64 array (the caller's shapes hold)."""
+    a = context.make_array(aty)(context, builder, arr)
+    shape = cgutils.unpack_tuple(builder, a.shape)
+    strides = cgutils.unpack_tuple(builder, a.strides)
+    zero = ir.Constant(ir.IntType(64), 0)
+    ptr = cgutils.get_item_pointer2(context, builder, a.data, shape, strides, aty.layout, [i, zero], wraparound=False)
+    return builder.bitcast(ptr, _VT.as_pointer())
+
+
+@intrinsic
+def load(typingctx, arr, i):
+    """arr[i, 0:4] of a C-contiguous (rows, 4) float64 array, as a `vec`."""
+
+    def codegen(context, builder, sig, args):
+        return builder.load(_row(context, builder, sig.args[0], args[0], args[1]), align=8)
+
+    return vec(arr, i), codegen
+
+
+@intrinsic
+def store(typingctx, arr, i, v):
+    """arr[i, 0:4] = v."""
+
+    def codegen(context, builder, sig, args):
+        builder.store(args[2], _row(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return types.none(arr, i, v), codegen
+
+
+@intrinsic
+def splat(typingctx, f):
+    """The float f in every lane."""
+
+    def codegen(context, builder, sig, args):
+        x = context.cast(builder, args[0], sig.args[0], types.float64)
+        v = ir.Constant(_VT, ir.Undefined)
+        for k in range(WIDTH):
+            v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), k))
+        return v
+
+    return vec(f), codegen
+
+
+def _binary(name):
+    @intrinsic
+    def op(typingctx, a, b):
+        def codegen(context, builder, sig, args):
+            return getattr(builder, name)(args[0], args[1])
+
+        return vec(vec, vec), codegen
+
+    return op
+
+
+add = _binary("fadd")
+sub = _binary("fsub")
+mul = _binary("fmul")
+div = _binary("fdiv")
+
+
+def _compare(op):
+    @intrinsic
+    def compare(typingctx, a, b):
+        def codegen(context, builder, sig, args):
+            return builder.fcmp_ordered(op, args[0], args[1])  # as Python's: False where a NaN is
+
+        return mask(vec, vec), codegen
+
+    return compare
+
+
+lt = _compare("<")
+le = _compare("<=")
+gt = _compare(">")
+ge = _compare(">=")
+eq = _compare("==")
+
+
+def _logical(name):
+    @intrinsic
+    def op(typingctx, a, b):
+        def codegen(context, builder, sig, args):
+            return getattr(builder, name)(args[0], args[1])
+
+        return mask(mask, mask), codegen
+
+    return op
+
+
+both = _logical("and_")
+either = _logical("or_")
+
+
+@intrinsic
+def negate(typingctx, m):
+    """not m, lane by lane."""
+
+    def codegen(context, builder, sig, args):
+        return builder.not_(args[0])
+
+    return mask(mask), codegen
+
+
+@intrinsic
+def select(typingctx, m, a, b):
+    """a where m, else b: the scalar code's branch, bit for bit, as a blend."""
+
+    def codegen(context, builder, sig, args):
+        return builder.select(args[0], args[1], args[2])
+
+    return vec(mask, vec, vec), codegen
+
+
+@intrinsic
+def neg(typingctx, a):
+    """-a, lane by lane: the sign flipped (not 0 - a, which differs for a zero)."""
+
+    def codegen(context, builder, sig, args):
+        return builder.fneg(args[0])
+
+    return vec(vec), codegen
+
+
+def _unary(llvm_name):
+    @intrinsic
+    def op(typingctx, a):
+        def codegen(context, builder, sig, args):
+            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VT, [_VT]), llvm_name)
+            return builder.call(fn, [args[0]])
+
+        return vec(vec), codegen
+
+    return op
+
+
+sqrt = _unary(f"llvm.sqrt.v{WIDTH}f64")  # IEEE: correctly rounded, as math.sqrt
+absolute = _unary(f"llvm.fabs.v{WIDTH}f64")
+
+
+@intrinsic
+def any_of(typingctx, m):
+    """Whether m holds in some lane."""
+
+    def codegen(context, builder, sig, args):
+        bits = builder.bitcast(args[0], ir.IntType(WIDTH))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(WIDTH), 0))
+
+    return types.boolean(mask), codegen
