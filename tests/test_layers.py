@@ -29,6 +29,7 @@ LAYERS = {
     "hetswarm.seeds": 0,
     "hetswarm.interrupt": 0,
     "hetswarm.schema": 0,
+    "hetswarm.simd": 0,  # the SIMD vector type: below the model, whose reservoir has a laned step
     "hetswarm.model.*": 1,
     "hetswarm.io": 2,
     "hetswarm.integrity": 2,

@@ -17,7 +17,7 @@ such as SVML would round differently).
 from __future__ import annotations
 
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic, models, register_model
 
@@ -191,6 +191,19 @@ def _unary(llvm_name):
 
 sqrt = _unary(f"llvm.sqrt.v{WIDTH}f64")  # IEEE: correctly rounded, as math.sqrt
 absolute = _unary(f"llvm.fabs.v{WIDTH}f64")
+floor = _unary(f"llvm.floor.v{WIDTH}f64")  # exact, as math.floor
+
+
+@njit(cache=True, inline="always")
+def larger(a, b):
+    """Python's max(a, b) lane by lane (b if b > a else a, as numba compiles it)."""
+    return select(gt(b, a), b, a)
+
+
+@njit(cache=True, inline="always")
+def smaller(a, b):
+    """Python's min(a, b) lane by lane (b if b < a else a)."""
+    return select(lt(b, a), b, a)
 
 
 @intrinsic
@@ -202,3 +215,13 @@ def any_of(typingctx, m):
         return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(WIDTH), 0))
 
     return types.boolean(mask), codegen
+
+
+@intrinsic
+def lane_of(typingctx, v, k):
+    """Lane k of v, a float."""
+
+    def codegen(context, builder, sig, args):
+        return builder.extract_element(args[0], args[1])
+
+    return types.float64(vec, k), codegen

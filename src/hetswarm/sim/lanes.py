@@ -53,14 +53,18 @@ from hetswarm.simd import (
     div,
     either,
     eq,
+    floor,
     ge,
     gt,
+    lane_of,
+    larger,
     load,
     lt,
     mul,
     neg,
     negate,
     select,
+    smaller,
     splat,
     sqrt,
     store,
@@ -155,8 +159,8 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     none = splat(-1.0)
     zero = splat(0.0)
     one = splat(1.0)
-    best_q = np.empty(4)
-    best_j = np.empty(4, dtype=np.int64)
+    empty = splat(p[EMPTY] - 1.0)  # §4: an empty quadrant reads 2.01 and 0
+    pi = splat(math.pi)
     for i in range(n):
         xi = load(x, i)
         yi = load(y, i)
@@ -203,66 +207,67 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             m = both(both(inside, both(below, negate(above))), lt(q2, bq3))
             bq3 = select(m, q2, bq3)
             bj3 = select(m, fj, bj3)
-        store(scratch, 0, bq0)
-        store(scratch, 1, bq1)
-        store(scratch, 2, bq2)
-        store(scratch, 3, bq3)
-        store(scratch, 4, bj0)
-        store(scratch, 5, bj1)
-        store(scratch, 6, bj2)
-        store(scratch, 7, bj3)
-        store(scratch, 8, sum_c)
-        store(scratch, 9, sum_s)
-        store(scratch, 10, seen)
-        store(scratch, 11, coincide)
+        # the inputs and φ of §4 and §6 in lanes, as `_finish` writes them one lane at a time
+        for ln in range(_L):  # each lane's nearest neighbours' headings (a gather)
+            scratch[0, ln] = h[max(np.int64(lane_of(bj0, ln)), 0), ln]
+            scratch[1, ln] = h[max(np.int64(lane_of(bj1, ln)), 0), ln]
+            scratch[2, ln] = h[max(np.int64(lane_of(bj2, ln)), 0), ln]
+            scratch[3, ln] = h[max(np.int64(lane_of(bj3, ln)), 0), ln]
+        hi = load(h, i)
+        store(scratch, 4, select(lt(bj0, zero), empty, sub(sqrt(bq0), one)))
+        store(scratch, 5, select(lt(bj1, zero), empty, sub(sqrt(bq1), one)))
+        store(scratch, 6, select(lt(bj2, zero), empty, sub(sqrt(bq2), one)))
+        store(scratch, 7, select(lt(bj3, zero), empty, sub(sqrt(bq3), one)))
+        store(scratch, 8, select(lt(bj0, zero), zero, div(wrap(sub(load(scratch, 0), hi)), pi)))
+        store(scratch, 9, select(lt(bj1, zero), zero, div(wrap(sub(load(scratch, 1), hi)), pi)))
+        store(scratch, 10, select(lt(bj2, zero), zero, div(wrap(sub(load(scratch, 2), hi)), pi)))
+        store(scratch, 11, select(lt(bj3, zero), zero, div(wrap(sub(load(scratch, 3), hi)), pi)))
+        order = div(sqrt(add(mul(sum_c, sum_c), mul(sum_s, sum_s))), add(seen, one))
+        store(scratch, 12, select(gt(seen, zero), order, zero))
         for ln in range(_L):
             if not fresh[ln]:
                 continue
             lane_inputs = inputs[ln]
-            if scratch[11, ln] != 0.0:
+            if lane_of(coincide, ln) != 0.0:
                 _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, lane_inputs, light, phi)
                 continue
-            for q in range(4):
-                best_q[q] = scratch[q, ln]
-                best_j[q] = np.int64(scratch[4 + q, ln])
-            _finish(
-                i,
-                ln,
-                h,
-                best_q,
-                best_j,
-                scratch[8, ln],
-                scratch[9, ln],
-                np.int64(scratch[10, ln]),
-                grid,
-                cell,
-                ceil,
-                p,
-                x[i, ln],
-                y[i, ln],
-                lane_inputs,
-                light,
-                phi,
-            )
+            for q in range(8):
+                lane_inputs[i, q] = scratch[4 + q, ln]
+            phi[i, ln] = scratch[12, ln]
+            light[i, ln] = _light(grid, cell, ceil, x[i, ln], y[i, ln])
+            lane_inputs[i, 8] = light[i, ln] / 127.5 - 1.0
 
 
 @lane_jit
-def wheels_lanes(out, p, u, omega, active):
-    """§3 of every robot and lane: `kernel._wheels`, the outputs (LANES, N, 2) of each lane."""
+def wheels_lanes(out, p, u, omega, scratch):
+    """§3 of every robot and lane: `kernel._wheels` in lanes, from the outputs (LANES, N, 2) of each
+    lane (scratch: (2, LANES) floats)."""
     n = u.shape[0]
-    for ln in range(_L):
-        if not active[ln]:
-            continue
-        o = out[ln]
-        for i in range(n):
-            u0 = p[SPEED_OFFSET] + p[SPEED_SCALE] * o[i, 0]
-            om = p[TURN_SCALE] * o[i, 1]
-            half = om * p[AXLE] / 2.0
-            vmax = p[WHEEL_MAX]
-            vl = min(max(u0 - half, -vmax), vmax)
-            vr = min(max(u0 + half, -vmax), vmax)
-            u[i, ln] = (vl + vr) / 2.0
-            omega[i, ln] = (vr - vl) / p[AXLE]
+    offset = splat(p[SPEED_OFFSET])
+    scale = splat(p[SPEED_SCALE])
+    turn = splat(p[TURN_SCALE])
+    axle = splat(p[AXLE])
+    two = splat(2.0)
+    vmax = splat(p[WHEEL_MAX])
+    vmin = splat(-p[WHEEL_MAX])
+    for i in range(n):
+        for ln in range(_L):
+            scratch[0, ln] = out[ln, i, 0]
+            scratch[1, ln] = out[ln, i, 1]
+        u0 = add(offset, mul(scale, load(scratch, 0)))
+        om = mul(turn, load(scratch, 1))
+        half = div(mul(om, axle), two)
+        vl = smaller(larger(sub(u0, half), vmin), vmax)
+        vr = smaller(larger(add(u0, half), vmin), vmax)
+        store(u, i, div(add(vl, vr), two))
+        store(omega, i, div(sub(vr, vl), axle))
+
+
+@njit(cache=True, inline="always")
+def wrap(a):
+    """`kernel._wrap` in lanes: a − 2π·floor((a + π) / 2π), the same operations."""
+    two_pi = splat(2.0 * math.pi)
+    return sub(a, mul(two_pi, floor(div(add(a, splat(math.pi)), two_pi))))
 
 
 @lane_jit
@@ -278,8 +283,9 @@ def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn):
         store(nh, i, add(load(h, i), mul(load(omega, i), step)))
     for i in range(n):
         for ln in range(_L):
-            sn[i, ln] = math.sin(nh[i, ln])
-            cn[i, ln] = math.cos(nh[i, ln])
+            a = nh[i, ln]  # one load: LLVM then makes sin(a), cos(a) one sincos call, as in `kernel._arcs`
+            sn[i, ln] = math.sin(a)
+            cn[i, ln] = math.cos(a)
     for i in range(n):
         c = load(cos_h, i)
         s = load(sin_h, i)
@@ -375,7 +381,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     inputs = np.empty((_L, n, st.inputs.shape[2]))
     network = np.empty((_L, n), dtype=np.int64)
     outputs = np.zeros((_L, n, 2))
-    scratch = np.empty((12, _L))
+    scratch = np.empty((13, _L))
     fresh = np.zeros(_L, dtype=np.bool_)
     any_fresh = False
     for ln in range(_L):
@@ -438,7 +444,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
                 _ACT(ctrl, e, inputs[ln], net, outputs[ln], work)
         if _LANED_ACT:  # the kind's own laned step (the reservoir's: every lane at once)
             _ACT_LANES(ctrl, eps, active, inputs, network, outputs, act_scratch)
-        wheels_lanes(outputs, p, u, omega, active)
+        wheels_lanes(outputs, p, u, omega, scratch)
         for _ in range(substeps):  # §3: the arcs, then one collision pass
             arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn)
             collide_lanes(x, y, contact)

@@ -128,14 +128,14 @@ def work(hidden):
 def act_lanes(arrays, eps, active, inputs, network, out, scratch):
     """`act` for a block of WIDTH episodes side by side (docs/performance.md, "Lanes").
 
-    Robot i of every lane at once: each hidden unit is a vector of the lanes' sums, built in
-    `_layers`' order (inputs b = 0 … 8 outside, units inside, from 0.0), ReLU a select, so each
-    lane's numbers are `act`'s bit for bit. W_1 and W_2 are the group's (shared by the episodes);
+    Robot i of every lane at once: each hidden unit is a vector of the lanes' sums, each adding
+    its terms in `_layers`' order (inputs b = 0 … 8, from 0.0), ReLU a select, so each lane's
+    numbers are `act`'s bit for bit. W_1 and W_2 are the group's (shared by the episodes);
     W_out is each lane's own episode's. Where the lanes' robot i express different networks (the
     adaptive controller, §8.4), each network present is computed for all lanes and every lane
     keeps its own. tanh stays one libm call per lane (a vector tanh would round differently).
-    scratch: (4 + 2·H, WIDTH), rows 0-1 the outputs, 2 the network, then hid1, hid2; then the
-    9 inputs' rows follow in `inputs_t`.
+    scratch: (4 + 2·H, WIDTH), rows 0-1 the outputs, 2 the network, then the units after ReLU
+    of both layers.
     """
     w1t, w2t, w_out = arrays
     k_groups = w1t.shape[0]
@@ -146,7 +146,13 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
     hid1 = scratch[4 : 4 + n_hidden]
     hid2 = scratch[4 + n_hidden : 4 + 2 * n_hidden]
     inputs_t = np.empty((n_in, WIDTH))
-    w_lane = np.empty((2 * n_hidden, WIDTH))
+    w_lanes = np.empty((k_groups, 2 * n_hidden, WIDTH))  # each lane's W_out, lanes side by side
+    for k in range(k_groups):
+        for a in range(n_hidden):
+            for ln in range(WIDTH):
+                jo = eps[ln] * k_groups + k
+                w_lanes[k, a, ln] = w_out[jo, 0, a]
+                w_lanes[k, n_hidden + a, ln] = w_out[jo, 1, a]
     for i in range(n):
         for b in range(n_in):
             for ln in range(WIDTH):
@@ -160,28 +166,22 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
             mine = eq(net, splat(float(k)))
             if not any_of(mine):
                 continue
+            # unit by unit, each sum in a register: unit a still adds its terms b = 0 … 8 in order
             for a in range(n_hidden):
-                store(hid1, a, zero)
-                store(hid2, a, zero)
-            for b in range(n_in):
-                s = load(inputs_t, b)
-                for a in range(n_hidden):
-                    store(hid1, a, add(load(hid1, a), mul(splat(w1t[k, b, a]), s)))
-            for b in range(n_hidden):
-                h = load(hid1, b)
-                s = select(gt(h, zero), h, zero)  # ReLU
-                for a in range(n_hidden):
-                    store(hid2, a, add(load(hid2, a), mul(splat(w2t[k, b, a]), s)))
+                acc = zero
+                for b in range(n_in):
+                    acc = add(acc, mul(splat(w1t[k, b, a]), load(inputs_t, b)))
+                store(hid1, a, select(gt(acc, zero), acc, zero))  # ReLU
             for a in range(n_hidden):
-                for ln in range(WIDTH):
-                    jo = eps[ln] * k_groups + k
-                    w_lane[a, ln] = w_out[jo, 0, a]
-                    w_lane[n_hidden + a, ln] = w_out[jo, 1, a]
+                acc = zero
+                for b in range(n_hidden):
+                    acc = add(acc, mul(splat(w2t[k, b, a]), load(hid1, b)))
+                store(hid2, a, select(gt(acc, zero), acc, zero))
+            w_lane = w_lanes[k]
             v = zero
             w = zero
             for a in range(n_hidden):
-                h = load(hid2, a)
-                s = select(gt(h, zero), h, zero)
+                s = load(hid2, a)
                 v = add(v, mul(load(w_lane, a), s))
                 w = add(w, mul(load(w_lane, n_hidden + a), s))
             v_all = select(mine, v, v_all)

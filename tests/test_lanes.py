@@ -1,0 +1,211 @@
+"""The laned kernel gives the scalar kernel's bits (SPEC §3–§6, §9; docs/performance.md, "Lanes").
+
+Blocks of 4 episodes run side by side in SIMD lanes (`hetswarm.sim.lanes`); `kernel.LANED = False`
+selects the scalar kernel (`kernel._episode`, one episode at a time). Every path must give the
+same bytes either way: batch sizes that leave idle lanes in the last block, K = 1, 2, 3, the
+adaptive controller, every controller kind (the reservoir's own laned step, the others per lane,
+a plugin from outside), every model aspect, traces, chunking and the step API.
+"""
+
+import math
+import re
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba import njit
+
+import hetswarm as hs
+import hetswarm.sim.batch as batch
+import hetswarm.sim.kernel as kernel
+from conftest import random_genomes
+from hetswarm.model import controllers
+from hetswarm.model.controllers.base import ControllerKind
+from hetswarm.model.fidelity import ASPECTS
+from hetswarm.seeds import generator, seed_sequence
+from hetswarm.sim import lanes
+from hetswarm.sim.batch import simulate_states
+from hetswarm.sim.step import SwarmBatch
+from test_kernel import crowded_states
+
+FIELDS = ("fitness", "group_fitness", "order", "group_order", "light", "group_light")
+
+
+def _both(run):
+    """run() with lanes and with the scalar kernel."""
+    saved = kernel.LANED
+    try:
+        kernel.LANED = True
+        laned = run()
+        kernel.LANED = False
+        scalar = run()
+    finally:
+        kernel.LANED = saved
+    return laned, scalar
+
+
+def _same(laned, scalar):
+    for name in FIELDS:
+        assert getattr(laned, name).tobytes() == getattr(scalar, name).tobytes(), name
+    if scalar.trace is not None:
+        for name, array in scalar.trace.items():
+            assert np.asarray(laned.trace[name]).tobytes() == np.asarray(array).tobytes(), name
+
+
+@pytest.mark.parametrize("episodes", [1, 3, 5, 9])
+@pytest.mark.parametrize("counts", [(20,), (10, 10), (4, 0, 16)])
+def test_laned_batches_give_the_scalar_kernels_bits(episodes, counts):
+    """Idle lanes in the last block (E = 1, 3, 5, 9) and K = 1, 2, 3, from crowded spawns that collide."""
+    task = hs.Task(n_robots=20, counts=counts, duration=4.0)
+    res = hs.draw_networks(task.controller, generator(1, len(counts)), len(counts))
+    genomes = random_genomes(res, episodes)
+    pos0, head0 = crowded_states(episodes, 20, 4)
+    _same(*_both(lambda: simulate_states(task, res, genomes, pos0, head0)))
+
+
+@pytest.mark.parametrize("model", ["paper", "released", *(f"paper+{a}" for a in ASPECTS)])
+def test_every_model_aspect_gives_the_same_bits_in_lanes(model):
+    """§11 (docs/fidelity.md): the released code's network, wheels, empty quadrant, light lookup,
+    regulator and spawn, each alone and all together, with the adaptive controller, traced."""
+    task = hs.Task(n_robots=20, duration=3.0).with_model(model)
+    res = hs.draw_networks(task.controller, generator(2, 2), 2)
+    genomes = random_genomes(res, 5)
+    seeds = [seed_sequence(6, e) for e in range(5)]
+    reg = hs.regulator_preset("paper").with_period(1.0)
+    for regulator in (None, reg):
+        _same(
+            *_both(lambda r=regulator: hs.run_batch(task, res, genomes, seeds, regulator=r, trace=True, trace_every=3))
+        )
+
+
+@pytest.mark.parametrize("kind", sorted(controllers.KINDS))
+def test_every_controller_kind_gives_the_same_bits_in_lanes(kind):
+    """The reservoir's laned step and the other kinds' act per lane, K = 2, fixed and adaptive."""
+    task = hs.Task(n_robots=20, duration=3.0, controller=kind)
+    res = hs.draw_networks(kind, generator(3, 2), 2)
+    genomes = random_genomes(res, 6)
+    pos0, head0 = crowded_states(6, 20, 9)
+    reg = hs.regulator_preset("paper").with_period(0.5)
+    draws = batch.regulator_draws(task, reg, [seed_sequence(4, e) for e in range(6)])
+    _same(*_both(lambda: simulate_states(task, res, genomes, pos0, head0)))
+    _same(*_both(lambda: simulate_states(task, res, genomes, pos0, head0, regulator=reg, draws=draws)))
+
+
+@njit(cache=False)
+def _plugin_act(arrays, e, inputs, network, out, work):
+    (w,) = arrays
+    for i in range(inputs.shape[0]):
+        for o in range(2):
+            s = 0.0
+            for b in range(inputs.shape[1]):
+                s += w[e, network[i], o, b] * inputs[i, b]
+            out[i, o] = math.tanh(s)
+
+
+@njit(cache=False)
+def _plugin_work(hidden):
+    return np.empty(1)
+
+
+PLUGIN = ControllerKind(
+    name="lanes-plugin-test",
+    summary="tanh(W · s), a kind without a laned step (a plugin written in a test)",
+    genes=lambda hidden: 18,
+    fixed=lambda k, hidden: {},
+    draw=lambda rng, k, hidden: {},
+    forward=lambda fixed, weights, hidden, inputs, network: np.tanh(
+        np.einsum("nij,nj->ni", weights.reshape(len(weights), 2, 9)[network], inputs)
+    ),
+    kernel_arrays=lambda fixed, weights, hidden: (weights.reshape(*weights.shape[:2], 2, 9),),
+    act=_plugin_act,
+    work=_plugin_work,
+)
+
+
+def test_a_plugin_kind_without_a_laned_step_runs_per_lane_with_the_same_bits():
+    controllers.register(PLUGIN)
+    try:
+        task = hs.Task(n_robots=20, duration=3.0, controller=PLUGIN.name)
+        res = hs.draw_networks(PLUGIN.name, generator(5, 2), 2)
+        genomes = random_genomes(res, 5)
+        seeds = [seed_sequence(7, e) for e in range(5)]
+        _same(*_both(lambda: hs.run_batch(task, res, genomes, seeds)))
+    finally:
+        del controllers.KINDS[PLUGIN.name]
+
+
+def test_chunked_laned_batches_give_the_scalar_kernels_bits():
+    """Ctrl-C is answered between kernel calls (docs/reliability.md): a block's state goes back into
+    the episodes' state after each chunk, so chunks of 7 control periods give the same bits."""
+    task = hs.Task(n_robots=20, duration=4.0)
+    res = hs.draw_reservoirs(generator(8), 2)
+    genomes = random_genomes(res, 6)
+    seeds = [seed_sequence(9, e) for e in range(6)]
+    reg = hs.regulator_preset("paper").with_period(1.0)
+    whole = hs.run_batch(task, res, genomes, seeds, regulator=reg, trace=True)
+    saved = batch.CHUNK_WORK
+    try:
+        batch.CHUNK_WORK = 6 * 20 * 7
+        laned, scalar = _both(lambda: hs.run_batch(task, res, genomes, seeds, regulator=reg, trace=True))
+    finally:
+        batch.CHUNK_WORK = saved
+    _same(laned, scalar)
+    _same(whole, scalar)
+
+
+def test_the_step_api_gives_the_same_bits_in_lanes():
+    """The step API's kernel (actions from outside, one control period per call) in lanes."""
+    task = hs.Task(n_robots=20, duration=2.0)
+    actions = generator(10).uniform(-1.0, 1.0, (20, 5, 20, 2))
+    seeds = [seed_sequence(11, e) for e in range(5)]
+
+    def run():
+        env = SwarmBatch(task, 5, record=True)
+        frames = [env.reset(seeds)[0]]
+        for t in range(20):
+            network = (np.arange(20)[None] + t) % 2 * np.ones((5, 1), dtype=np.int64) if t % 4 == 0 else None
+            frames.append(env.step(actions[t], network=network)[0])
+        return np.stack(frames), env.positions, env.headings, env.result().fitness, env.trace()["positions"]
+
+    laned, scalar = _both(run)
+    for a, b in zip(laned, scalar):
+        assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+
+
+def test_big_swarms_take_the_scalar_grid_kernel():
+    """Through the grid (N ≥ grid_from) the kernel runs one episode at a time, lanes or not."""
+    task = hs.Task(n_robots=30, counts=(15, 15), duration=2.0)
+    res = hs.draw_reservoirs(generator(12), 2)
+    genomes = random_genomes(res, 3)
+    seeds = [seed_sequence(13, e) for e in range(3)]
+    laned, scalar = _both(lambda: hs.run_batch(task, res, genomes, seeds, neighbours="grid"))
+    _same(laned, scalar)
+    _same(laned, hs.run_batch(task, res, genomes, seeds, neighbours="all-pairs"))
+
+
+@settings(max_examples=6, deadline=None)
+@given(perm_seed=st.integers(0, 2**32 - 1), size=st.integers(1, 9))
+def test_permuting_episodes_permutes_laned_results_exactly(perm_seed, size):
+    """§9: an episode's numbers do not depend on which lane of which block it runs in."""
+    res = hs.draw_reservoirs(generator(14), 2)
+    task = hs.Task(duration=2.0)
+    genomes = random_genomes(res, 9)
+    seeds = [seed_sequence(15, e) for e in range(9)]
+    full = hs.run_batch(task, res, genomes, seeds)
+    order = np.random.Generator(np.random.PCG64(perm_seed)).permutation(9)[:size]
+    part = hs.run_batch(task, res, genomes[order], [seeds[i] for i in order])
+    for name in FIELDS:
+        assert getattr(part, name).tobytes() == getattr(full, name)[order].tobytes(), name
+
+
+def test_the_lanes_call_libm_for_sin_and_cos_and_no_vector_library():
+    """A vectorised sin or cos (SVML) would round differently: the lanes' transcendentals are libm
+    calls. Compiled afresh (inspection needs code that was not loaded from the cache)."""
+    arcs = njit(error_model="numpy")(lanes.arcs_lanes.py_func)
+    z = np.zeros((3, lanes.LANES))
+    arcs(z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), 0.05, z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
+    asm = next(iter(arcs.inspect_asm().values()))
+    assert "svml" not in asm.lower()
+    # LLVM joins sin(a) and cos(a) into one libm sincos, as in the scalar kernel: the same bits
+    assert re.search(r"\$(sin|cos|sincos)\b", asm), "sin and cos should be scalar libm calls"
