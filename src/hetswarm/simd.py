@@ -3,7 +3,7 @@
 numba does not vectorise a loop over four lanes by itself (the lanes' accumulators live in arrays
 it cannot prove distinct from the positions, so no load may move past a store: benchmarks/NOTES.md,
 "Lanes"). These intrinsics give numba a value type `vec` that *is* an LLVM `<4 x double>` (and
-`mask`, a `<4 x i1>`), with the operations the kernel needs: LLVM keeps such values in one AVX2
+`mask`, a `<4 x i64>` of all-ones or all-zeros lanes), with the operations the kernel needs: LLVM keeps such values in one AVX2
 register and emits packed instructions (vaddpd, vmulpd, vcmppd, vblendvpd, vsqrtpd).
 
 Every operation is the IEEE-754 operation of the scalar code, lane by lane: add, subtract,
@@ -37,7 +37,9 @@ class Mask(types.Type):
 vec = Vec()
 mask = Mask()
 _VT = ir.VectorType(ir.DoubleType(), WIDTH)
-_MT = ir.VectorType(ir.IntType(1), WIDTH)
+# a mask lane is all ones or all zeros in 64 bits, as AVX's compares make it: kept so, LLVM blends
+# with it directly (as <4 x i1> it packed and unpacked every mask, measured 2× slower)
+_MT = ir.VectorType(ir.IntType(64), WIDTH)
 
 
 @register_model(Vec)
@@ -118,7 +120,7 @@ def _compare(op):
     @intrinsic
     def compare(typingctx, a, b):
         def codegen(context, builder, sig, args):
-            return builder.fcmp_ordered(op, args[0], args[1])  # as Python's: False where a NaN is
+            return builder.sext(builder.fcmp_ordered(op, args[0], args[1]), _MT)  # as Python's: False where a NaN is
 
         return mask(vec, vec), codegen
 
@@ -162,7 +164,8 @@ def select(typingctx, m, a, b):
     """a where m, else b: the scalar code's branch, bit for bit, as a blend."""
 
     def codegen(context, builder, sig, args):
-        return builder.select(args[0], args[1], args[2])
+        lanes = builder.icmp_signed("<", args[0], ir.Constant(_MT, None))  # the sign bit: as vblendvpd reads it
+        return builder.select(lanes, args[1], args[2])
 
     return vec(mask, vec, vec), codegen
 
@@ -211,8 +214,8 @@ def any_of(typingctx, m):
     """Whether m holds in some lane."""
 
     def codegen(context, builder, sig, args):
-        bits = builder.bitcast(args[0], ir.IntType(WIDTH))
-        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(WIDTH), 0))
+        bits = builder.bitcast(args[0], ir.IntType(64 * WIDTH))
+        return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(64 * WIDTH), 0))
 
     return types.boolean(mask), codegen
 

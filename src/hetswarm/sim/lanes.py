@@ -159,6 +159,8 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     none = splat(-1.0)
     zero = splat(0.0)
     one = splat(1.0)
+    two = splat(2.0)
+    three = splat(3.0)
     empty = splat(p[EMPTY] - 1.0)  # §4: an empty quadrant reads 2.01 and 0
     pi = splat(math.pi)
     for i in range(n):
@@ -188,24 +190,33 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             sum_c = select(inside, add(sum_c, load(cos_h, j)), sum_c)
             sum_s = select(inside, add(sum_s, load(sin_h, j)), sum_s)
             coincide = select(both(inside, eq(q2, zero)), one, coincide)
-            # `_quadrant` of (fx, fy) as four masks: front 0 (below, above), left 1, back 2, right 3
+            # `_quadrant` of (fx, fy): front 0 (below, above), left 1, back 2, right 3, as a number;
+            # each quadrant is offered q2 where j is in range and in it (inf elsewhere), and keeps it
+            # where strictly nearer (a NaN q2 is never nearer, as in the scalar code). Blends of
+            # compares, not of ands of masks, which LLVM would narrow and widen again.
             fx = add(mul(dx, ci), mul(dy, si))
             fy = sub(mul(dy, ci), mul(dx, si))
             minus_fx = neg(fx)
             below = either(lt(fy, fx), both(eq(fy, fx), lt(fx, zero)))
             above = either(gt(fy, minus_fx), both(eq(fy, minus_fx), gt(fx, zero)))
+            quadrant = select(below, select(above, zero, three), select(above, one, two))
+            offer = select(inside, q2, inf)
             fj = splat(float(j))
-            m = both(both(inside, both(below, above)), lt(q2, bq0))
-            bq0 = select(m, q2, bq0)
+            c = select(eq(quadrant, zero), offer, inf)
+            m = lt(c, bq0)
+            bq0 = select(m, c, bq0)
             bj0 = select(m, fj, bj0)
-            m = both(both(inside, both(negate(below), above)), lt(q2, bq1))
-            bq1 = select(m, q2, bq1)
+            c = select(eq(quadrant, one), offer, inf)
+            m = lt(c, bq1)
+            bq1 = select(m, c, bq1)
             bj1 = select(m, fj, bj1)
-            m = both(both(inside, both(negate(below), negate(above))), lt(q2, bq2))
-            bq2 = select(m, q2, bq2)
+            c = select(eq(quadrant, two), offer, inf)
+            m = lt(c, bq2)
+            bq2 = select(m, c, bq2)
             bj2 = select(m, fj, bj2)
-            m = both(both(inside, both(below, negate(above))), lt(q2, bq3))
-            bq3 = select(m, q2, bq3)
+            c = select(eq(quadrant, three), offer, inf)
+            m = lt(c, bq3)
+            bq3 = select(m, c, bq3)
             bj3 = select(m, fj, bj3)
         # the inputs and φ of §4 and §6 in lanes, as `_finish` writes them one lane at a time
         for ln in range(_L):  # each lane's nearest neighbours' headings (a gather)
