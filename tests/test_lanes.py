@@ -199,13 +199,16 @@ def test_permuting_episodes_permutes_laned_results_exactly(perm_seed, size):
         assert getattr(part, name).tobytes() == getattr(full, name)[order].tobytes(), name
 
 
-def test_the_lanes_call_libm_for_sin_and_cos_and_no_vector_library():
-    """A vectorised sin or cos (SVML) would round differently: the lanes' transcendentals are libm
-    calls. Compiled afresh (inspection needs code that was not loaded from the cache)."""
+def test_the_lanes_compute_sin_and_cos_in_packed_ieee_operations_without_libm_or_fma():
+    """§9: the lanes' sine and cosine are `hetswarm.fmath`'s, in packed +, −, × and ÷ that IEEE 754
+    rounds alike on every processor: no C-library or vector-library call (glibc's and SVML's differ
+    between processors) and no fused multiply-add (it rounds once where the scalar code rounds
+    twice). Compiled afresh (inspection needs code that was not loaded from the cache)."""
     arcs = njit(error_model="numpy")(lanes.arcs_lanes.py_func)
     z = np.zeros((3, lanes.LANES))
-    arcs(z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), 0.05, z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
+    arcs(z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), 0.05, z.copy(), z.copy(), z.copy())
     asm = next(iter(arcs.inspect_asm().values()))
     assert "svml" not in asm.lower()
-    # LLVM joins sin(a) and cos(a) into one libm sincos, as in the scalar kernel: the same bits
-    assert re.search(r"\$(sin|cos|sincos)\b", asm), "sin and cos should be scalar libm calls"
+    assert not re.search(r"\b(sin|cos|sincos)\b", asm), "sin and cos should not call the C library"
+    assert not re.search(r"\bv?fn?m(add|sub)", asm), "no fused multiply-add may appear"
+    assert re.search(r"\bv(mul|add)pd\s+%ymm", asm), "the lanes should run in packed (ymm) instructions"

@@ -29,7 +29,9 @@ LAYERS = {
     "hetswarm.seeds": 0,
     "hetswarm.interrupt": 0,
     "hetswarm.schema": 0,
+    "hetswarm.jit_cache": 0,  # numba's cache stamps, with the sources compiled into every function
     "hetswarm.simd": 0,  # the SIMD vector type: below the model, whose reservoir has a laned step
+    "hetswarm.fmath": 0,  # sin, cos, tanh, exp, log of our own: below everything that computes
     "hetswarm.model.*": 1,
     "hetswarm.io": 2,
     "hetswarm.integrity": 2,

@@ -1,5 +1,7 @@
 """hetswarm: evolve heterogeneous robot swarms on a CPU (van Diggelen et al., GECCO '24)."""
 
+# first: numba's cache stamps, in place before the package's first cached function is made
+from hetswarm import jit_cache  # noqa: F401
 from hetswarm.errors import UserError
 from hetswarm.model.arenas import ARENAS, Arena, arena, arena_from_array, arena_from_file
 from hetswarm.model.controllers import KINDS, Networks, Reservoirs, draw_networks, draw_reservoirs

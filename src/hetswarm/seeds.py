@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hetswarm import fmath
 from hetswarm.errors import UserError
 
 # second-level keys under an episode's own seed
@@ -31,3 +32,20 @@ def generator(seed, *key: int) -> np.random.Generator:
 def seed_label(seed: np.random.SeedSequence) -> str:
     """A printable name of an episode seed: 'entropy/k1/k2/…'."""
     return "/".join(str(x) for x in (seed.entropy, *seed.spawn_key))
+
+
+def standard_normal(rng: np.random.Generator, shape) -> np.ndarray:
+    """N(0, 1) draws of `shape` from rng's uniforms by Box and Muller's transform, in `hetswarm.fmath`.
+
+    numpy's own `standard_normal` takes the tails of its ziggurat through the C library's log1p,
+    whose last bit differs between libraries (glibc, macOS, Windows): these are the same on every
+    machine (SPEC §9). Pairs (u₁, u₂) of rng.random(): r = √(−2 log(1 − u₁)), z = r cos 2πu₂ and
+    r sin 2πu₂, the cosines first; ⌈n / 2⌉ pairs for n draws.
+    """
+    shape = tuple(int(k) for k in np.atleast_1d(shape))
+    n = int(np.prod(shape, dtype=np.int64))
+    pairs = (n + 1) // 2
+    u = rng.random((2, pairs))
+    r = np.sqrt(-2.0 * fmath.log(1.0 - u[0]))  # 1 − u₁ in (0, 1]: log finite
+    sin, cos = fmath.sincos(2.0 * np.pi * u[1])
+    return np.concatenate([r * cos, r * sin])[:n].reshape(shape)

@@ -16,10 +16,12 @@ such as SVML would round differently).
 
 from __future__ import annotations
 
+import operator
+
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
-from numba.extending import intrinsic, models, register_model
+from numba.extending import intrinsic, models, overload, register_model
 
 WIDTH = 4  # lanes per vector: one AVX2 register of float64
 
@@ -228,3 +230,76 @@ def lane_of(typingctx, v, k):
         return builder.extract_element(args[0], args[1])
 
     return types.float64(vec, k), codegen
+
+
+@intrinsic
+def pow2(typingctx, k):
+    """2^k lane by lane, for integral k in [−1022, 1023], made exactly from its bits."""
+
+    def codegen(context, builder, sig, args):
+        it = ir.VectorType(ir.IntType(64), WIDTH)
+        biased = builder.add(builder.fptosi(args[0], it), ir.Constant(it, [1023] * WIDTH))
+        return builder.bitcast(builder.shl(biased, ir.Constant(it, [52] * WIDTH)), _VT)
+
+    return vec(vec), codegen
+
+
+# ---- operators: vec code written as float code (hetswarm.fmath's functions run on both) -----------
+# A float beside a vec is splatted first. Each operator is the intrinsic above, so the bits are the
+# scalar code's lane by lane.
+def as_vec(a):
+    return a
+
+
+@overload(as_vec, jit_options={"cache": True})
+def _as_vec(a):
+    if isinstance(a, Vec):
+        return lambda a: a
+    if isinstance(a, (types.Float, types.Integer)):
+        return lambda a: splat(float(a))
+    return None
+
+
+def _vec_operator(python_op, op):
+    def typer(a, b):
+        if not (isinstance(a, Vec) or isinstance(b, Vec)):
+            return None
+        if all(isinstance(t, (Vec, types.Float, types.Integer)) for t in (a, b)):
+            return lambda a, b: op(as_vec(a), as_vec(b))
+        return None
+
+    overload(python_op, jit_options={"cache": True})(typer)
+
+
+for _python_op, _op in (
+    (operator.add, add),
+    (operator.sub, sub),
+    (operator.mul, mul),
+    (operator.truediv, div),
+    (operator.lt, lt),
+    (operator.le, le),
+    (operator.gt, gt),
+    (operator.ge, ge),
+    (operator.eq, eq),
+):
+    _vec_operator(_python_op, _op)
+
+
+@overload(operator.neg, jit_options={"cache": True})
+def _neg(a):
+    return (lambda a: neg(a)) if isinstance(a, Vec) else None
+
+
+@overload(abs, jit_options={"cache": True})
+def _abs(a):
+    return (lambda a: absolute(a)) if isinstance(a, Vec) else None
+
+
+@overload(operator.and_, jit_options={"cache": True})
+def _and(a, b):
+    return (lambda a, b: both(a, b)) if isinstance(a, Mask) and isinstance(b, Mask) else None
+
+
+@overload(operator.or_, jit_options={"cache": True})
+def _or(a, b):
+    return (lambda a, b: either(a, b)) if isinstance(a, Mask) and isinstance(b, Mask) else None

@@ -9,13 +9,18 @@ from pathlib import Path
 
 import numpy as np
 
-from hetswarm import limits
+from hetswarm import fmath, limits
 from hetswarm.errors import UserError
 
 CELL = 0.04  # §1: side of a grid cell, metres
 SIDE = 30.0  # §1: L, the built-in arenas' side, metres
 CENTRE = (15.0, 15.0)  # §2: C
 SPAWN_DISTANCE = 12.0  # §2: metres from C to the spawn centre of `circle` at r_dist = 1
+
+
+def _distance(dx, dy):
+    """√(dx² + dy²), correctly rounded from the rounded sum: the same bits everywhere (np.hypot is the C library's)."""
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def wrap(angle):
@@ -46,7 +51,7 @@ class Arena:
         rows, cols = np.nonzero(self.grid == self.grid.max())
         xs, ys = (cols + 0.5) * self.cell, (rows + 0.5) * self.cell
         mid = np.array(self.grid.shape[::-1]) * self.cell / 2.0
-        k = np.argmin(np.hypot(xs - mid[0], ys - mid[1]))  # argmin: first (row-major) on ties
+        k = np.argmin(_distance(xs - mid[0], ys - mid[1]))  # argmin: first (row-major) on ties
         return np.array([xs[k], ys[k]])
 
     def light(self, points, ceil: bool = False) -> np.ndarray:
@@ -80,7 +85,7 @@ def cell_centres(side: float = SIDE, cell: float = CELL) -> tuple[np.ndarray, np
 
 
 def _circle_field(x, y):
-    return 255.0 * np.maximum(0.0, 1.0 - np.hypot(x - 15.0, y - 15.0) / 15.0)
+    return 255.0 * np.maximum(0.0, 1.0 - _distance(x - 15.0, y - 15.0) / 15.0)
 
 
 def circle_light(distance: float) -> float:
@@ -97,7 +102,7 @@ def _linear_field(x, y):
 
 
 def _bimodal_field(x, y):
-    g = np.exp(-np.hypot(x - 15.0, y - 7.5) / 7.5) + np.exp(-np.hypot(x - 15.0, y - 22.5) / 7.5)
+    g = fmath.exp(-_distance(x - 15.0, y - 7.5) / 7.5) + fmath.exp(-_distance(x - 15.0, y - 22.5) / 7.5)
     return 255.0 * (g - g.min()) / (g.max() - g.min())
 
 
@@ -105,12 +110,12 @@ def _banana_field(x, y):
     u = -2.0 + 4.0 * x / 30.0
     v = -1.0 + 4.0 * y / 30.0
     f = (1.0 - u) ** 2 + 100.0 * (v - u**2) ** 2
-    return 255.0 * (1.0 - np.log1p(f) / np.log1p(f.max()))
+    return 255.0 * (1.0 - fmath.log1p(f) / fmath.log1p(f.max()))
 
 
 def _spawn_circle(rng: np.random.Generator, r_dist: float) -> np.ndarray:
     alpha = rng.uniform(0.0, 2.0 * math.pi)  # §2: p0 = C + 12·r_dist·(cos α, sin α)
-    return np.array(CENTRE) + SPAWN_DISTANCE * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
+    return np.array(CENTRE) + SPAWN_DISTANCE * r_dist * np.array([fmath.cos(alpha), fmath.sin(alpha)])
 
 
 def _spawn_top_edge(rng: np.random.Generator, r_dist: float) -> np.ndarray:
@@ -184,7 +189,7 @@ def arena_from_array(values, side: float, name: str = "custom") -> Arena:
 
     def spawn(rng: np.random.Generator, r_dist: float) -> np.ndarray:
         alpha = rng.uniform(0.0, 2.0 * math.pi)
-        return source + radius * r_dist * np.array([math.cos(alpha), math.sin(alpha)])
+        return source + radius * r_dist * np.array([fmath.cos(alpha), fmath.sin(alpha)])
 
     return Arena(name, grid, cell, spawn)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hetswarm import fmath
+
 G_MAX = 255.0
 
 
@@ -12,7 +14,7 @@ def order_per_robot(headings: np.ndarray, seen: np.ndarray) -> np.ndarray:
 
     `seen` (N, N) bool: p is within range of n.
     """
-    cos, sin = np.cos(headings), np.sin(headings)
+    sin, cos = fmath.sincos(headings)
     n_seen = seen.sum(axis=1)
     sum_cos = cos + seen @ cos
     sum_sin = sin + seen @ sin

@@ -7,6 +7,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from hetswarm import fmath
 from hetswarm.errors import UserError
 from hetswarm.model.arenas import wrap
 
@@ -89,10 +90,10 @@ def unicycle_step(positions, headings, u, omega, dt):
     turning = np.abs(omega) >= 1e-9
     safe = np.where(turning, omega, 1.0)
     new_h = headings + omega * dt
-    arc_x = u / safe * (np.sin(new_h) - np.sin(headings))
-    arc_y = -u / safe * (np.cos(new_h) - np.cos(headings))
-    new_x = x + np.where(turning, arc_x, u * np.cos(headings) * dt)
-    new_y = y + np.where(turning, arc_y, u * np.sin(headings) * dt)
+    arc_x = u / safe * (fmath.sin(new_h) - fmath.sin(headings))
+    arc_y = -u / safe * (fmath.cos(new_h) - fmath.cos(headings))
+    new_x = x + np.where(turning, arc_x, u * fmath.cos(headings) * dt)
+    new_y = y + np.where(turning, arc_y, u * fmath.sin(headings) * dt)
     return np.stack([new_x, new_y], axis=1), wrap(new_h)
 
 

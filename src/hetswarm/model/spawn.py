@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hetswarm import fmath
 from hetswarm.errors import UserError
 from hetswarm.model.arenas import Arena, wrap
 from hetswarm.model.fidelity import RELEASED_HEADING_SPAN
@@ -84,7 +85,7 @@ def expected_redraws(n_robots: int) -> float:
     s, g = spawn_box_side(n_robots), MIN_GAP
     close = (math.pi * g**2 * s**2 - 8.0 / 3.0 * g**3 * s + g**4 / 2.0) / s**4
     lam = math.comb(n_robots, 2) * close
-    return math.exp(min(REDRAW_FACTOR * lam, 700.0))
+    return fmath.exp(min(REDRAW_FACTOR * lam, 700.0))
 
 
 def whole_set_feasible(n_robots: int) -> bool:

@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit, prange
 from numba.core import caching
 
+from hetswarm import fmath
 from hetswarm.errors import UserError
 from hetswarm.model import controllers, sensors
 from hetswarm.model.controllers.base import specialise
@@ -305,7 +306,7 @@ def _sense_rows(
             if q2 >= farthest:
                 continue
             if q2 == 0.0:  # coincident centres: atan2(0, 0) = 0, so β = wrap(−h), as in the reference
-                q = _quadrant(math.cos(-h[i]), math.sin(-h[i]))
+                q = _quadrant(fmath.cos(-h[i]), fmath.sin(-h[i]))
             else:
                 q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
             if q2 < best_q[q]:
@@ -442,8 +443,7 @@ def _arcs(x, y, h, u, omega, dt, cos_h, sin_h, moved):
         nh = h[i] + omega[i] * dt
         c = cos_h[i]
         s = sin_h[i]
-        sn = math.sin(nh)
-        cn = math.cos(nh)
+        sn, cn = fmath.sincos(nh)
         if abs(omega[i]) >= 1e-9:
             x[i] = x[i] + u[i] / omega[i] * (sn - s)
             y[i] = y[i] + -u[i] / omega[i] * (cn - c)
@@ -457,8 +457,7 @@ def _arcs(x, y, h, u, omega, dt, cos_h, sin_h, moved):
             cos_h[i] = cn
             sin_h[i] = sn
         else:
-            cos_h[i] = math.cos(wrapped)
-            sin_h[i] = math.sin(wrapped)
+            sin_h[i], cos_h[i] = fmath.sincos(wrapped)
 
 
 @njit(cache=True, inline="always")
@@ -596,8 +595,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
     listed = False  # all-pairs collisions until a sensing through the grid lists the partners
     if gridded or not st.sensed[e]:
         for i in range(n):
-            cos_h[i] = math.cos(h[i])
-            sin_h[i] = math.sin(h[i])
+            sin_h[i], cos_h[i] = fmath.sincos(h[i])
         listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         st.sensed[e] = True
     frame = 0
@@ -708,6 +706,7 @@ _SOURCES = (
     Path(__file__),
     Path(__file__).with_name("lanes.py"),
     Path(__file__).parent.parent / "simd.py",
+    Path(__file__).parent.parent / "fmath.py",
     Path(sensors.__file__),
     *sorted(Path(controllers.__file__).parent.glob("*.py")),
 )
@@ -805,8 +804,7 @@ def _sense_once(x, y, h, grid, cell, ceil, p, grid_from):
     cos_h = np.empty(n)
     sin_h = np.empty(n)
     for i in range(n):
-        cos_h[i] = math.cos(h[i])
-        sin_h[i] = math.sin(h[i])
+        sin_h[i], cos_h[i] = fmath.sincos(h[i])
     _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, new_grid(n), n >= grid_from)
     return inputs, light, phi
 

@@ -29,6 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hetswarm import fmath
 from hetswarm.sim.kernel import (
     AXLE,
     CONTROL_DT,
@@ -109,7 +110,7 @@ def _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light,
         sum_c += cos_h[j, ln]
         sum_s += sin_h[j, ln]
         if q2 == 0.0:
-            q = _quadrant(math.cos(-h[i, ln]), math.sin(-h[i, ln]))
+            q = _quadrant(fmath.cos(-h[i, ln]), fmath.sin(-h[i, ln]))
         else:
             q = _quadrant(dx * ci + dy * si, dy * ci - dx * si)
         if q2 < best_q[q]:
@@ -282,28 +283,22 @@ def wrap(a):
 
 
 @lane_jit
-def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn):
-    """§3: `kernel._arcs` in every lane. The new heading and the arithmetic run in lanes; sin and cos
-    stay one libm call each per robot and lane (nh, sn, cn (N, LANES) scratch). Both sides of the
+def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh):
+    """§3: `kernel._arcs` in every lane: the new heading, its sine and cosine (`fmath.sincos` on the
+    lanes, the scalar code's bits) and the arithmetic, nh (N, LANES) scratch. Both sides of the
     straight/turning choice are computed and one is selected (u / ω of a robot going straight is
     discarded, never used)."""
     n = x.shape[0]
     step = splat(dt)
     tiny = splat(1e-9)
     for i in range(n):
-        store(nh, i, add(load(h, i), mul(load(omega, i), step)))
-    for i in range(n):
-        for ln in range(_L):
-            a = nh[i, ln]  # one load: LLVM then makes sin(a), cos(a) one sincos call, as in `kernel._arcs`
-            sn[i, ln] = math.sin(a)
-            cn[i, ln] = math.cos(a)
-    for i in range(n):
         c = load(cos_h, i)
         s = load(sin_h, i)
         ui = load(u, i)
         om = load(omega, i)
-        new_s = load(sn, i)
-        new_c = load(cn, i)
+        new_h = add(load(h, i), mul(om, step))
+        store(nh, i, new_h)
+        new_s, new_c = fmath.sincos(new_h)
         turning = ge(absolute(om), tiny)
         xi = load(x, i)
         yi = load(y, i)
@@ -318,8 +313,7 @@ def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn):
             wrapped = _wrap(nh[i, ln])
             h[i, ln] = wrapped
             if wrapped != nh[i, ln]:  # wrapped past ±π: its sine and cosine anew, as `kernel._arcs` does
-                cos_h[i, ln] = math.cos(wrapped)
-                sin_h[i, ln] = math.sin(wrapped)
+                sin_h[i, ln], cos_h[i, ln] = fmath.sincos(wrapped)
 
 
 @lane_jit
@@ -387,8 +381,6 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     u = np.zeros((n, _L))
     omega = np.zeros((n, _L))
     nh = np.empty((n, _L))
-    sn = np.empty((n, _L))
-    cn = np.empty((n, _L))
     inputs = np.empty((_L, n, st.inputs.shape[2]))
     network = np.empty((_L, n), dtype=np.int64)
     outputs = np.zeros((_L, n, 2))
@@ -412,8 +404,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             fresh[ln] = True
             any_fresh = True
             for i in range(n):
-                cos_h[i, ln] = math.cos(h[i, ln])
-                sin_h[i, ln] = math.sin(h[i, ln])
+                sin_h[i, ln], cos_h[i, ln] = fmath.sincos(h[i, ln])
     if any_fresh:
         sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
     for ln in range(_L):
@@ -457,7 +448,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             _ACT_LANES(ctrl, eps, active, inputs, network, outputs, act_scratch)
         wheels_lanes(outputs, p, u, omega, scratch)
         for _ in range(substeps):  # §3: the arcs, then one collision pass
-            arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, sn, cn)
+            arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh)
             collide_lanes(x, y, contact)
         sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
         for ln in range(_L):  # §6 metrics of the state after the move, swarm and per group

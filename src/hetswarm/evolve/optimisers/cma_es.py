@@ -17,7 +17,7 @@ from pydantic import Field, field_validator
 from hetswarm.evolve.keys import MEAN_KEY, OPTIMISER_KEY
 from hetswarm.evolve.optimisers import fixed_order
 from hetswarm.evolve.optimisers.base import MAX_SIGMA0, CommonOptions, History, Optimiser, finite, replay
-from hetswarm.seeds import generator
+from hetswarm.seeds import generator, standard_normal
 
 KIND = "cma"
 
@@ -54,7 +54,7 @@ def cma_options(config, run: int) -> dict:
         "bounds": [opt.bounds[0], opt.bounds[1]],
         "BoundaryHandler": cma.BoundTransform,
         "seed": np.nan,
-        "randn": lambda *shape: rng.standard_normal(shape),  # pycma asks randn(λ, N)
+        "randn": lambda *shape: standard_normal(rng, shape),  # pycma asks randn(λ, N)
         "CMA_eigenmethod": fixed_order.eigh,
         "verbose": -9,
         "verb_log": 0,

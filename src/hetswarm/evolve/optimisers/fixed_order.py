@@ -10,7 +10,8 @@ by processor too. What is here computes each result by one fixed sequence of IEE
   0.0, with separate multiplies and adds (numba without fastmath never fuses them into FMA);
 - `eigh`: the cyclic Jacobi method (Golub & Van Loan, *Matrix Computations*, §8.5), rotations in row
   order, sweeps until one sweep rotates nothing; only +, −, ×, ÷ and √, each correctly rounded;
-- `exp` / `log`: one C-library call per element (Python's `math`), as the kernel's own sin/cos/tanh.
+- `exp` / `log`: `hetswarm.fmath`'s, made of the same correctly rounded operations (the C library's
+  differ between processors too: glibc has an FMA build and an SSE2 one), as the kernel's sin/cos/tanh.
 
 `numpy_namespace()` is a stand-in for the `numpy` module that forwards everything to numpy except
 these; `fixed_order()` puts it in place of `np` in the optimiser libraries' modules for the duration
@@ -29,6 +30,9 @@ from contextlib import contextmanager
 
 import numpy as np
 from numba import njit
+
+from hetswarm import fmath
+from hetswarm.evolve.optimisers import fixed_pow
 
 MAX_SWEEPS = 100  # Jacobi converges quadratically: a 36 × 36 covariance matrix takes 6–10 sweeps
 
@@ -161,30 +165,20 @@ def norm(x, ord=None, axis=None, keepdims=False):
     return math.sqrt(float(dot(flat, flat)))
 
 
-def _elementwise(fn, x, on_error: float):
-    """fn on each element of x through the C library; `on_error` where math raises (0 → log, overflow → exp)."""
-
-    def one(value: float) -> float:
-        try:
-            return fn(value)
-        except OverflowError:
-            return math.inf
-        except ValueError:
-            return on_error if value == 0.0 else math.nan
-
-    array = np.asarray(x, dtype=np.float64)
-    out = np.array([one(float(v)) for v in array.ravel()], dtype=np.float64).reshape(array.shape)
-    return out if array.ndim else np.float64(out[()])
+def _elementwise(fn, x):
+    """fn (hetswarm.fmath's) on x: an array as an array, a scalar as numpy's float64 (as the ufunc gives)."""
+    out = fn(x)
+    return out if np.ndim(out) else np.float64(out)
 
 
 def exp(x):
-    """`np.exp` through the C library's exp (overflow gives inf, as numpy does)."""
-    return _elementwise(math.exp, x, math.nan)
+    """`np.exp` as `hetswarm.fmath.exp`: the same bits on every machine (overflow gives inf, as numpy)."""
+    return _elementwise(fmath.exp, x)
 
 
 def log(x):
-    """`np.log` through the C library's log (log 0 = −inf, log of a negative number NaN, as numpy)."""
-    return _elementwise(math.log, x, -math.inf)
+    """`np.log` as `hetswarm.fmath.log` (log 0 = −inf, log of a negative number NaN, as numpy)."""
+    return _elementwise(fmath.log, x)
 
 
 class _Linalg(types.SimpleNamespace):
@@ -248,6 +242,7 @@ def fixed_order():
     global must not change under another thread's call.
     """
     global _depth
+    fixed_pow.install()  # once per process: pycma's ** and math.log through hetswarm.fmath
     with _lock:
         if _depth == 0:
             _saved[:] = [(module, getattr(module, MODULES[module.__name__])) for module in _installed()]

@@ -10,11 +10,10 @@ weights giving v, as for `reservoir`.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from hetswarm import fmath
 from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
 
 
@@ -34,11 +33,11 @@ def draw(rng: np.random.Generator, k: int, hidden: int) -> dict[str, np.ndarray]
 def softplus(z):
     """log(1 + e^z), written as the released code writes it (np.log(1 + np.exp(…))); for the
     pre-activations of the reservoir (|z| ≤ 9.1) it is within 1e-12 of log1p(e^z)."""
-    return np.log(1.0 + np.exp(z))
+    return fmath.log(1.0 + fmath.exp(z))
 
 
 def logistic(z):
-    return 1.0 / (1.0 + np.exp(-z))
+    return 1.0 / (1.0 + fmath.exp(-z))
 
 
 def forward(
@@ -89,7 +88,7 @@ def act(arrays, e, inputs, network, out, work):
                     hid[r, a] += w_ht[k, b, a] * s
         for r in range(stop - start):
             for a in range(n_hidden):
-                hid[r, a] = math.log(1.0 + math.exp(hid[r, a]))  # softplus, as the released code writes it
+                hid[r, a] = fmath.log(1.0 + fmath.exp(hid[r, a]))  # softplus, as the released code writes it
         for i in range(start, stop):
             r = i - start
             jo = e * n_groups + network[i]
@@ -98,8 +97,8 @@ def act(arrays, e, inputs, network, out, work):
             for a in range(n_hidden):
                 v += w_out[jo, 0, a] * hid[r, a]
                 w += w_out[jo, 1, a] * hid[r, a]
-            out[i, 0] = 1.0 / (1.0 + math.exp(-v))
-            out[i, 1] = 2.0 * (1.0 / (1.0 + math.exp(-w))) - 1.0
+            out[i, 0] = 1.0 / (1.0 + fmath.exp(-v))
+            out[i, 1] = 2.0 * (1.0 / (1.0 + fmath.exp(-w))) - 1.0
 
 
 @njit(cache=True)

@@ -7,11 +7,10 @@ once per run from U[−1, 1] and shared by every robot of the group; only W_out 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from hetswarm import fmath
 from hetswarm.model.controllers.base import HIDDEN, N_INPUTS, N_OUTPUTS, ControllerKind, specialise
 from hetswarm.simd import WIDTH, add, any_of, eq, gt, load, mul, select, splat, store
 
@@ -38,7 +37,7 @@ def two_layers(w1, w2, w_out, inputs, network) -> np.ndarray:
     """
     h1 = np.maximum(0.0, np.einsum("nij,nj->ni", w1[network], inputs))
     h2 = np.maximum(0.0, np.einsum("nij,nj->ni", w2[network], h1))
-    return np.tanh(np.einsum("nij,nj->ni", w_out[network], h2))
+    return fmath.tanh(np.einsum("nij,nj->ni", w_out[network], h2))
 
 
 def forward(
@@ -88,8 +87,8 @@ def _layers(w1t, w2t, w_out, e, n_groups, per_episode, inputs, network, out, hid
         out[i, 0] = v
         out[i, 1] = w
     for i in range(inputs.shape[0]):  # the tanh apart: independent calls the processor overlaps
-        out[i, 0] = math.tanh(out[i, 0])
-        out[i, 1] = math.tanh(out[i, 1])
+        out[i, 0] = fmath.tanh(out[i, 0])
+        out[i, 1] = fmath.tanh(out[i, 1])
 
 
 # the same source twice: with the paper's 9 inputs and 9 hidden units as constants the compiler
@@ -133,7 +132,7 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
     numbers are `act`'s bit for bit. W_1 and W_2 are the group's (shared by the episodes);
     W_out is each lane's own episode's. Where the lanes' robot i express different networks (the
     adaptive controller, §8.4), each network present is computed for all lanes and every lane
-    keeps its own. tanh stays one libm call per lane (a vector tanh would round differently).
+    keeps its own. tanh runs on the lanes (`hetswarm.fmath`: the scalar `act`'s bits in each).
     scratch: (4 + 2·H, WIDTH), rows 0-1 the outputs, 2 the network, then the units after ReLU
     of both layers.
     """
@@ -186,17 +185,11 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
                 w = add(w, mul(load(w_lane, n_hidden + a), s))
             v_all = select(mine, v, v_all)
             w_all = select(mine, w, w_all)
-        store(scratch, 0, v_all)
-        store(scratch, 1, w_all)
+        store(scratch, 0, fmath.tanh(v_all))  # the lanes' tanh: `_layers`' bits in each lane
+        store(scratch, 1, fmath.tanh(w_all))
         for ln in range(WIDTH):
             out[ln, i, 0] = scratch[0, ln]
             out[ln, i, 1] = scratch[1, ln]
-    for ln in range(WIDTH):  # the tanh apart, as in `_layers`
-        if active[ln]:
-            o = out[ln]
-            for i in range(n):
-                o[i, 0] = math.tanh(o[i, 0])
-                o[i, 1] = math.tanh(o[i, 1])
 
 
 KIND = ControllerKind(
