@@ -392,7 +392,7 @@ from hetswarm.sim.kernel import kernel_for
 for kind in hs.KINDS:
     net = hs.draw_networks(kind, np.random.default_rng(1), 2)
     hs.run_batch(hs.Task(n_robots=4, counts=(2, 2), duration=0.3, controller=kind), net, np.zeros(net.genome_length), [1])
-    print(kind, sum(kernel_for(net.spec).stats.cache_hits.values()))
+    print(kind, sum(kernel_for(net.spec).laned.stats.cache_hits.values()))  # 4 robots: the laned path
 """
 
 
@@ -435,8 +435,9 @@ def test_a_kind_outside_the_package_runs_an_uncached_kernel(linear_kind):
     """Its source is not in the stamp, so its kernel is compiled per process, never cached."""
     from hetswarm.sim.kernel import kernel_for
 
-    assert type(kernel_for(linear_kind)._cache).__name__ == "NullCache"
-    assert type(kernel_for(KINDS["reservoir"])._cache).__name__ == "_KernelCache"
+    for path in ("laned", "scalar"):
+        assert type(getattr(kernel_for(linear_kind), path)._cache).__name__ == "NullCache"
+        assert type(getattr(kernel_for(KINDS["reservoir"]), path)._cache).__name__ == "_KernelCache"
 
 
 @pytest.mark.parametrize("kind", list(KINDS))

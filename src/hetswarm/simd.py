@@ -303,3 +303,17 @@ def _and(a, b):
 @overload(operator.or_, jit_options={"cache": True})
 def _or(a, b):
     return (lambda a, b: either(a, b)) if isinstance(a, Mask) and isinstance(b, Mask) else None
+
+
+@intrinsic
+def fused(typingctx, a, b, c):
+    """a·b + c rounded once (LLVM's fma): for the roofline's peak only (`hetswarm.sim.roofline`); the
+    model never fuses, since a fused multiply-add rounds once where the scalar code rounds twice."""
+
+    def codegen(context, builder, sig, args):
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(_VT, [_VT, _VT, _VT]), f"llvm.fma.v{WIDTH}f64"
+        )
+        return builder.call(fn, list(args))
+
+    return vec(vec, vec, vec), codegen

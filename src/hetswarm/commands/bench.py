@@ -196,6 +196,15 @@ def bench(
         f"first kernel call (compile or cache load): {report['warmup_seconds']:.2f} s; "
         f"traced 600 s episode of 20 robots: {report['trace_megabytes']:.2f} MB in memory"
     )
+    roof = report["roofline"]
+    console.print(
+        f"roofline (docs/performance.md): {roof['flops_per_rcp']['total']:.0f} flops and "
+        f"{roof['bytes_per_rcp']:.0f} bytes per robot-control-period ({roof['neighbours_in_range']:.1f} "
+        f"neighbours in range); {roof['achieved_gflops']:.2f} GFLOP/s of a measured "
+        f"{roof['peak_gflops']['mul_add']:.1f} (multiply and add, the kernel's kind) and "
+        f"{roof['peak_gflops']['fma']:.1f} (fused): {100 * roof['fraction_of_mul_add_peak']:.0f} % and "
+        f"{100 * roof['fraction_of_fma_peak']:.0f} % of peak"
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -78,6 +78,27 @@ def run_benchmarks(repeats: int = 3, reference_steps: int = 300, threads: int | 
         "warmup_seconds": warmup,
         "workloads": rows,
         "trace_megabytes": trace_mb,
+        "roofline": _roofline(task, res, rows[0], traced["positions"]),
+    }
+
+
+def _roofline(task: Task, res, row: dict, positions: np.ndarray) -> dict:
+    """docs/performance.md, "Roofline": the paper workload's flops and bytes per robot-control-period
+    (the neighbours in range from a traced paper episode), its GFLOP/s, and the measured peaks."""
+    from hetswarm.sim import roofline
+
+    in_range = roofline.neighbours_in_range(positions, task.robot.sense_range)
+    flops = roofline.flops_per_rcp(row["robots"], res.hidden, task.robot.substeps, in_range)
+    achieved = flops["total"] * row["kernel_rate"] / 1e9
+    peak = roofline.peak_gflops()
+    return {
+        "neighbours_in_range": in_range,
+        "flops_per_rcp": flops,
+        "bytes_per_rcp": roofline.bytes_per_rcp(row["robots"], res.hidden, task.robot.substeps, in_range),
+        "achieved_gflops": achieved,
+        "peak_gflops": peak,
+        "fraction_of_mul_add_peak": achieved / peak["mul_add"],
+        "fraction_of_fma_peak": achieved / peak["fma"],
     }
 
 

@@ -668,6 +668,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
 # act step and scratch) and `_EPISODE` (the kind's `_episode`): see `kernel_for`
 _ACT = _WORK = _EPISODE = _BLOCK = None
 _LANES = 4  # `lanes.LANES`, read here as a constant
+_LANED_PATH = True  # which of the two paths a copy of `_run_kernel` is (see `Kernel`)
 
 
 def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
@@ -684,12 +685,30 @@ def _run_kernel(ctrl, world, st, sw, tr, out, t0, t1):
     and tr.lt, tr.phi (E, T, K + 1). `out` (a `Means`): light, order (E,), group_light, group_order (E, K).
     """
     n_ep = st.x.shape[0]
-    if world.laned and st.x.shape[1] < world.grid_from:  # all pairs: blocks of episodes in lanes
+    if _LANED_PATH:  # all pairs: blocks of episodes in lanes
         for b in prange((n_ep + _LANES - 1) // _LANES):
             _BLOCK(b, ctrl, world, st, sw, tr, out, t0, t1)
     else:  # the grid (its candidates differ per episode), or the scalar kernel asked for
         for e in prange(n_ep):
             _EPISODE(e, ctrl, world, st, sw, tr, out, t0, t1)
+
+
+class Kernel:
+    """A controller kind's kernel: `kernel(ctrl, world, st, sw, tr, out, t0, t1)` (`_run_kernel`).
+
+    Two compiled copies of `_run_kernel`, each compiled at its first call: blocks of episodes in
+    lanes (all pairs, `world.laned`) and one episode at a time (the grid, or the scalar kernel
+    asked for). A run of the paper's swarms compiles only the first; the two together took 2.4×
+    one copy's compile time from an empty cache (docs/performance.md, "Lanes").
+    """
+
+    def __init__(self, laned, scalar):
+        self.laned = laned
+        self.scalar = scalar
+
+    def __call__(self, ctrl, world, st, sw, tr, out, t0, t1):
+        path = self.laned if world.laned and st.x.shape[1] < world.grid_from else self.scalar
+        return path(ctrl, world, st, sw, tr, out, t0, t1)
 
 
 # ---- one compiled kernel per controller kind, and its cache --------------------------------------
@@ -788,11 +807,21 @@ def _new_kernel(kind):
             _LANED_ACT=laned_act is not None,
         )
     )
-    copy = specialise(_run_kernel, f"run_kernel_{suffix}", _EPISODE=episode, _BLOCK=block, _LANES=lanes.LANES)
-    kernel = njit(parallel=True, cache=cached)(copy)
-    if cached:
-        kernel._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above
-    return kernel
+    paths = []
+    for laned in (True, False):
+        copy = specialise(
+            _run_kernel,
+            f"run_kernel_{suffix}_{'lanes' if laned else 'scalar'}",
+            _EPISODE=episode,
+            _BLOCK=block,
+            _LANES=lanes.LANES,
+            _LANED_PATH=laned,
+        )
+        path = njit(parallel=True, cache=cached)(copy)
+        if cached:
+            path._cache = _KernelCache(copy)  # as `cache=True` sets it up, with the stamp above
+        paths.append(path)
+    return Kernel(*paths)
 
 
 @njit(cache=True)
