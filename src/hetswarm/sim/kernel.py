@@ -35,9 +35,24 @@ from hetswarm.errors import UserError
 from hetswarm.model import controllers, sensors
 from hetswarm.model.controllers.base import specialise
 from hetswarm.model.sensors import N_INPUTS
+from hetswarm.sim import lanes
+from hetswarm.sim.rules import (
+    AXLE,
+    CONTROL_DT,
+    EMPTY,
+    RADIUS,
+    RANGE,
+    SPEED_OFFSET,
+    SPEED_SCALE,
+    SUBSTEPS,
+    TURN_SCALE,
+    WHEEL_MAX,
+    _light,
+    _quadrant,
+    _wrap,
+)
 
-# indices into the robot-parameter vector built by `robot_vector`
-RADIUS, AXLE, WHEEL_MAX, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, CONTROL_DT, SUBSTEPS, RANGE, EMPTY = range(10)
+# the robot-parameter vector built by `robot_vector`: its indices are `hetswarm.sim.rules`'
 
 NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`grid_from`)
 GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
@@ -89,42 +104,6 @@ def robot_vector(params) -> np.ndarray:
         ],
         dtype=np.float64,
     )
-
-
-@njit(cache=True, inline="always")
-def _wrap(a):
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
-@njit(cache=True, inline="always")
-def _light(grid, cell, ceil, x, y):
-    if ceil:  # the released code's lookup: ceil, and an index outside the grid is 0 (fidelity)
-        c = np.ceil(x / cell)  # a float: far outside it stays comparable, never an overflowing int
-        r = np.ceil(y / cell)
-        if not (c >= 0.0 and c < grid.shape[1]):
-            c = 0.0
-        if not (r >= 0.0 and r < grid.shape[0]):
-            r = 0.0
-        return grid[int(r), int(c)]
-    c = math.floor(x / cell)  # §1: floor; 0 outside the arena
-    r = math.floor(y / cell)
-    if c < 0 or r < 0 or c >= grid.shape[1] or r >= grid.shape[0]:
-        return 0.0
-    return grid[int(r), int(c)]
-
-
-@njit(cache=True, inline="always")
-def _quadrant(fx, fy):
-    """§4 quadrant of a neighbour at (fx, fy) in my frame (x ahead, y to my left), without atan2.
-
-    Same cut as the bearing β = atan2(fy, fx): front [−π/4, π/4) = 0, left [π/4, 3π/4) = 1,
-    back = 2, right [−3π/4, −π/4) = 3. `below` is the side of the line y = x that holds front
-    and right, `above` the side of y = −x that holds front and left; each ray of a diagonal
-    goes to the quadrant whose interval starts there. Branch-free: the bearings are random.
-    """
-    below = (fy < fx) | ((fy == fx) & (fx < 0.0))
-    above = (fy > -fx) | ((fy == -fx) & (fx > 0.0))
-    return np.int64(below) * (3 - 3 * np.int64(above)) + (1 - np.int64(below)) * (2 - np.int64(above))
 
 
 # ---- neighbours: all pairs, or a uniform grid; and the pairs close enough to collide ---------------
@@ -724,6 +703,7 @@ class Kernel:
 _SOURCES = (
     Path(__file__),
     Path(__file__).with_name("lanes.py"),
+    Path(__file__).with_name("rules.py"),
     Path(__file__).parent.parent / "simd.py",
     Path(__file__).parent.parent / "fmath.py",
     Path(sensors.__file__),
@@ -794,8 +774,6 @@ def _new_kernel(kind):
     episode = njit(
         specialise(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work)
     )  # compiled into the kernel
-    from hetswarm.sim import lanes  # it imports this module's helpers
-
     laned_act = getattr(kind, "act_lanes", None)
     block = njit(
         specialise(

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
-from hetswarm.sim.kernel import (
+from hetswarm.sim.rules import (
     AXLE,
     CONTROL_DT,
     EMPTY,
