@@ -277,7 +277,7 @@ def wheels_lanes(out, p, u, omega, scratch):
 
 @njit(cache=True, inline="always")
 def wrap(a):
-    """`kernel._wrap` in lanes: a − 2π·floor((a + π) / 2π), the same operations."""
+    """`rules._wrap` in lanes: a − 2π·floor((a + π) / 2π), the same operations."""
     two_pi = splat(2.0 * math.pi)
     return sub(a, mul(two_pi, floor(div(add(a, splat(math.pi)), two_pi))))
 
