@@ -85,13 +85,20 @@ def scaled_down(command: str) -> list[str]:
 
 
 def run_documents(folder: Path, documents) -> list[str]:
+    """Each command once: a command that several documents give (the same words, scaled down) runs
+    where a reader first meets it; running it again would only resume what it wrote."""
     ran = []
+    seen = set()
     (folder / "my.toml").write_text((ROOT / "src/hetswarm/presets/smoke.toml").read_text().replace('"smoke"', '"mine"'))
     for document in documents:
         for command in documented_commands(document):
             if " --controller best.json" in command and not (folder / "best.json").exists():
                 shutil.copy(folder / "runs" / "paper" / "best.json", folder / "best.json")  # the user's own file
             words = scaled_down(command)
+            if tuple(words) in seen:
+                ran.append(command)
+                continue
+            seen.add(tuple(words))
             done = subprocess.run(HETSWARM + words, cwd=folder, capture_output=True, text=True, timeout=300)
             assert done.returncode == 0, f"{document}: `{command}` (run as {words}) failed:\n{done.stderr}"
             assert "Traceback" not in done.stderr, done.stderr
