@@ -151,8 +151,13 @@ class _Math(types.ModuleType):
 
 
 def _rewrite(module: types.ModuleType) -> int:
-    """Every function and method of `module` that uses `**`, compiled again with `power`; how many."""
-    tree = ast.parse(inspect.getsource(module))
+    """Every function and method of `module` that uses `**`, compiled again with `power`; how many.
+
+    A module installed without its source (bytecode only) is left as it is: 0."""
+    try:
+        tree = ast.parse(inspect.getsource(module))
+    except (OSError, TypeError):
+        return 0
     module.__dict__[NAME] = power
     done = 0
     for node in tree.body:
@@ -176,7 +181,10 @@ def _replace(module: types.ModuleType, node: ast.AST, owner: str | None) -> int:
             body.type_params = []
     code = compile(ast.fix_missing_locations(ast.Module(body=[body], type_ignores=[])), module.__file__, "exec")
     scope: dict = {}
-    exec(code, module.__dict__, scope)  # noqa: S102 (pycma's own source, with ** as power)
+    try:
+        exec(code, module.__dict__, scope)  # noqa: S102 (pycma's own source, with ** as power)
+    except Exception:  # noqa: BLE001 (a decorator that needs its class body: the original stays)
+        return 0
     made = scope[node.name] if owner is None else vars(scope[owner])[node.name]
     setattr(target, node.name, made)
     return 1
