@@ -186,8 +186,14 @@ class MapElites(Optimiser):
         g = self.generations
         rows = g * self.popsize + np.arange(self.popsize, dtype=np.int64)
         fitness = np.asarray(fitness, dtype=np.float64)
+        descriptors = np.asarray(descriptors, dtype=np.float64)
+        if not np.all(np.isfinite(descriptors)):  # a group with no robots has no group measure (§6)
+            raise UserError(
+                "map-elites: a measure is NaN (a group with no robots has no group light or order, SPEC §6); "
+                "give every group robots or choose measures of the whole swarm"
+            )
         with fixed_order.fixed_order():
-            self.scheduler.tell(fitness, np.asarray(descriptors, dtype=np.float64), **{ROW: rows})
+            self.scheduler.tell(fitness, descriptors, **{ROW: rows})
         data = self.grid.data(["index", ROW, "objective"])
         now = np.full(self.n_cells, -1, dtype=np.int64)
         now[data["index"]] = data[ROW]
