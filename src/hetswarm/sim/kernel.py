@@ -50,6 +50,8 @@ from hetswarm.sim.rules import (
     _light,
     _quadrant,
     _wrap,
+    express,
+    period_metrics,
 )
 
 # the robot-parameter vector built by `robot_vector`: its indices are `hetswarm.sim.rules`'
@@ -584,13 +586,7 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
         frame = 1 + t0 // tr.every
     for t in range(t0, t1):
         if adaptive and t % sw.period == 0:
-            row = t // sw.period
-            for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
-                band = 0
-                for b in range(sw.thresholds.shape[0]):
-                    if light[i] <= sw.thresholds[b]:
-                        band += 1
-                network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
+            express(sw, e, t // sw.period, light, network)
         _ACT(ctrl, e, inputs, network, outputs, work)
         _wheels(outputs, p, u, omega)
         for _ in range(substeps):  # §3: the arcs, then one collision pass
@@ -601,37 +597,12 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
                 _collide(x, y, contact, partners, moved)
         listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         # §6 metrics of the state after the move, swarm and per group
-        s_light = 0.0
-        s_phi = 0.0
-        for g in range(k):
-            g_light[g] = 0.0
-            g_phi[g] = 0.0
-            g_count[g] = 0
-        for i in range(n):
-            s_light += light[i]
-            s_phi += phi[i]
-            g = network[i]
-            g_light[g] += light[i]
-            g_phi[g] += phi[i]
-            g_count[g] += 1
-        l_t = s_light / n
-        phi_t = s_phi / n
+        l_t, phi_t = period_metrics(e, t, light, phi, network, g_light, g_phi, g_count, st, tr)
         light_acc += l_t
         phi_acc += phi_t
-        for g in range(k):
-            if g_count[g] > 0:
-                st.g_acc[e, g, 0] += g_light[g] / g_count[g]
-                st.g_acc[e, g, 1] += g_phi[g] / g_count[g]
-                st.g_steps[e, g] += 1
-        if tr.every > 0:
-            tr.lt[e, t, 0] = l_t
-            tr.phi[e, t, 0] = phi_t
-            for g in range(k):
-                tr.lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
-                tr.phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
-            if (t + 1) % tr.every == 0:
-                _record(e, frame, x, y, h, network, light, tr)
-                frame += 1
+        if tr.every > 0 and (t + 1) % tr.every == 0:
+            _record(e, frame, x, y, h, network, light, tr)
+            frame += 1
     st.acc[e, 0] = light_acc
     st.acc[e, 1] = phi_acc
     if t1 == n_steps:

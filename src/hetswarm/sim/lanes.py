@@ -44,6 +44,8 @@ from hetswarm.sim.rules import (
     _light,
     _quadrant,
     _wrap,
+    express,
+    period_metrics,
 )
 from hetswarm.simd import (
     WIDTH,
@@ -435,13 +437,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             e = eps[ln]
             net = network[ln]
             if adaptive and t % sw.period == 0:
-                row = t // sw.period
-                for i in range(n):  # §8.4: express group 0's network with P_green(ℓ)
-                    band = 0
-                    for q in range(sw.thresholds.shape[0]):
-                        if light[i, ln] <= sw.thresholds[q]:
-                            band += 1
-                    net[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
+                express(sw, e, t // sw.period, light[:, ln], net)
             if not _LANED_ACT:
                 _ACT(ctrl, e, inputs[ln], net, outputs[ln], work)
         if _LANED_ACT:  # the kind's own laned step (the reservoir's: every lane at once)
@@ -455,38 +451,12 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             if not active[ln]:
                 continue
             e = eps[ln]
-            net = network[ln]
-            s_light = 0.0
-            s_phi = 0.0
-            for g in range(k):
-                g_light[g] = 0.0
-                g_phi[g] = 0.0
-                g_count[g] = 0
-            for i in range(n):
-                s_light += light[i, ln]
-                s_phi += phi[i, ln]
-                g = net[i]
-                g_light[g] += light[i, ln]
-                g_phi[g] += phi[i, ln]
-                g_count[g] += 1
-            l_t = s_light / n
-            phi_t = s_phi / n
+            l_t, phi_t = period_metrics(e, t, light[:, ln], phi[:, ln], network[ln], g_light, g_phi, g_count, st, tr)
             light_acc[ln] += l_t
             phi_acc[ln] += phi_t
-            for g in range(k):
-                if g_count[g] > 0:
-                    st.g_acc[e, g, 0] += g_light[g] / g_count[g]
-                    st.g_acc[e, g, 1] += g_phi[g] / g_count[g]
-                    st.g_steps[e, g] += 1
-            if tr.every > 0:
-                tr.lt[e, t, 0] = l_t
-                tr.phi[e, t, 0] = phi_t
-                for g in range(k):
-                    tr.lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
-                    tr.phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
-                if (t + 1) % tr.every == 0:
-                    _record_lane(e, frame[ln], ln, x, y, h, network, light, tr)
-                    frame[ln] += 1
+            if tr.every > 0 and (t + 1) % tr.every == 0:
+                _record_lane(e, frame[ln], ln, x, y, h, network, light, tr)
+                frame[ln] += 1
     for ln in range(_L):
         if not active[ln]:
             continue

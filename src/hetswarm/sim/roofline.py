@@ -95,8 +95,14 @@ def neighbours_in_range(positions: np.ndarray, sensing_range: float) -> float:
     return float(((d < sensing_range).sum(axis=(1, 2)) - n).mean() / n)
 
 
+@njit(cache=True, inline="always")
+def _step(v, a, b, fused):
+    return simd.fused(v, a, b) if fused else v * a + b  # `fused` is loop-invariant: LLVM unswitches it
+
+
 @njit(cache=True)
-def _mul_add(n, seed):
+def _chains(n, seed, fused):
+    """CHAINS independent packed chains v ← v·a + b, n steps each, fused or multiply-then-add."""
     a = simd.splat(0.999999)
     b = simd.splat(1e-7)
     acc = np.empty((CHAINS, simd.WIDTH))
@@ -107,29 +113,10 @@ def _mul_add(n, seed):
     v4, v5, v6, v7 = simd.load(acc, 4), simd.load(acc, 5), simd.load(acc, 6), simd.load(acc, 7)
     v8, v9, v10, v11 = simd.load(acc, 8), simd.load(acc, 9), simd.load(acc, 10), simd.load(acc, 11)
     for _ in range(n):
-        v0, v1, v2, v3 = v0 * a + b, v1 * a + b, v2 * a + b, v3 * a + b
-        v4, v5, v6, v7 = v4 * a + b, v5 * a + b, v6 * a + b, v7 * a + b
-        v8, v9, v10, v11 = v8 * a + b, v9 * a + b, v10 * a + b, v11 * a + b
-    total = v0 + v1 + v2 + v3 + v4 + v5 + v6 + v7 + v8 + v9 + v10 + v11
-    return simd.lane_of(total, 0) + simd.lane_of(total, 3)
-
-
-@njit(cache=True)
-def _fused(n, seed):
-    a = simd.splat(0.999999)
-    b = simd.splat(1e-7)
-    acc = np.empty((CHAINS, simd.WIDTH))
-    for c in range(CHAINS):
-        for ln in range(simd.WIDTH):
-            acc[c, ln] = seed + c + ln
-    v0, v1, v2, v3 = simd.load(acc, 0), simd.load(acc, 1), simd.load(acc, 2), simd.load(acc, 3)
-    v4, v5, v6, v7 = simd.load(acc, 4), simd.load(acc, 5), simd.load(acc, 6), simd.load(acc, 7)
-    v8, v9, v10, v11 = simd.load(acc, 8), simd.load(acc, 9), simd.load(acc, 10), simd.load(acc, 11)
-    f = simd.fused
-    for _ in range(n):
-        v0, v1, v2, v3 = f(v0, a, b), f(v1, a, b), f(v2, a, b), f(v3, a, b)
-        v4, v5, v6, v7 = f(v4, a, b), f(v5, a, b), f(v6, a, b), f(v7, a, b)
-        v8, v9, v10, v11 = f(v8, a, b), f(v9, a, b), f(v10, a, b), f(v11, a, b)
+        v0, v1, v2, v3 = _step(v0, a, b, fused), _step(v1, a, b, fused), _step(v2, a, b, fused), _step(v3, a, b, fused)
+        v4, v5, v6, v7 = _step(v4, a, b, fused), _step(v5, a, b, fused), _step(v6, a, b, fused), _step(v7, a, b, fused)
+        v8, v9 = _step(v8, a, b, fused), _step(v9, a, b, fused)
+        v10, v11 = _step(v10, a, b, fused), _step(v11, a, b, fused)
     total = v0 + v1 + v2 + v3 + v4 + v5 + v6 + v7 + v8 + v9 + v10 + v11
     return simd.lane_of(total, 0) + simd.lane_of(total, 3)
 
@@ -138,7 +125,7 @@ def _fused(n, seed):
 def _on_threads(fused, threads, n):
     out = np.empty(threads)
     for t in prange(threads):
-        out[t] = _fused(n, float(t)) if fused else _mul_add(n, float(t))
+        out[t] = _chains(n, float(t), fused)
     return out
 
 

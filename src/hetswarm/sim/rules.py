@@ -1,5 +1,5 @@
-"""What both kernels compute alike, one robot at a time: the robot vector's layout, §3's wrap, §1's
-light lookup and §4's quadrant (`hetswarm.sim.kernel`, the scalar kernel; `hetswarm.sim.lanes`, the
+"""What both kernels compute alike, one episode at a time: the robot vector's layout, §3's wrap, §1's
+light lookup, §4's quadrant, §8.4's expressed network and §6's per-period means (`hetswarm.sim.kernel`, the scalar kernel; `hetswarm.sim.lanes`, the
 laned one, which calls these for the parts that stay one lane at a time)."""
 
 from __future__ import annotations
@@ -47,3 +47,49 @@ def _quadrant(fx, fy):
     below = (fy < fx) | ((fy == fx) & (fx < 0.0))
     above = (fy > -fx) | ((fy == -fx) & (fx > 0.0))
     return np.int64(below) * (3 - 3 * np.int64(above)) + (1 - np.int64(below)) * (2 - np.int64(above))
+
+
+@njit(cache=True, inline="always")
+def express(sw, e, row, light, network):
+    """§8.4: each robot expresses group 0's network with P_green of its light band (draws row `row`)."""
+    for i in range(network.shape[0]):
+        band = 0
+        for b in range(sw.thresholds.shape[0]):
+            if light[i] <= sw.thresholds[b]:
+                band += 1
+        network[i] = 0 if sw.draws[e, row, i] < sw.p_green[band] else 1
+
+
+@njit(cache=True, inline="always")
+def period_metrics(e, t, light, phi, network, g_light, g_phi, g_count, st, tr):
+    """§6 of one control period of episode e, after the move: returns (l_t, Φ_t) of the swarm, adds
+    each group's means into st.g_acc / st.g_steps, and writes the trace's per-period rows."""
+    n = light.shape[0]
+    k = g_light.shape[0]
+    s_light = 0.0
+    s_phi = 0.0
+    for g in range(k):
+        g_light[g] = 0.0
+        g_phi[g] = 0.0
+        g_count[g] = 0
+    for i in range(n):
+        s_light += light[i]
+        s_phi += phi[i]
+        g = network[i]
+        g_light[g] += light[i]
+        g_phi[g] += phi[i]
+        g_count[g] += 1
+    l_t = s_light / n
+    phi_t = s_phi / n
+    for g in range(k):
+        if g_count[g] > 0:
+            st.g_acc[e, g, 0] += g_light[g] / g_count[g]
+            st.g_acc[e, g, 1] += g_phi[g] / g_count[g]
+            st.g_steps[e, g] += 1
+    if tr.every > 0:
+        tr.lt[e, t, 0] = l_t
+        tr.phi[e, t, 0] = phi_t
+        for g in range(k):
+            tr.lt[e, t, 1 + g] = g_light[g] / g_count[g] if g_count[g] > 0 else np.nan
+            tr.phi[e, t, 1 + g] = g_phi[g] / g_count[g] if g_count[g] > 0 else np.nan
+    return l_t, phi_t
