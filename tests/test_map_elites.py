@@ -67,6 +67,20 @@ def test_default_descriptors_are_the_order_and_each_groups_light(tmp_path):
     assert optimisers.measures(qd_config(tmp_path)) == ("order", "light_g0", "light_g1")
 
 
+def test_a_descriptor_of_a_group_without_robots_is_refused_before_any_work(tmp_path, capsys):
+    """A group with no robots has no group light or order (SPEC §6): its measure would be NaN in every
+    episode, so the config names it at load time, and `evolve` leaves no folder behind."""
+    path = qd_toml(tmp_path)
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    raw["task"]["counts"] = [raw["task"]["n_robots"], 0]
+    path.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    with pytest.raises(UserError, match=r"'light_g1' measures group 1.*without robots"):
+        load_config(path)
+    code, _, err = run_cli(capsys, "evolve", str(path), "--quiet", "--out", str(tmp_path / "run"))
+    assert code == 2 and "without robots" in err
+    assert not (tmp_path / "run").exists()
+
+
 def test_the_config_of_a_map_elites_run_survives_its_toml(tmp_path):
     """config.toml holds every option, the defaults filled in: reading it back gives the same settings."""
     config = qd_config(tmp_path, emitter="cma-me", emitters=2, descriptors=["order", "fitness_g1"])

@@ -135,7 +135,7 @@ def load_npz(path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     try:
         with zipfile.ZipFile(path) as archive:  # sizes before inflating: a small file may unpack to terabytes
             unpacked = sum(info.file_size for info in archive.infolist())
-    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+    except Exception as exc:  # zipfile's own too: NotImplementedError (a version or method), RuntimeError, EOFError
         raise UserError(f"cannot read {str(path)!r} as .npz: {exc}") from None
     limits.check_memory(f"reading {str(path)!r}", unpacked)
     try:

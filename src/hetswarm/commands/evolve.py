@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from hetswarm import locks
 from hetswarm.commands import dask_timeout_option
 from hetswarm.errors import UserError
 from hetswarm.evolve.dask_watch import check_timeout
@@ -86,8 +87,9 @@ def evolve(
     try:
         run_experiment(experiment, out_dir, dask=dask, quiet=quiet, dask_timeout=dask_timeout)
     except BaseException:
-        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
-            out_dir.rmdir()  # refused before anything was written: leave no empty folder behind
+        if created and out_dir.is_dir() and {p.name for p in out_dir.iterdir()} <= {locks.LOCK}:
+            (out_dir / locks.LOCK).unlink(missing_ok=True)  # refused before any result was written:
+            out_dir.rmdir()  # leave no folder behind, nor the lock of a writer that has gone
         raise
 
 

@@ -31,6 +31,12 @@ def check(names, n_groups: int) -> tuple[str, ...]:
     return tuple(names)
 
 
+def group_of(name: str) -> int | None:
+    """The sub-group a measure's name refers to (`light_g1` → 1), None for a measure of the whole swarm."""
+    group = _GROUP.match(name)
+    return int(group[2]) if group else None
+
+
 def of(result: BatchResult, names) -> np.ndarray:
     """(E, M) values of the named measures for each episode of `result`."""
     columns = []

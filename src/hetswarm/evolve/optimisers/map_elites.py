@@ -132,6 +132,13 @@ def validate(config) -> None:
         episode_measures.check(opt.descriptors, config.controller.n_groups)
     except UserError as exc:
         raise ValueError(f"optimiser.descriptors: {exc}") from None
+    for name in opt.descriptors:  # a group with no robots has no group light or order (§6): NaN every episode
+        group = episode_measures.group_of(name)
+        if group is not None and config.task.counts[group] == 0:
+            raise ValueError(
+                f"optimiser.descriptors: {name!r} measures group {group}, which task.counts "
+                f"{list(config.task.counts)} leaves without robots (SPEC §6); give it robots or choose another"
+            )
     n_cells = math.prod(opt.cells)
     limits.check_memory(
         f"a MAP-Elites grid of {n_cells:,} cells ({'×'.join(map(str, opt.cells))}) of genomes of {config.genome_length:,}",
