@@ -10,7 +10,8 @@ second run. Printed as JSON: per workload and thread count the median seconds of
 each tree, robot-control-periods per second (rcp/s; agent-steps/s for `step`) and new / old speed.
 
 Workloads, as benchmarks/bench_lanes.py's: `paper` one CMA-ES generation of the paper (90 episodes
-× 20 robots × 600 s), `n50` 90 × 50 robots × 600 s, `grid` 4 × 1000 robots × 20 s, `step` the step
+× 20 robots × 600 s), `released` the same generation under `--model released` (its network, wheels, regulator, …),
+`n50` 90 × 50 robots × 600 s, `grid` 4 × 1000 robots × 20 s, `step` the step
 API at 90 × 20 (600 steps).
 """
 
@@ -24,7 +25,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-WORKLOADS = {"paper": (90, 20, 600.0), "n50": (90, 50, 600.0), "grid": (4, 1000, 20.0), "step": (90, 20, 60.0)}
+WORKLOADS = {
+    "paper": (90, 20, 600.0),
+    "released": (90, 20, 600.0),
+    "n50": (90, 50, 600.0),
+    "grid": (4, 1000, 20.0),
+    "step": (90, 20, 60.0),
+}
 
 # run inside the subprocess: the tree's own code, the same workload definitions
 _CHILD = r"""
@@ -34,6 +41,13 @@ from hetswarm.sim.batch import run_batch
 from hetswarm.sim.bench import _setup
 name, n_ep, n_robots, duration = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 setup = _setup(n_ep, n_robots, duration)
+if name == "released":  # the paper's generation under the released code's model (docs/fidelity.md)
+    from hetswarm import draw_networks
+    from hetswarm.seeds import generator
+    task = setup[0].with_model("released")
+    res = draw_networks(task.controller, generator(2024, 0), 2)
+    genomes = generator(2024, 1).uniform(-1.0, 1.0, (n_ep, res.genome_length))
+    setup = (task, res, genomes, setup[3])
 def once():
     task, res, genomes, seeds = setup
     if name != "step":

@@ -71,14 +71,18 @@ def _scalar_all(x):
 
 @njit
 def _lanes(x):
-    """sin, cos and tanh (the laned kernel's) of x (rows, 4) as `simd.vec` lanes."""
-    out = np.empty((3, x.shape[0], simd.WIDTH))
+    """Every function of x (rows, 4) as `simd.vec` lanes, in `_scalar_all`'s rows (sincos's sine last)."""
+    out = np.empty((8, x.shape[0], simd.WIDTH))
     for i in range(x.shape[0]):
         v = simd.load(x, i)
-        s, c = fmath.sincos(v)
-        simd.store(out[0], i, s)
-        simd.store(out[1], i, c)
+        simd.store(out[0], i, fmath.sin(v))
+        simd.store(out[1], i, fmath.cos(v))
         simd.store(out[2], i, fmath.tanh(v))
+        simd.store(out[3], i, fmath.exp(v))
+        simd.store(out[4], i, fmath.expm1(v))
+        simd.store(out[5], i, fmath.log(v))
+        simd.store(out[6], i, fmath.log1p(v))
+        simd.store(out[7], i, fmath.sincos(v)[0])
     return out
 
 
@@ -96,7 +100,7 @@ def test_numpy_numba_floats_and_numba_lanes_give_the_same_bits():
         assert np.array_equal(bits(scalar[k]), bits(getattr(fmath, name)(x))), name
     assert np.array_equal(bits(scalar[7]), bits(scalar[0]))
     laned = _lanes(np.ascontiguousarray(x.reshape(-1, 4)))
-    for k, name in enumerate(("sin", "cos", "tanh")):
+    for k, name in enumerate((*UNARY, "sincos")):
         assert np.array_equal(bits(laned[k].ravel()), bits(scalar[k])), name
 
 

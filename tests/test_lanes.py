@@ -81,7 +81,7 @@ def test_every_model_aspect_gives_the_same_bits_in_lanes(model):
 
 @pytest.mark.parametrize("kind", sorted(controllers.KINDS))
 def test_every_controller_kind_gives_the_same_bits_in_lanes(kind):
-    """The reservoir's laned step and the other kinds' act per lane, K = 2, fixed and adaptive."""
+    """Each kind's laned step (reservoir, released) or its act per lane (mlp), K = 2, fixed and adaptive."""
     task = hs.Task(n_robots=20, duration=3.0, controller=kind)
     res = hs.draw_networks(kind, generator(3, 2), 2)
     genomes = random_genomes(res, 6)
@@ -210,5 +210,33 @@ def test_the_lanes_compute_sin_and_cos_in_packed_ieee_operations_without_libm_or
     asm = next(iter(arcs.inspect_asm().values()))
     assert "svml" not in asm.lower()
     assert not re.search(r"\b(sin|cos|sincos)\b", asm), "sin and cos should not call the C library"
+    assert not re.search(r"\bv?fn?m(add|sub)", asm), "no fused multiply-add may appear"
+    assert re.search(r"\bv(mul|add)pd\s+%ymm", asm), "the lanes should run in packed (ymm) instructions"
+
+
+@pytest.mark.parametrize("kind", ["reservoir", "released"])
+def test_the_laned_networks_run_in_packed_ieee_operations_without_libm_or_fma(kind):
+    """§9: a kind's laned step computes tanh, exp and log with `hetswarm.fmath` in packed IEEE
+    operations: no C-library or vector-library call, no fused multiply-add. Compiled afresh."""
+    act = njit(error_model="numpy")(controllers.KINDS[kind].act_lanes.py_func)
+    res = hs.draw_networks(kind, generator(8, 2), 2)
+    weights = random_genomes(res, lanes.LANES).reshape(lanes.LANES, 2, -1)  # (E, K, genes)
+    arrays = controllers.KINDS[kind].kernel_arrays(res.fixed, weights, 9)
+    n = 3
+    inputs = np.zeros((lanes.LANES, n, 9))
+    network = np.zeros((lanes.LANES, n), dtype=np.int64)
+    eps = np.arange(lanes.LANES, dtype=np.int64)
+    act(
+        arrays,
+        eps,
+        np.ones(lanes.LANES, dtype=np.bool_),
+        inputs,
+        network,
+        np.empty((lanes.LANES, n, 2)),
+        np.empty((22, lanes.LANES)),
+    )
+    asm = next(iter(act.inspect_asm().values()))
+    assert "svml" not in asm.lower()
+    assert not re.search(r"call\w*\s+\S*\b(tanh|exp|log|log1p|expm1)\b", asm), "no C-library call"
     assert not re.search(r"\bv?fn?m(add|sub)", asm), "no fused multiply-add may appear"
     assert re.search(r"\bv(mul|add)pd\s+%ymm", asm), "the lanes should run in packed (ymm) instructions"

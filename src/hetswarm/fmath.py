@@ -149,6 +149,15 @@ def _frexp_numba(x):
             return m, float(e)
 
         return frexp
+    if isinstance(x, simd.Vec):
+
+        def frexp_lanes(x):  # math.frexp's (m, e) from the bits; a subnormal lane scaled by 2^54 first (exact)
+            tiny = x < 2.2250738585072014e-308
+            scaled = simd.select(tiny, x * 18014398509481984.0, x)
+            e = simd.exponent_field(scaled) - simd.select(tiny, simd.splat(1076.0), simd.splat(1022.0))
+            return simd.with_half_exponent(scaled), e
+
+        return frexp_lanes
     return None
 
 

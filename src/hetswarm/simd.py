@@ -122,7 +122,9 @@ def _compare(op):
     @intrinsic
     def compare(typingctx, a, b):
         def codegen(context, builder, sig, args):
-            return builder.sext(builder.fcmp_ordered(op, args[0], args[1]), _MT)  # as Python's: False where a NaN is
+            # as Python's: False where a NaN is, but for != (True there)
+            fcmp = builder.fcmp_unordered if op == "!=" else builder.fcmp_ordered
+            return builder.sext(fcmp(op, args[0], args[1]), _MT)
 
         return mask(vec, vec), codegen
 
@@ -134,6 +136,7 @@ le = _compare("<=")
 gt = _compare(">")
 ge = _compare(">=")
 eq = _compare("==")
+ne = _compare("!=")
 
 
 def _logical(name):
@@ -244,6 +247,30 @@ def pow2(typingctx, k):
     return vec(vec), codegen
 
 
+@intrinsic
+def exponent_field(typingctx, v):
+    """Each lane's biased exponent field (0 … 2047, bits 52-62) as a float, read from its bits."""
+
+    def codegen(context, builder, sig, args):
+        bits = builder.bitcast(args[0], _MT)
+        field = builder.and_(builder.lshr(bits, ir.Constant(_MT, [52] * WIDTH)), ir.Constant(_MT, [0x7FF] * WIDTH))
+        return builder.sitofp(field, _VT)
+
+    return vec(vec), codegen
+
+
+@intrinsic
+def with_half_exponent(typingctx, v):
+    """Each lane's sign and significand with the exponent of 0.5: in [0.5, 1) for a positive normal lane."""
+
+    def codegen(context, builder, sig, args):
+        bits = builder.bitcast(args[0], _MT)
+        kept = builder.and_(bits, ir.Constant(_MT, [~(0x7FF << 52)] * WIDTH))
+        return builder.bitcast(builder.or_(kept, ir.Constant(_MT, [0x3FE << 52] * WIDTH)), _VT)
+
+    return vec(vec), codegen
+
+
 # ---- operators: vec code written as float code (hetswarm.fmath's functions run on both) -----------
 # A float beside a vec is splatted first. Each operator is the intrinsic above, so the bits are the
 # scalar code's lane by lane.
@@ -281,6 +308,7 @@ for _python_op, _op in (
     (operator.gt, gt),
     (operator.ge, ge),
     (operator.eq, eq),
+    (operator.ne, ne),
 ):
     _vec_operator(_python_op, _op)
 

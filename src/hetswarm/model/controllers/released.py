@@ -15,6 +15,7 @@ from numba import njit
 
 from hetswarm import fmath
 from hetswarm.model.controllers.base import N_INPUTS, N_OUTPUTS, ControllerKind
+from hetswarm.simd import WIDTH, any_of, load, select, splat, store
 
 
 def genes(hidden: int) -> int:
@@ -106,6 +107,66 @@ def work(hidden):
     return (np.empty((BLOCK, hidden)),)
 
 
+@njit(cache=True, error_model="numpy")
+def act_lanes(arrays, eps, active, inputs, network, out, scratch):
+    """`act` for a block of WIDTH episodes side by side (docs/performance.md, "Lanes").
+
+    Robot i of every lane at once, as `reservoir.act_lanes` does it: each hidden unit a vector of the
+    lanes' sums, adding its terms b = 0 … 8 from 0.0 as `act` does, then softplus and the logistic
+    outputs on the lanes (`hetswarm.fmath`: `act`'s bits in each lane). W_h is the group's; W_out each
+    lane's own episode's. Where the lanes' robot i express different networks (§8.4), each network
+    present is computed for all lanes and every lane keeps its own. scratch: (4 + 2·H, WIDTH), rows
+    0-1 the outputs, 2 the network, 4 … 3 + H the hidden units.
+    """
+    w_ht, w_out = arrays
+    k_groups = w_ht.shape[0]
+    n_in = w_ht.shape[1]
+    n_hidden = w_ht.shape[2]
+    n = inputs.shape[1]
+    zero = splat(0.0)
+    hid = scratch[4 : 4 + n_hidden]
+    inputs_t = np.empty((n_in, WIDTH))
+    w_lanes = np.empty((k_groups, 2 * n_hidden, WIDTH))  # each lane's W_out, lanes side by side
+    for k in range(k_groups):
+        for a in range(n_hidden):
+            for ln in range(WIDTH):
+                jo = eps[ln] * k_groups + k
+                w_lanes[k, a, ln] = w_out[jo, 0, a]
+                w_lanes[k, n_hidden + a, ln] = w_out[jo, 1, a]
+    for i in range(n):
+        for b in range(n_in):
+            for ln in range(WIDTH):
+                inputs_t[b, ln] = inputs[ln, i, b]
+        for ln in range(WIDTH):
+            scratch[2, ln] = float(network[ln, i]) if active[ln] else -1.0
+        net = load(scratch, 2)
+        v_all = zero
+        w_all = zero
+        for k in range(k_groups):
+            mine = net == float(k)
+            if not any_of(mine):
+                continue
+            for a in range(n_hidden):
+                acc = zero
+                for b in range(n_in):
+                    acc = acc + splat(w_ht[k, b, a]) * load(inputs_t, b)
+                store(hid, a, fmath.log(1.0 + fmath.exp(acc)))  # softplus, as `act` computes it
+            w_lane = w_lanes[k]
+            v = zero
+            w = zero
+            for a in range(n_hidden):
+                s = load(hid, a)
+                v = v + load(w_lane, a) * s
+                w = w + load(w_lane, n_hidden + a) * s
+            v_all = select(mine, v, v_all)
+            w_all = select(mine, w, w_all)
+        store(scratch, 0, 1.0 / (1.0 + fmath.exp(-v_all)))
+        store(scratch, 1, 2.0 * (1.0 / (1.0 + fmath.exp(-w_all))) - 1.0)
+        for ln in range(WIDTH):
+            out[ln, i, 0] = scratch[0, ln]
+            out[ln, i, 1] = scratch[1, ln]
+
+
 KIND = ControllerKind(
     name="released",
     summary="the authors' released network: softplus reservoir layer, logistic outputs, forward only (2·H genes per group)",
@@ -116,4 +177,5 @@ KIND = ControllerKind(
     kernel_arrays=kernel_arrays,
     act=act,
     work=work,
+    act_lanes=act_lanes,
 )
