@@ -33,6 +33,7 @@ def reproduce(
         None, help="Evolution seed (default: the scale's, e.g. 2024); `replicate` runs several (docs/replication.md)."
     ),
     model: str = typer.Option("paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md)."),
+    fitness: str = typer.Option("light", help="The task: light (the paper's), or a fitness of docs/tasks.md."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="Fewer progress lines."),
     select: str = typer.Option("training", help="Which controller is validated: training or reeval (see validate)."),
     reeval_reps: int | None = typer.Option(
@@ -54,7 +55,8 @@ def reproduce(
     swarm_sizes = parse_sizes(sizes)
     target = out if out is not None else Path("runs") / f"reproduce-{scale}"
     writable_dir(target)  # created with its parents when the first file is written
-    overrides = {"model.name": model} | ({"seed": evolution_seed} if evolution_seed is not None else {})
+    overrides = {"model.name": model, "task.fitness": fitness}
+    overrides |= {"seed": evolution_seed} if evolution_seed is not None else {}
     config = load_config(scale, overrides)  # the evolution seed is the config's (SPEC §9), validated there
     study = Reproduction.plan(
         config, target, scale, seed=seed, select=select, reeval_reps=reeval_reps, sizes=swarm_sizes

@@ -144,10 +144,21 @@ def fixed_vs_adaptive_findings(scal: list[dict], rob: list[dict]) -> list[dict]:
     return out
 
 
+def task_of(val: ValidationDirectory) -> str:
+    """The fitness the validation's episodes were scored by (its task: `light` is the paper's, docs/tasks.md)."""
+    for exp in ("retest", "ratios", "adaptive", "scalability", "robustness"):
+        rows = val.rows(exp)
+        if rows:
+            return rows[0]["fitness_name"]
+    return "light"
+
+
 def findings(val: ValidationDirectory) -> list[dict]:
-    """Every finding the opened validation directory has data for: claim, paper, ours, verdict."""
+    """Every finding the opened validation directory has data for: claim, paper, ours, verdict. Under
+    a task other than the light, the re-test's comparison with the paper's fitness has no meaning and
+    is left out (the report says so); every other finding is a comparison within the run."""
     out = []
-    retest = val.rows("retest")
+    retest = val.rows("retest") if task_of(val) == "light" else []
     ratios = val.rows("ratios")
     if retest:
         # one episode is noisy: judge by the mean of the same configuration in the ratio grid when there is one

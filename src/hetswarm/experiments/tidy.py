@@ -6,6 +6,7 @@ import csv
 import io
 import itertools
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -42,9 +43,13 @@ NUMERIC = ("r_dist", "period", "duration", "fitness", "fitness_g0", "fitness_g1"
 UNIT = ("fitness", "order")  # §6: always defined, in [0, 1]
 GROUP_UNIT = ("fitness_g0", "fitness_g1", "order_g0", "order_g1")  # in [0, 1], NaN for an empty group
 MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
-BOUNDED_FITNESS = ("light", "flocking")  # built-in fitness in [0, 1]; a plugin's may have any range
+# built-in fitness in [0, 1] (docs/tasks.md); a plugin's may have any range
+BOUNDED_FITNESS = ("light", "flocking", "aggregation", "dispersion", "coverage", "light-late", "light-and-coverage")
 # columns newer than the first tables, and the value an older table means by leaving them out
 ADDED_COLUMNS = {"fitness_name": "light", "model": "paper"}
+# after COLUMNS, a table has three columns per statistic its fitness reads (docs/tasks.md): NAME,
+# NAME_g0, NAME_g1, the swarm's value and each group's (NaN for an empty group)
+STATISTIC_COLUMN = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 
 
 def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "light", model: str = "paper") -> list[dict]:
@@ -76,7 +81,14 @@ def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "ligh
                 "order_g1": result.group_order[rep, 1],
             }
         )
+        for name, (swarm, groups) in getattr(result, "statistics", {}).items():
+            rows[-1].update({name: swarm[rep], f"{name}_g0": groups[rep, 0], f"{name}_g1": groups[rep, 1]})
     return rows
+
+
+def statistic_columns(rows: list[dict]) -> tuple[str, ...]:
+    """The statistics' columns of `rows` (those after COLUMNS, in the first row's order)."""
+    return tuple(c for c in rows[0] if c not in COLUMNS) if rows else ()
 
 
 def _with_added_columns(lines: list[list[str]]) -> list[list[str]]:
@@ -104,9 +116,10 @@ def rows_text(rows: list[dict]) -> str:
     """The CSV text of `rows` with COLUMNS (what `write_rows` writes)."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(COLUMNS)
+    header = COLUMNS + statistic_columns(rows)
+    writer.writerow(header)
     for row in rows:
-        writer.writerow([_cell(row[c]) for c in COLUMNS])
+        writer.writerow([_cell(row[c]) for c in header])
     return buf.getvalue()
 
 
@@ -133,16 +146,35 @@ def read_rows(path) -> list[dict]:
     except csv.Error as exc:
         raise UserError(f"{str(path)!r} is damaged: {exc}") from None
     lines = _with_added_columns(lines)
-    if not lines or tuple(lines[0]) != COLUMNS:
-        raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {lines[0] if lines else None})")
+    header = tuple(lines[0]) if lines else ()
+    extra = header[len(COLUMNS) :]
+    if (
+        header[: len(COLUMNS)] != COLUMNS
+        or not all(STATISTIC_COLUMN.match(c) for c in extra)
+        or len(set(extra)) < len(extra)
+    ):
+        raise UserError(f"{str(path)!r} is not a hetswarm episode table (columns {list(header) or None})")
     rows = []
     for number, cells in enumerate(lines[1:], start=2):
-        if len(cells) != len(COLUMNS):
+        if len(cells) != len(header):
             raise UserError(
-                f"{str(path)!r} line {number} has {len(cells)} cells, not {len(COLUMNS)}: the table is damaged"
+                f"{str(path)!r} line {number} has {len(cells)} cells, not {len(header)}: the table is damaged"
             )
-        rows.append(_parse_row(dict(zip(COLUMNS, cells)), path, number))
+        row = _parse_row(dict(zip(header, cells)), path, number)
+        for c in extra:  # a statistic's value: a number, NaN for an empty group
+            row[c] = _statistic_value(row[c], f"{str(path)!r} line {number}", c)
+        rows.append(row)
     return rows
+
+
+def _statistic_value(text: str, where: str, c: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise UserError(f"{where}: column {c!r} is {text!r}, not a number") from None
+    if math.isinf(value):
+        raise UserError(f"{where}: column {c!r} is infinite")
+    return value
 
 
 def _parse_row(row: dict, path: Path, number: int) -> dict:

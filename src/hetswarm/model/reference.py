@@ -15,6 +15,7 @@ from hetswarm.model.metrics import G_MAX, group_means, order_per_robot
 from hetswarm.model.regulator import Regulator
 from hetswarm.model.robot import resolve_collisions, unicycle_step, wheel_commands
 from hetswarm.model.sensors import neighbours, observe
+from hetswarm.model.statistics import Periods, statistics_of
 from hetswarm.model.task import Task
 
 
@@ -43,6 +44,8 @@ def run_episode(
     steps = task.n_steps
     l_t, l_t_group = np.empty(steps), np.empty((steps, k))
     phi_t, phi_t_group = np.empty(steps), np.empty((steps, k))
+    stats = statistics_of(task.fitness)  # what the fitness reads beside §6's means (docs/tasks.md)
+    periods = [] if stats else None  # the state after each move, for them
     frames = [] if trace_every else None
     if trace_every:
         frames.append((pos.copy(), head.copy(), network.copy(), light.copy()))
@@ -61,12 +64,20 @@ def run_episode(
         phi = order_per_robot(head, neighbours(pos, params.sense_range))
         l_t[t], l_t_group[t] = light.mean(), group_means(light, network, k)
         phi_t[t], phi_t_group[t] = phi.mean(), group_means(phi, network, k)
+        if stats:
+            periods.append((pos.copy(), head.copy(), network.copy(), light.copy(), phi.copy()))
         if trace_every and (t + 1) % trace_every == 0:
             frames.append((pos.copy(), head.copy(), network.copy(), light.copy()))
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an empty group's mean is NaN (§6)
-        means = EpisodeMeans(l_t.mean(), phi_t.mean(), np.nanmean(l_t_group, axis=0), np.nanmean(phi_t_group, axis=0))
+        values = {}
+        if stats:
+            record = Periods(*(np.array(column) for column in zip(*periods, strict=True)))
+            values = {s.name: s.reference(record, s.constants(task, k)) for s in stats}
+        means = EpisodeMeans(
+            l_t.mean(), phi_t.mean(), np.nanmean(l_t_group, axis=0), np.nanmean(phi_t_group, axis=0), values
+        )
     fit, group_fit = fitness_function(task.fitness).of(means)
     result = {
         "fitness": fit,
@@ -75,6 +86,7 @@ def run_episode(
         "group_order": means.group_order,
         "light": means.light / G_MAX,
         "group_light": means.group_light / G_MAX,
+        "statistics": values,
     }
     if trace_every:
         result["frames"] = frames

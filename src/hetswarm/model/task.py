@@ -17,9 +17,9 @@ from hetswarm.model.arenas import Arena
 from hetswarm.model.arenas import arena as get_arena
 from hetswarm.model.controllers import controller_kind
 from hetswarm.model.fidelity import Model
-from hetswarm.model.fitness import fitness_function
 from hetswarm.model.robot import RobotParams
 from hetswarm.model.spawn import check_whole_set
+from hetswarm.model.statistics import statistics_of
 
 
 def parse_counts(text: str) -> tuple[int, ...]:
@@ -72,7 +72,7 @@ class Task:
     def __post_init__(self):
         if not isinstance(self.robot, RobotParams):
             raise UserError(f"robot must be RobotParams, got {limits.shown(self.robot)}")
-        fitness_function(self.fitness)  # unknown names fail with the valid ones listed
+        statistics_of(self.fitness)  # unknown names fail with the valid ones listed, and the statistics it reads
         controller_kind(self.controller)
         try:
             counts = tuple(operator.index(c) for c in self.counts)  # ints (numpy ints too), never 2.5

@@ -17,7 +17,7 @@ import numpy as np
 
 from hetswarm import integrity, locks
 from hetswarm.errors import UserError
-from hetswarm.experiments.findings import findings
+from hetswarm.experiments.findings import findings, task_of
 from hetswarm.experiments.tidy import markdown_table
 from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
 from hetswarm.io import read_text, write_text
@@ -110,6 +110,13 @@ def build_markdown(study: ValidatedRun) -> str:
         "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
+    task = task_of(val)
+    if task != "light":
+        parts.append(
+            f"The task is `{task}` (docs/tasks.md), not the paper's light: each finding asks the paper's question "
+            "of this task, and the paper's numbers are the light task's, shown for its question only; the "
+            "re-test's comparison with the paper's fitness is left out.\n\n"
+        )
     parts.append(_section("Configuration", _configuration(study)))
     parts.append(_section("Made on", _made_on(runs_dir, val.path)))
     parts += _selection_section(val)

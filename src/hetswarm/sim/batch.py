@@ -11,6 +11,7 @@ import numpy as np
 from hetswarm import interrupt, limits
 from hetswarm.errors import UserError
 from hetswarm.io import load_npz, save_npz
+from hetswarm.model import statistics
 from hetswarm.model.controllers import Networks
 from hetswarm.model.fitness import EpisodeMeans, fitness_function
 from hetswarm.model.metrics import G_MAX
@@ -48,7 +49,8 @@ def chunk_steps(n_episodes: int, n_robots: int, n_steps: int) -> int:
 class BatchResult:
     """Per-episode metrics of §6: fitness (E,) and group_fitness (E, K) by the task's fitness
     function, order (E,), group_order (E, K), and the light fitness light (E,), group_light (E, K)
-    whatever the task's fitness is."""
+    whatever the task's fitness is; statistics {name: (swarm (E,), groups (E, K))} the values of the
+    statistics the fitness reads (docs/tasks.md), none for the paper's."""
 
     fitness: np.ndarray
     group_fitness: np.ndarray
@@ -57,11 +59,20 @@ class BatchResult:
     light: np.ndarray
     group_light: np.ndarray
     trace: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    statistics: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, task: Task, means: EpisodeMeans) -> BatchResult:
         fit, group_fit = fitness_function(task.fitness).of(means)
-        return cls(fit, group_fit, means.order, means.group_order, means.light / G_MAX, means.group_light / G_MAX)
+        return cls(
+            fit,
+            group_fit,
+            means.order,
+            means.group_order,
+            means.light / G_MAX,
+            means.group_light / G_MAX,
+            statistics=means.statistics,
+        )
 
 
 def initial_states(task: Task, seeds) -> tuple[np.ndarray, np.ndarray]:
@@ -219,15 +230,17 @@ def simulate_states(
         regulator.period_steps(task.robot.control_dt) if regulator else 0,
         np.ascontiguousarray(draws, dtype=np.float64),
     )
-    world = task_world(task, networks.hidden, neighbours)
+    stats = statistics.layout(task, k)  # what the fitness reads beside §6's means (docs/tasks.md)
+    world = task_world(task, networks.hidden, neighbours, stats)
     # the episodes' state between chunks (run_kernel): positions, headings, networks, running sums
-    st = spawned_state(pos0, head0, task.groups, k)
-    ctrl, kernel = networks.kernel_arrays(weights), kernel_for(networks.spec)
+    st = spawned_state(pos0, head0, task.groups, k, stats.width)
+    ctrl, kernel = networks.kernel_arrays(weights), kernel_for(networks.spec, stats.stats)
     chunk = chunk_steps(e, n, steps)
     for t0 in range(0, steps, chunk):
         kernel(ctrl, world, st, sw, tr, out, t0, min(t0 + chunk, steps))
         interrupt.check()  # a signal stops the batch here, within one chunk (docs/reliability.md)
-    result = BatchResult.of(task, EpisodeMeans(out.light, out.order, out.group_light, out.group_order))
+    means = EpisodeMeans(out.light, out.order, out.group_light, out.group_order, stats.values(st.stats))
+    result = BatchResult.of(task, means)
     if trace:
         result.trace = _trace_arrays(
             task, regulator, every, result, tr.pos, tr.head, tr.network, tr.light, tr.lt, tr.phi
@@ -235,8 +248,11 @@ def simulate_states(
     return result
 
 
-def task_world(task: Task, hidden: int, neighbours: str = "auto") -> World:
-    """The kernel's `World` of a task: its light grid and lookup rule, robot constants, T, hidden units."""
+def task_world(task: Task, hidden: int, neighbours: str = "auto", stats: statistics.Layout | None = None) -> World:
+    """The kernel's `World` of a task: its light grid and lookup rule, robot constants, T, hidden
+    units, and the constants and layout of the statistics `stats` (none if None)."""
+    if stats is None:
+        stats = statistics.Layout((), task, 0)
     return World(
         np.ascontiguousarray(task.field.grid, dtype=np.float64),
         float(task.field.cell),
@@ -246,6 +262,9 @@ def task_world(task: Task, hidden: int, neighbours: str = "auto") -> World:
         hidden,
         grid_from(neighbours),
         _kernel_module.LANED,
+        stats.constants,
+        stats.c_at,
+        stats.acc_at,
     )
 
 
@@ -256,7 +275,14 @@ def _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace
     ]
     column = lambda key: np.array([r[key] for r in runs])  # noqa: E731
     out = BatchResult(
-        *(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light", "group_light"))
+        *(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light", "group_light")),
+        statistics={
+            name: (
+                np.array([r["statistics"][name][0] for r in runs]),
+                np.array([r["statistics"][name][1] for r in runs]),
+            )
+            for name in runs[0]["statistics"]
+        },
     )
     if trace_every:
         stack = lambda i, dtype: np.array([[f[i] for f in r["frames"]] for r in runs], dtype=dtype)  # noqa: E731

@@ -32,7 +32,7 @@ from numba.core import caching
 
 from hetswarm import fmath
 from hetswarm.errors import UserError
-from hetswarm.model import controllers, sensors
+from hetswarm.model import controllers, sensors, statistics
 from hetswarm.model.controllers.base import specialise
 from hetswarm.model.sensors import N_INPUTS
 from hetswarm.sim import lanes
@@ -62,16 +62,23 @@ GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid
 # `laned`: whether blocks of episodes run in SIMD lanes (`hetswarm.sim.lanes`) where they can: the
 # same numbers either way; False selects the scalar kernel (for benchmarks and tests)
 LANED = True  # what `batch.task_world` asks for: lanes where they apply (False: the scalar kernel)
-World = namedtuple("World", "grid cell light_ceil robot n_steps hidden grid_from laned", defaults=(GRID_FROM, True))
-State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi cos_h sin_h sensed")
+# stat_c, stat_c_at, stat_acc_at: the statistics' constants and where each one's constants and
+# accumulator begin (`hetswarm.model.statistics.Layout`); none by default
+World = namedtuple(
+    "World",
+    "grid cell light_ceil robot n_steps hidden grid_from laned stat_c stat_c_at stat_acc_at",
+    defaults=(GRID_FROM, True, np.zeros(0), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)),
+)
+State = namedtuple("State", "x y h network acc g_acc g_steps inputs light phi cos_h sin_h sensed stats")
 Switching = namedtuple("Switching", "thresholds p_green period draws")
 Trace = namedtuple("Trace", "every pos head network light lt phi")
 Means = namedtuple("Means", "light order group_light group_order")
 
 
-def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_groups: int) -> State:
+def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_groups: int, stat_width: int = 0) -> State:
     """The `State` of E episodes at their spawn: positions (E, N, 2), headings (E, N), each robot
-    expressing its own group's network (§5), running sums at zero, nothing sensed yet."""
+    expressing its own group's network (§5), running sums and the statistics' accumulators
+    (E, stat_width) at zero, nothing sensed yet."""
     e, n = pos0.shape[0], pos0.shape[1]
     return State(
         pos0[:, :, 0].copy(),
@@ -87,6 +94,7 @@ def spawned_state(pos0: np.ndarray, head0: np.ndarray, groups: np.ndarray, n_gro
         np.zeros((e, n)),
         np.zeros((e, n)),
         np.zeros(e, dtype=np.bool_),
+        np.zeros((e, stat_width)),
     )
 
 
@@ -598,6 +606,8 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
         listed = _sense(x, y, h, grid, cell, ceil, p, inputs, light, phi, cos_h, sin_h, cells, gridded)
         # §6 metrics of the state after the move, swarm and per group
         l_t, phi_t = period_metrics(e, t, light, phi, network, g_light, g_phi, g_count, st, tr)
+        if _STATS_ON:  # the statistics the fitness reads (docs/tasks.md); none on the paper's path
+            _STATS(st.stats[e], world.stat_c, world.stat_c_at, world.stat_acc_at, t, x, y, h, network, light, phi)
         light_acc += l_t
         phi_acc += phi_t
         if tr.every > 0 and (t + 1) % tr.every == 0:
@@ -615,8 +625,10 @@ def _episode(e, ctrl, world, st, sw, tr, out, t0, t1):
 
 
 # each kind's copies of `_episode` and `_run_kernel` read their own `_ACT` and `_WORK` (the kind's
-# act step and scratch) and `_EPISODE` (the kind's `_episode`): see `kernel_for`
-_ACT = _WORK = _EPISODE = _BLOCK = None
+# act step and scratch) and `_EPISODE` (the kind's `_episode`), and `_STATS` (the statistics'
+# `add`s in a chain, `_STATS_ON` whether there are any): see `kernel_for`
+_ACT = _WORK = _EPISODE = _BLOCK = _STATS = None
+_STATS_ON = False
 _LANES = 4  # `lanes.LANES`, read here as a constant
 _LANED_PATH = True  # which of the two paths a copy of `_run_kernel` is (see `Kernel`)
 
@@ -672,6 +684,7 @@ class Kernel:
 # package (a script, a test) is compiled once per process, never cached, since its source is not
 # among them.
 _SOURCES = (
+    *sorted(Path(statistics.__file__).parent.glob("*.py")),
     Path(__file__),
     Path(__file__).with_name("lanes.py"),
     Path(__file__).with_name("rules.py"),
@@ -701,17 +714,45 @@ class _KernelCache(caching.FunctionCache):
     _impl_class = _KernelCacheImpl
 
 
-_kernels: dict[str, tuple] = {}  # kind name → (its act step, its kernel)
+_kernels: dict[tuple, tuple] = {}  # (kind name, statistics' names) → (the functions compiled in, its kernel)
 _kernels_lock = threading.Lock()  # concurrent runs ask for the same kernel
 
 
-def kernel_for(kind):
-    """The compiled kernel of a controller kind: `kernel(ctrl, world, st, sw, tr, out, t0, t1)`."""
+def kernel_for(kind, stats=()):
+    """The compiled kernel of a controller kind running the statistics `stats` (`Statistic`s, in
+    their layout's order; none for the paper's fitness): `kernel(ctrl, world, st, sw, tr, out, t0, t1)`."""
+    stats = tuple(stats)
+    key = (kind.name, tuple(s.name for s in stats))
+    compiled_in = (kind.act, *(s.add for s in stats))
     with _kernels_lock:
-        known = _kernels.get(kind.name)
-        if known is None or known[0] is not kind.act:
-            known = _kernels[kind.name] = (kind.act, _new_kernel(kind))
+        known = _kernels.get(key)
+        if known is None or any(a is not b for a, b in zip(known[0], compiled_in, strict=True)):
+            known = _kernels[key] = (compiled_in, _new_kernel(kind, stats))
         return known[1]
+
+
+def _stat_link(acc, c, c_at, acc_at, t, x, y, h, network, light, phi):
+    """Statistic `_AT`'s `add` on its own constants and accumulator, then the rest of the chain."""
+    _ADD(acc[acc_at[_AT] : acc_at[_AT + 1]], c[c_at[_AT] : c_at[_AT + 1]], t, x, y, h, network, light, phi)
+    _NEXT(acc, c, c_at, acc_at, t, x, y, h, network, light, phi)
+
+
+_ADD = _NEXT = None
+_AT = 0
+
+
+@njit(cache=True)
+def _no_stats(acc, c, c_at, acc_at, t, x, y, h, network, light, phi):
+    """The end of a chain of statistics (and the whole of it when a fitness reads none)."""
+
+
+def _stats_chain(stats, suffix: str):
+    """One numba function calling each statistic's `add` in turn (compiled into the kernel)."""
+    chain = _no_stats
+    for i in reversed(range(len(stats))):
+        link = specialise(_stat_link, f"_stats_{suffix}_{i}", _ADD=stats[i].add, _AT=i, _NEXT=chain)
+        chain = njit(link)
+    return chain
 
 
 # ---- the step API's act (`hetswarm.sim.step`): the outputs come from outside ----------------------
@@ -734,16 +775,24 @@ def _no_work(hidden):
 GIVEN_ACTIONS = SimpleNamespace(name="given-actions", act=_given_act, work=_no_work)
 
 
-def step_kernel():
-    """The kernel whose outputs (v, w) come from `ctrl = (actions,)`, actions (E, N, 2) (the step API)."""
-    return kernel_for(GIVEN_ACTIONS)
+def step_kernel(stats=()):
+    """The kernel whose outputs (v, w) come from `ctrl = (actions,)`, actions (E, N, 2) (the step API),
+    running the statistics `stats`."""
+    return kernel_for(GIVEN_ACTIONS, stats)
 
 
-def _new_kernel(kind):
-    cached = (getattr(getattr(kind.act, "py_func", None), "__module__", None) or "").startswith("hetswarm.")
-    suffix = re.sub(r"\W", "_", kind.name)
+def _ours(function) -> bool:
+    """Whether a numba function is hetswarm's own (its source among `_SOURCES`: the kernel may be cached)."""
+    return (getattr(getattr(function, "py_func", None), "__module__", None) or "").startswith("hetswarm.")
+
+
+def _new_kernel(kind, stats=()):
+    cached = _ours(kind.act) and all(_ours(s.add) for s in stats)
+    suffix = re.sub(r"\W", "_", kind.name + "".join(f"__{s.name}" for s in stats))
+    chain = _stats_chain(stats, suffix)
+    on = bool(stats)
     episode = njit(
-        specialise(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work)
+        specialise(_episode, f"_episode_{suffix}", _ACT=kind.act, _WORK=kind.work, _STATS=chain, _STATS_ON=on)
     )  # compiled into the kernel
     laned_act = getattr(kind, "act_lanes", None)
     block = njit(
@@ -754,6 +803,8 @@ def _new_kernel(kind):
             _WORK=kind.work,
             _ACT_LANES=laned_act or lanes.no_act_lanes,
             _LANED_ACT=laned_act is not None,
+            _STATS=chain,
+            _STATS_ON=on,
         )
     )
     paths = []

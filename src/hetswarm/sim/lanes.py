@@ -452,6 +452,20 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
                 continue
             e = eps[ln]
             l_t, phi_t = period_metrics(e, t, light[:, ln], phi[:, ln], network[ln], g_light, g_phi, g_count, st, tr)
+            if _STATS_ON:  # the statistics the fitness reads (docs/tasks.md): lane by lane, as `_episode`
+                _STATS(
+                    st.stats[e],
+                    world.stat_c,
+                    world.stat_c_at,
+                    world.stat_acc_at,
+                    t,
+                    x[:, ln],
+                    y[:, ln],
+                    h[:, ln],
+                    network[ln],
+                    light[:, ln],
+                    phi[:, ln],
+                )
             light_acc[ln] += l_t
             phi_acc[ln] += phi_t
             if tr.every > 0 and (t + 1) % tr.every == 0:
@@ -504,3 +518,5 @@ def no_act_lanes(arrays, eps, active, inputs, network, out, scratch):
 _ACT = _WORK = None
 _ACT_LANES = no_act_lanes
 _LANED_ACT = False
+_STATS = None
+_STATS_ON = False

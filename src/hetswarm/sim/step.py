@@ -20,7 +20,8 @@ import numpy as np
 
 from hetswarm import limits
 from hetswarm.errors import UserError
-from hetswarm.model.fitness import EpisodeMeans
+from hetswarm.model import statistics
+from hetswarm.model.fitness import EpisodeMeans, fitness_function
 from hetswarm.model.metrics import G_MAX
 from hetswarm.model.sensors import N_INPUTS
 from hetswarm.model.task import Task
@@ -80,8 +81,10 @@ class SwarmBatch:
                 f"the recorded frames of {e:,} episodes × {n:,} robots × {self.n_steps:,} control periods",
                 limits.trace_bytes(e, n, self.n_steps, 1, k),
             )
-        self._world = task_world(task, 0, neighbours)  # no hidden units: the act step has no network
-        self._kernel = step_kernel()
+        self._stats = statistics.layout(task, k)  # what the fitness reads beside §6's means (docs/tasks.md)
+        self._world = task_world(task, 0, neighbours, self._stats)  # no hidden units: the act step has no network
+        self._kernel = step_kernel(self._stats.stats)
+        self._fitness_so_far = np.zeros(e)  # F of the periods so far, for the team reward (`_team_reward`)
         self._actions = np.zeros((e, n, N_ACTIONS))
         self._scratch = np.empty((e, n, N_ACTIONS))
         self._ctrl = (self._actions,)
@@ -105,7 +108,8 @@ class SwarmBatch:
             raise UserError(f"reset needs one seed per episode: {self.n_episodes} seeds, got {len(seeds)}")
         self.seeds = [seed_sequence(s) for s in seeds]  # a bad seed: one UserError naming it
         pos0, head0 = initial_states(self.task, self.seeds)
-        self._st = spawned_state(pos0, head0, self.task.groups, self.n_networks)
+        self._st = spawned_state(pos0, head0, self.task.groups, self.n_networks, self._stats.width)
+        self._fitness_so_far = np.zeros(self.n_episodes)
         self._network_given = False
         self.t = 0
         self._call(0, 0)  # senses the spawn: the inputs of step 0
@@ -128,8 +132,9 @@ class SwarmBatch:
         actions (E, N, 2): each robot's (v, w) ∈ [−1, 1] (§3). network (E, N) ints, optional: the
         network each robot expresses this period, its group in the §6 metrics (the adaptive
         controller's choice, §8.4); by default each robot's own group (§5), or the last one given.
-        Returns observations (E, N, 9), rewards (E, N) = light / 255, terminated (E,) (never: the
-        task has no terminal state), truncated (E,) (at the duration T), info (see `_info`).
+        Returns observations (E, N, 9), rewards (E, N) = light / 255 under the paper's fitness (the
+        team reward otherwise, docs/rl.md), terminated (E,) (never: the task has no terminal state),
+        truncated (E,) (at the duration T), info (see `_info`).
         """
         st = self._st
         if st is None:
@@ -148,7 +153,10 @@ class SwarmBatch:
         obs, info = self._observation(), self._info()
         if self.record:
             self._keep_frame(info)  # the frame's metrics are this step's info: computed once
-        rewards = info["light"] / G_MAX  # the robot's own light, in [0, 1] (§6)
+        if self.task.fitness == "light":
+            rewards = info["light"] / G_MAX  # the robot's own light, in [0, 1] (§6)
+        else:  # a group-level fitness: every robot gets the swarm's reward
+            rewards = np.repeat(info["team_reward"][:, None], self.n_robots, axis=1)
         terminated = np.zeros(self.n_episodes, dtype=bool)
         truncated = np.full(self.n_episodes, self.t == self.n_steps)
         return obs, rewards, terminated, truncated, info
@@ -160,8 +168,36 @@ class SwarmBatch:
                 f"the episodes are at control period {self.t} of {self.n_steps}: their §6 means exist at the end"
             )
         out = self._out
-        means = EpisodeMeans(out.light.copy(), out.order.copy(), out.group_light.copy(), out.group_order.copy())
+        means = EpisodeMeans(
+            out.light.copy(),
+            out.order.copy(),
+            out.group_light.copy(),
+            out.group_order.copy(),
+            self._stats.values(self._st.stats),
+        )
         return BatchResult.of(self.task, means)
+
+    def _team_reward(self, light: np.ndarray) -> np.ndarray:
+        """(E,) the swarm's reward of the period just done: l_t / 255 under the paper's light fitness;
+        under any other, T · (F_t − F_{t−1}) with F_t the fitness of the periods so far (F_0 = 0),
+        so that over an episode the rewards add up to T × the fitness, as the light's do."""
+        if self.task.fitness == "light":
+            return light.mean(axis=1) / G_MAX  # l_t / 255: the swarm's mean (§6)
+        if self.t == 0:
+            return np.zeros(self.n_episodes)
+        st = self._st
+        with np.errstate(invalid="ignore", divide="ignore"):  # a group not yet seen: NaN (§6)
+            means = EpisodeMeans(
+                st.acc[:, 0] / self.n_steps,
+                st.acc[:, 1] / self.n_steps,
+                st.g_acc[:, :, 0] / st.g_steps,
+                st.g_acc[:, :, 1] / st.g_steps,
+                self._stats.values(st.stats),
+            )
+        now = fitness_function(self.task.fitness).of(means)[0]
+        reward = self.n_steps * (now - self._fitness_so_far)
+        self._fitness_so_far = now
+        return reward
 
     def trace(self) -> dict[str, np.ndarray]:
         """The frames so far in `run_batch`'s trace format (§6: one frame per control period), for
@@ -265,7 +301,7 @@ class SwarmBatch:
             group_light, group_order = light @ self._group_weights, phi @ self._group_weights
         return {
             "t": self.t,
-            "team_reward": light.mean(axis=1) / G_MAX,  # l_t / 255: the swarm's mean (§6)
+            "team_reward": self._team_reward(light),
             "order": phi.mean(axis=1),  # Φ_t (§6)
             "group_light": group_light / G_MAX,
             "group_order": group_order,
@@ -283,7 +319,9 @@ class SwarmBatch:
         f.network[:, t] = st.network
         f.light[:, t] = st.light
         if t > 0:
-            f.lt[:, t - 1, 0] = info["team_reward"] * G_MAX
+            f.lt[:, t - 1, 0] = (
+                info["light"].mean(axis=1) / G_MAX * G_MAX
+            )  # l_t, as the team reward of `light` rounds it
             f.lt[:, t - 1, 1:] = info["group_light"] * G_MAX
             f.phi[:, t - 1, 0] = info["order"]
             f.phi[:, t - 1, 1:] = info["group_order"]
