@@ -2,7 +2,7 @@
 
     python examples/tasks_quick.py [--out runs/tasks-quick] [--tasks aggregation,coverage,…]
 
-For each task: `hetswarm evolve quick --fitness TASK` (2 runs × 50 generations × 20 candidates × 2
+For each task: `hetswarm evolve --preset quick --fitness TASK` (2 runs × 50 generations × 20 candidates × 2
 episodes of 600 s; resumable: run again to go on), `hetswarm plot evolution`, and `hetswarm validate
 --only retest` (the validated controller's re-test, traced: its snapshot figure). The figures go to
 docs/figures/tasks/TASK-evolution.png and TASK-snapshots.png; the numbers docs/tasks.md quotes
@@ -68,7 +68,7 @@ def main() -> None:
     found = json.loads(record.read_text(encoding="utf-8")) if record.is_file() else {}
     for task in args.tasks.split(","):
         run = args.out / task
-        hetswarm("evolve", "quick", "--fitness", task, "--out", str(run), "--quiet")
+        hetswarm("evolve", "--preset", "quick", "--fitness", task, "--out", str(run), "--quiet")
         hetswarm("plot", "evolution", str(run), "--out", str(FIGURES / f"{task}-evolution"))
         (FIGURES / f"{task}-evolution.pdf").unlink(missing_ok=True)  # the docs show PNGs
         if not (run / "validation" / "retest" / "episodes.csv").is_file():

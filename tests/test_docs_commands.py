@@ -26,6 +26,7 @@ DOCUMENTS = (
     "docs/viewer.md",
     "docs/reliability.md",
     "docs/performance.md",
+    "docs/tasks.md",
 )
 SKIPPED = ("tcp://", "$", "--dask")  # a cluster's address: docs/slurm.md, not runnable here
 

@@ -154,9 +154,11 @@ def test_a_controller_kind_defined_outside_hetswarm_runs_through_the_same_checks
         controllers.register(LINEAR)
 
 
-@pytest.mark.parametrize("name", list(FITNESS))
+# the fitness functions of the §6 means alone, and one reading a statistic (each statistic against
+# its reference, and every task's fitness of them: tests/test_statistics.py)
+@pytest.mark.parametrize("name", [n for n, f in FITNESS.items() if not f.statistics] + ["coverage"])
 def test_every_registered_fitness_agrees_between_kernel_and_reference(name):
-    """§6: a fitness is a function of the episode means, the same on both engines."""
+    """§6: a fitness is a function of the episode means (and of the statistics it reads), the same on both engines."""
     task = SHORT.replace(fitness=name)
     networks = hs.draw_reservoirs(generator(1), 2)
     seeds = [seed_sequence(8, e) for e in range(3)]
@@ -165,7 +167,7 @@ def test_every_registered_fitness_agrees_between_kernel_and_reference(name):
     np.testing.assert_allclose(fast.fitness, ref.fitness, atol=1e-9)
     np.testing.assert_allclose(fast.group_fitness, ref.group_fitness, atol=1e-9)
     swarm, group = fitness_function(name).of(
-        EpisodeMeans(fast.light * 255, fast.order, fast.group_light * 255, fast.group_order)
+        EpisodeMeans(fast.light * 255, fast.order, fast.group_light * 255, fast.group_order, fast.statistics)
     )
     np.testing.assert_allclose(swarm, fast.fitness, rtol=1e-12)
 

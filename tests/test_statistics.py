@@ -237,3 +237,51 @@ def test_a_fitness_reading_an_unknown_statistic_is_one_line():
             hs.Task(fitness="test-reads-nothing-known")
     finally:
         del FITNESS["test-reads-nothing-known"]
+
+
+def test_the_documented_plugin_task_runs_as_it_stands(tmp_path):
+    """docs/tasks.md, "A new task in one file": its Python block, in a fresh process from an empty
+    directory (a plugin statistic compiled once per process, kernel and reference agreeing)."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "tasks.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    script = tmp_path / "face_east.py"
+    script.write_text(block, encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "face-east fitness:" in done.stdout
+
+
+def test_episode_tables_keep_each_statistic_s_columns_and_refuse_damaged_ones(tmp_path):
+    """docs/tasks.md: episodes.csv gains NAME, NAME_g0, NAME_g1 per statistic; they read back exactly,
+    NaN for an empty group; a non-number in one is one line naming the file, the line and the column."""
+    from types import SimpleNamespace
+
+    from hetswarm.experiments.tidy import read_rows, statistic_columns, write_rows
+
+    cond = SimpleNamespace(
+        experiment="ratios", name="c", arena="circle", n_robots=20, counts_label="20:0", r_dist=1.0,
+        controller="fixed", regulator="", period=float("nan"),
+    )  # fmt: skip
+    result = SimpleNamespace(
+        fitness=np.array([0.25, 0.5]),
+        group_fitness=np.array([[0.25, np.nan], [0.5, np.nan]]),
+        order=np.array([0.1, 0.2]),
+        group_order=np.array([[0.1, np.nan], [0.2, np.nan]]),
+        statistics={"coverage": (np.array([0.25, 0.5]), np.array([[0.25, np.nan], [0.5, np.nan]]))},
+    )
+    from hetswarm.experiments.tidy import episode_rows
+
+    rows = episode_rows(cond, 600.0, [seed_sequence(0, 1), seed_sequence(0, 2)], result, "coverage")
+    write_rows(tmp_path / "episodes.csv", rows)
+    back = read_rows(tmp_path / "episodes.csv")
+    assert statistic_columns(back) == ("coverage", "coverage_g0", "coverage_g1")
+    assert [r["coverage"] for r in back] == [0.25, 0.5] and math.isnan(back[1]["coverage_g1"])
+    text = (tmp_path / "episodes.csv").read_text(encoding="utf-8").replace(",0.5,nan\n", ",lots,nan\n")
+    (tmp_path / "episodes.csv").write_text(text, encoding="utf-8")
+    with pytest.raises(UserError, match=r"line 3: column 'coverage_g0' is 'lots', not a number"):
+        read_rows(tmp_path / "episodes.csv")
