@@ -674,6 +674,7 @@ class Kernel:
 _SOURCES = (
     Path(__file__),
     Path(__file__).with_name("lanes.py"),
+    Path(__file__).with_name("lanes_motion.py"),
     Path(__file__).with_name("rules.py"),
     Path(__file__).parent.parent / "simd.py",
     Path(__file__).parent.parent / "fmath.py",

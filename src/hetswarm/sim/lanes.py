@@ -9,8 +9,8 @@ that does not touch), a lane computes both sides and selects, or the block branc
 any lane needs the rare side. So every number is the scalar kernel's, bit for bit
 (`tests/test_lanes.py`, `tests/test_golden.py`).
 
-What runs in lanes: the all-pairs sensing of §4 and φ of §6 (the N² part), the wheels of §3, the
-arcs' arithmetic and the collision passes. What stays one episode at a time, in the lane loop:
+What runs in lanes: the all-pairs sensing of §4 and φ of §6 (the N² part, here), the wheels of §3,
+the arcs' arithmetic and the collision passes (hetswarm.sim.lanes_motion). What stays one episode at a time, in the lane loop:
 the controller kind's act step (any kind, plugins included: it is called per lane exactly as the
 scalar kernel calls it), sin, cos and tanh (libm calls: a vectorised transcendental would change
 bits; numba's SVML is never asked for, see `tests/test_lanes.py`), the adaptive controller's
@@ -30,17 +30,13 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
+from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, lane_jit, wheels_lanes
 from hetswarm.sim.rules import (
-    AXLE,
     CONTROL_DT,
     EMPTY,
     RADIUS,
     RANGE,
-    SPEED_OFFSET,
-    SPEED_SCALE,
     SUBSTEPS,
-    TURN_SCALE,
-    WHEEL_MAX,
     _light,
     _quadrant,
     _wrap,
@@ -49,7 +45,6 @@ from hetswarm.sim.rules import (
 )
 from hetswarm.simd import (
     WIDTH,
-    absolute,
     add,
     any_of,
     both,
@@ -60,14 +55,12 @@ from hetswarm.simd import (
     ge,
     gt,
     lane_of,
-    larger,
     load,
     lt,
     mul,
     neg,
     negate,
     select,
-    smaller,
     splat,
     sqrt,
     store,
@@ -76,8 +69,6 @@ from hetswarm.simd import (
 
 LANES = WIDTH  # episodes per block: one AVX2 register of float64 (docs/performance.md, "Lanes")
 _L = LANES
-
-lane_jit = njit(cache=True, error_model="numpy")
 
 
 @lane_jit
@@ -252,107 +243,11 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             lane_inputs[i, 8] = light[i, ln] / 127.5 - 1.0
 
 
-@lane_jit
-def wheels_lanes(out, p, u, omega, scratch):
-    """§3 of every robot and lane: `kernel._wheels` in lanes, from the outputs (LANES, N, 2) of each
-    lane (scratch: (2, LANES) floats)."""
-    n = u.shape[0]
-    offset = splat(p[SPEED_OFFSET])
-    scale = splat(p[SPEED_SCALE])
-    turn = splat(p[TURN_SCALE])
-    axle = splat(p[AXLE])
-    two = splat(2.0)
-    vmax = splat(p[WHEEL_MAX])
-    vmin = splat(-p[WHEEL_MAX])
-    for i in range(n):
-        for ln in range(_L):
-            scratch[0, ln] = out[ln, i, 0]
-            scratch[1, ln] = out[ln, i, 1]
-        u0 = add(offset, mul(scale, load(scratch, 0)))
-        om = mul(turn, load(scratch, 1))
-        half = div(mul(om, axle), two)
-        vl = smaller(larger(sub(u0, half), vmin), vmax)
-        vr = smaller(larger(add(u0, half), vmin), vmax)
-        store(u, i, div(add(vl, vr), two))
-        store(omega, i, div(sub(vr, vl), axle))
-
-
 @njit(cache=True, inline="always")
 def wrap(a):
     """`rules._wrap` in lanes: a − 2π·floor((a + π) / 2π), the same operations."""
     two_pi = splat(2.0 * math.pi)
     return sub(a, mul(two_pi, floor(div(add(a, splat(math.pi)), two_pi))))
-
-
-@lane_jit
-def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh):
-    """§3: `kernel._arcs` in every lane: the new heading, its sine and cosine (`fmath.sincos` on the
-    lanes, the scalar code's bits) and the arithmetic, nh (N, LANES) scratch. Both sides of the
-    straight/turning choice are computed and one is selected (u / ω of a robot going straight is
-    discarded, never used)."""
-    n = x.shape[0]
-    step = splat(dt)
-    tiny = splat(1e-9)
-    for i in range(n):
-        c = load(cos_h, i)
-        s = load(sin_h, i)
-        ui = load(u, i)
-        om = load(omega, i)
-        new_h = add(load(h, i), mul(om, step))
-        store(nh, i, new_h)
-        new_s, new_c = fmath.sincos(new_h)
-        turning = ge(absolute(om), tiny)
-        xi = load(x, i)
-        yi = load(y, i)
-        radius = div(ui, om)
-        store(x, i, select(turning, add(xi, mul(radius, sub(new_s, s))), add(xi, mul(mul(ui, c), step))))
-        minus_radius = div(neg(ui), om)  # -u / ω: the scalar code negates u first
-        store(y, i, select(turning, add(yi, mul(minus_radius, sub(new_c, c))), add(yi, mul(mul(ui, s), step))))
-        store(cos_h, i, new_c)
-        store(sin_h, i, new_s)
-    for i in range(n):  # §3's wrap into [−π, π), scalar (floor): cheap beside the rest
-        for ln in range(_L):
-            wrapped = _wrap(nh[i, ln])
-            h[i, ln] = wrapped
-            if wrapped != nh[i, ln]:  # wrapped past ±π: its sine and cosine anew, as `kernel._arcs` does
-                sin_h[i, ln], cos_h[i, ln] = fmath.sincos(wrapped)
-
-
-@lane_jit
-def collide_lanes(x, y, contact):
-    """§3: `kernel._collide` in every lane, pairs i < j in index order, each overlap split half-half.
-
-    A pair is looked at further only when it is close along x in some lane (`abs(dx) < contact`,
-    the scalar code's first test); then every lane computes the push and keeps it where the scalar
-    code would have pushed (a select; coincident centres separate along +x)."""
-    n = x.shape[0]
-    reach = splat(contact)
-    reach2 = splat(contact * contact * (1.0 + 1e-9))
-    half = splat(0.5)
-    zero = splat(0.0)
-    one = splat(1.0)
-    for i in range(n - 1):
-        for j in range(i + 1, n):
-            xi = load(x, i)
-            xj = load(x, j)
-            dx = sub(xj, xi)
-            near = lt(absolute(dx), reach)
-            if not any_of(near):
-                continue
-            yi = load(y, i)
-            yj = load(y, j)
-            dy = sub(yj, yi)
-            q = add(mul(dx, dx), mul(dy, dy))
-            d = sqrt(q)
-            push = mul(half, sub(reach, d))
-            apart = gt(d, zero)
-            nx = select(apart, div(dx, d), one)
-            ny = select(apart, div(dy, d), zero)
-            hit = both(both(near, lt(q, reach2)), both(lt(d, reach), gt(push, zero)))
-            store(x, i, select(hit, sub(xi, mul(push, nx)), xi))
-            store(y, i, select(hit, sub(yi, mul(push, ny)), yi))
-            store(x, j, select(hit, add(xj, mul(push, nx)), xj))
-            store(y, j, select(hit, add(yj, mul(push, ny)), yj))
 
 
 def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
