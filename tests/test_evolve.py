@@ -535,6 +535,7 @@ def test_progress_bars_on_a_terminal_do_not_break_the_run(tmp_path):
 
     from rich.console import Console
 
+    from hetswarm.evolve.directory import RunDirectory
     from hetswarm.evolve.loop import run_one
     from hetswarm.evolve.progress import EvolutionProgress
 
@@ -543,9 +544,9 @@ def test_progress_bars_on_a_terminal_do_not_break_the_run(tmp_path):
     progress = EvolutionProgress(quiet=False)
     buffer = io.StringIO()
     progress.err, progress.live = Console(file=buffer, force_terminal=True, width=120), True
-    rundir.create_out_dir(tmp_path / "bars", config)
+    bars = RunDirectory.prepare(tmp_path / "bars", config).create()
     with progress:
-        run_one(config, tmp_path / "bars", 0, LocalEvaluator(), progress)
+        run_one(bars.runs[0], LocalEvaluator(), progress)
     assert "run   0" in buffer.getvalue() and "3/3" in buffer.getvalue()
     assert history(tmp_path / "bars")["genomes"].tobytes() == history(tmp_path / "plain")["genomes"].tobytes()
 

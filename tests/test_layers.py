@@ -307,6 +307,30 @@ def test_every_module_of_the_package_is_found():
     assert sum(len(imports(src, m, sources)) for m, (_, src) in sources.items()) > 100
 
 
+# the sizes a module stays under (docs/architecture.md, "Small modules"): a command module parses
+# options and prints, so it is short; the numba kernel, one compiled loop, is the one exception
+COMMAND_LINES, MODULE_LINES = 250, 450
+LONG_MODULES = {"hetswarm.sim.kernel"}
+
+
+def oversized(sources: dict[str, tuple[str, str]]) -> list[str]:
+    """One line per module at or over its limit: COMMAND_LINES for hetswarm.commands, MODULE_LINES else."""
+    found = []
+    for module, (path, source) in sources.items():
+        limit = COMMAND_LINES if module.startswith("hetswarm.commands.") else MODULE_LINES
+        lines = len(source.splitlines())
+        if module not in LONG_MODULES and lines >= limit:
+            found.append(f"{path}: {lines} lines, the limit is under {limit}")
+    return found
+
+
+def test_every_module_is_small():
+    """A command module is under 250 lines, every other module under 450 (sim/kernel.py aside): a module
+    that grows past it is split along a seam of what it does."""
+    found = oversized(package_sources())
+    assert not found, "modules too long:\n" + "\n".join(found)
+
+
 # ---- the checks themselves fail on a violation ---------------------------------------------
 
 MODULES = {
@@ -425,6 +449,18 @@ def test_a_cycle_between_modules_is_reported():
     assert cycles(import_graph(sources)) == []
     assert cycles(module_graph(sources)) == [
         ["hetswarm.experiments.ablation", "hetswarm.experiments.validate", "hetswarm.experiments.ablation"]
+    ]
+
+
+def test_a_long_module_is_reported():
+    """The size check counts lines per module, with the command modules' own, lower limit."""
+    sources = fake("hetswarm.experiments.validate", "x = 1\n" * 450)
+    sources["hetswarm.commands.studies"] = ("hetswarm/commands/studies.py", "x = 1\n" * 250)
+    sources["hetswarm.commands.check"] = ("hetswarm/commands/check.py", "x = 1\n" * 249)
+    sources["hetswarm.sim.kernel"] = ("hetswarm/sim/kernel.py", "x = 1\n" * 900)
+    assert oversized(sources) == [
+        "hetswarm/experiments/validate.py: 450 lines, the limit is under 450",
+        "hetswarm/commands/studies.py: 250 lines, the limit is under 250",
     ]
 
 

@@ -158,7 +158,9 @@ def test_bad_replicate_options_exit_2_writing_nothing(capsys, tmp_path, argv, me
 
 def test_a_directory_of_other_settings_or_not_a_replication_is_refused(capsys, tmp_path):
     """Resume only what the same settings made: another scale, seed list or model is one line, nothing written."""
-    from hetswarm.experiments.replication import SETTINGS
+    from hetswarm.experiments.study_dirs import ReplicationDirectory
+
+    SETTINGS = ReplicationDirectory.SETTINGS
 
     out = tmp_path / "r"
     out.mkdir()

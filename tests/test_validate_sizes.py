@@ -14,7 +14,8 @@ from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments.registry import EXPERIMENTS, SWARM_SIZES, check_sizes, parse_sizes, size_config
 from hetswarm.experiments.tidy import read_rows
-from hetswarm.experiments.validate import Validation, check_resumable, run_validation
+from hetswarm.experiments.validate import Validation, run_validation
+from hetswarm.experiments.validation_settings import check_resumable
 from hetswarm.model.spawn import spawn_box_side
 from hetswarm.seeds import generator
 from hetswarm.sim.batch import initial_states

@@ -14,6 +14,10 @@ The first session is where the directory was made and is never rewritten; a late
 is appended when its machine differs from the last one recorded (`differences`). `"unrecorded_before":
 true` marks a directory an older hetswarm made: its first sessions are not known. The file is written
 through hetswarm.integrity, so it is in the directory's checksums.json like every other file.
+
+Only the directories' objects read and write it (`read`, `note`): RunDirectory and Run's checkpoint
+(hetswarm.evolve.directory), ValidationDirectory (hetswarm.experiments.validation_dir); the report and
+`hetswarm check` take the record from them.
 """
 
 from __future__ import annotations
@@ -257,10 +261,10 @@ def note(root, command: str, *, older: bool = False) -> bool:
     return True
 
 
-def report_lines(root) -> list[str]:
-    """What `hetswarm check` says after ROOT's path: where it was made, the later sessions' machines, then
-    one line per difference between each recorded machine and this process's."""
-    record = read(root)
+def report_lines(record: dict | None) -> list[str]:
+    """What `hetswarm check` says after a directory's path, from its record (`read`, which the directory's
+    object does: hetswarm.evolve.directory, hetswarm.experiments.validation_dir): where it was made, the
+    later sessions' machines, then one line per difference between each recorded machine and this process's."""
     if record is None:
         return [f"has no {FILE}: where it was made is not recorded (an older hetswarm made it)"]
     sessions, now = record["sessions"], current()

@@ -30,16 +30,17 @@ def check(
 
     found = checksum_scopes(Path(directory))
     if accept:
-        for root, files in found:
-            n = integrity.accept(root, files())
-            typer.echo(f"recorded {n} file{'s' if n != 1 else ''} of {root} as they are now")
+        for scope in found:
+            n = integrity.accept(scope.root, scope.files())
+            typer.echo(f"recorded {n} file{'s' if n != 1 else ''} of {scope.root} as they are now")
         return
     problems, listed = [], 0
     for line in machine_lines(found, problems):
         typer.echo(line)
-    for root, files in found:
+    for scope in found:
+        root = scope.root
         if not (root / integrity.FILE).exists():
-            present = files()
+            present = scope.files()
             if present:
                 problems.append(f"{str(root)!r} has no {integrity.FILE}: its {len(present)} file(s) cannot be verified")
             continue

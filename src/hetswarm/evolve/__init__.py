@@ -16,7 +16,7 @@ def __getattr__(name: str):
 
         return finished_best
     if name == "saved_config":
-        from hetswarm.evolve.rundir import saved_config
+        from hetswarm.evolve.directory import saved_config
 
         return saved_config
     raise AttributeError(f"module 'hetswarm.evolve' has no attribute {name!r}")

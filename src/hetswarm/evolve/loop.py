@@ -14,10 +14,12 @@ import numpy as np
 from hetswarm import interrupt
 from hetswarm.config import ExperimentConfig
 from hetswarm.errors import UserError
-from hetswarm.evolve import optimisers, rundir
+from hetswarm.evolve import optimisers
 from hetswarm.evolve.dask_watch import DEFAULT_TIMEOUT, DaskLost, quiet_distributed
+from hetswarm.evolve.directory import RunDirectory
 from hetswarm.evolve.evaluate import DaskEvaluator, LocalEvaluator, episode_keys, make_evaluator
 from hetswarm.evolve.progress import EvolutionProgress
+from hetswarm.evolve.run_folder import BEST, HISTORY, Run, run_path
 
 
 @dataclass
@@ -33,7 +35,7 @@ class RunSummary:
 
     def line(self, out_dir: Path) -> str:
         g, c, f = self.best
-        where = rundir.run_path(out_dir, self.run) / rundir.BEST
+        where = run_path(out_dir, self.run) / BEST
         if self.new_generations == 0:
             return f"run {self.run}: already finished, best fitness {f:.4f} (generation {g}, candidate {c}) → {where}"
         rate = self.new_generations / max(self.wall_s, 1e-9)
@@ -63,19 +65,20 @@ def evaluate_generation(
     return out[:, :, 0], out[:, :, 1:]
 
 
-def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progress: EvolutionProgress) -> RunSummary:
-    """Run (or resume) run `run` to the configured number of generations."""
+def run_one(record: Run, evaluator, progress: EvolutionProgress) -> RunSummary:
+    """Run (or resume) the run `record` (of a prepared RunDirectory) to the configured number of generations."""
     started = time.perf_counter()
+    config, run = record.config, record.index
     total = config.optimiser.generations
-    networks, history = rundir.open_run(out_dir, config, run)
+    networks, history = record.resume()
     optimiser = optimisers.create(config, run)
-    where = str(rundir.run_path(out_dir, run) / rundir.HISTORY)
+    where = str(record.path / HISTORY)
     # resume: replay the record (each replayed ask must equal it) or restore the state the kind saved
-    optimiser.resume(history, rundir.optimiser_files(out_dir, run) if history.generations else {}, where)
-    run_dir = rundir.start_run(out_dir, config, run)
+    optimiser.resume(history, record.optimiser_files() if history.generations else {}, where)
+    record.start()
     done_before = history.generations
     if done_before:  # heal files a crash left one generation behind
-        rundir.checkpoint(run_dir, config, networks, history, run, optimiser.state_files(history))
+        record.checkpoint(networks, history, optimiser.state_files(history))
     progress.start(run, done_before, total)
     eval_s = 0.0
     for generation in range(done_before, total):
@@ -95,7 +98,7 @@ def run_one(config: ExperimentConfig, out_dir: Path, run: int, evaluator, progre
         fitness = np.median(fitness_reps, axis=1)  # §7: a candidate's fitness is the median of its repetitions
         optimiser.tell(fitness, descriptors)
         history = history.append(genomes, fitness_reps, fitness, descriptors)
-        rundir.checkpoint(run_dir, config, networks, history, run, optimiser.state_files(history))
+        record.checkpoint(networks, history, optimiser.state_files(history))
         progress.generation(
             run, generation + 1, total, fitness.max(), fitness.mean(), fitness_reps.size / max(dt, 1e-9)
         )
@@ -120,39 +123,40 @@ def run_experiment(
     """
     out_dir = Path(out_dir)
     optimisers.check(config)  # all refusals before the first write: the kind's own, then the directory's
-    rundir.check_out_dir(out_dir, config)
-    for run in range(config.runs):
-        if rundir.run_path(out_dir, run).exists():
-            rundir.open_run(out_dir, config, run)  # a corrupted run is reported before anything runs
+    directory = RunDirectory.prepare(out_dir, config)
+    for record in directory.runs:
+        if record.path.exists():
+            record.resume()  # a corrupted run is reported before anything runs
     own = evaluator is None
     # our own line says what a failing cluster means; distributed's tracebacks would bury it
     with quiet_distributed() if own and dask is not None else contextlib.nullcontext():
         evaluator = make_evaluator(dask, dask_timeout) if own else evaluator
         try:
-            progress = evolve_all(config, out_dir, evaluator, quiet)
+            progress = evolve_all(directory, evaluator, quiet)
         except DaskLost as exc:
             raise exc.keeping(out_dir) from None
         finally:
             if own:
                 evaluator.close()
-    best = rundir.write_overall_best(out_dir, config)
+    best = directory.write_best()
     if best is None:
         raise UserError(f"no run of {str(out_dir)!r} finished")
     progress.summary(
         f"best of {config.runs} run{'s' if config.runs > 1 else ''}: fitness {best.fitness:.4f} "
-        f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / rundir.BEST}"
+        f"(run {best.run}, generation {best.generation}, candidate {best.candidate}) → {out_dir / BEST}"
     )
     return out_dir
 
 
-def evolve_all(config: ExperimentConfig, out_dir: Path, evaluator, quiet: bool) -> EvolutionProgress:
-    """Every run of `config` in the locked `out_dir` on `evaluator`: one after the other locally,
+def evolve_all(directory: RunDirectory, evaluator, quiet: bool) -> EvolutionProgress:
+    """Every run of the prepared `directory`, locked, on `evaluator`: one after the other locally,
     concurrently on Dask. Returns the progress reporter, for the closing line."""
+    config, out_dir = directory.config, directory.path
     lock = threading.Lock()
     held = None
     try:
-        rundir.create_out_dir(out_dir, config)
-        held = rundir.lock(out_dir)
+        directory.create()
+        held = directory.lock()
         with EvolutionProgress(quiet) as progress:
             if isinstance(evaluator, DaskEvaluator):
                 evaluator.notify = progress.warn  # its waiting lines, above the bars and also with --quiet
@@ -165,10 +169,10 @@ def evolve_all(config: ExperimentConfig, out_dir: Path, evaluator, quiet: bool) 
             )
 
             def one(run: int) -> RunSummary:
-                summary = run_one(config, out_dir, run, evaluator, progress)
+                summary = run_one(directory.runs[run], evaluator, progress)
                 with lock:
                     progress.summary(summary.line(out_dir))
-                    rundir.write_overall_best(out_dir, config)
+                    directory.write_best()
                 return summary
 
             if isinstance(evaluator, LocalEvaluator) or config.runs == 1:

@@ -9,7 +9,6 @@ finding marked holds / partly / does not hold (hetswarm.experiments.findings).
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 from scipy import stats as _scipy
@@ -17,14 +16,12 @@ from scipy import stats as _scipy
 from hetswarm.errors import UserError
 from hetswarm.experiments import summaries
 from hetswarm.experiments.findings import FAILS, HOLDS, PARTLY, findings
-from hetswarm.experiments.replication import read_table as read_replication
 from hetswarm.experiments.stats import ALPHA, fmt_p
+from hetswarm.experiments.study_dirs import ReplicationDirectory
 from hetswarm.experiments.tidy import column
 from hetswarm.experiments.validation_dir import ValidatedRun
-from hetswarm.io import read_json
 from hetswarm.model.fidelity import ASPECTS, Model
 
-TABLE = "ablation.json"  # OUT/ablation.json: the table's numbers, what a report reads to say "holds under"
 # the findings the ablation follows, by key (regulator-specific ones take the variant's main regulator)
 FINDINGS = {
     "adaptive_training": "Adaptive beats fixed 1:1 at the training configuration",
@@ -57,10 +54,6 @@ def variants(aspects=ASPECTS) -> list[str]:
     return out if together in out else out + [together]
 
 
-def variant_dir(out_dir, model: str) -> Path:
-    return Path(out_dir) / model
-
-
 def _adaptive_key(facts: dict, label: str) -> str | None:
     return next((k for k in facts if k.startswith(f"adaptive ({label},")), None)
 
@@ -69,9 +62,8 @@ def _paired(a: np.ndarray, b: np.ndarray) -> float:
     return float(_scipy.ttest_rel(a, b).pvalue) if a.size > 1 and np.ptp(a - b) > 0 else 1.0
 
 
-def variant_row(out_dir, model: str) -> dict:
-    """One variant's numbers and verdicts from its run directory (opened, so verified, once)."""
-    study = ValidatedRun.open(variant_dir(out_dir, model))
+def variant_row(study: ValidatedRun, model: str) -> dict:
+    """One variant's numbers and verdicts from its run directory and validation (opened, so verified, once)."""
     val = study.validation
     label = val.regulator_label
     row: dict = {"model": model, "regulator": label, "report": f"{model}/report.html"}
@@ -190,21 +182,6 @@ def holds_under(rows: list[dict]) -> dict[str, str]:
     return out
 
 
-def read_table(out_dir) -> list[dict] | None:
-    """The rows of OUT/ablation.json, or None when the directory holds no ablation (verified first)."""
-    from hetswarm import integrity
-
-    out = Path(out_dir)
-    if not (out / TABLE).is_file():
-        return None
-    integrity.require_intact(out, (TABLE,))
-    data = read_json(out / TABLE)
-    rows = data.get("variants") if isinstance(data, dict) else None
-    if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("verdicts"), dict) for r in rows):
-        raise UserError(f"{str(out / TABLE)!r} is damaged: not the ablation table hetswarm writes")
-    return rows
-
-
 # `ablate --seeds`: each variant is a replication directory (OUT/<model>/seed-<s>), and the
 # table shows per variant "holds in k of n" and the pooled effects, so that a difference between
 # variants is read against the spread between seeds (docs/replication.md)
@@ -217,12 +194,10 @@ SEED_EFFECTS = {
 }
 
 
-def replication_row(out_dir, model: str) -> dict:
-    """One variant's replication (its replication.json): per finding k of n and a verdict over the seeds
-    (holds when it holds for every seed, does not hold for none, partly otherwise); pooled effects."""
-    data = read_replication(variant_dir(out_dir, model))
-    if data is None:
-        raise UserError(f"{str(variant_dir(out_dir, model))!r} holds no replication.json: run the same command again")
+def replication_row(replication: ReplicationDirectory, model: str) -> dict:
+    """One variant's replication (its replication.json, opened): per finding k of n and a verdict over the
+    seeds (holds when it holds for every seed, does not hold for none, partly otherwise); pooled effects."""
+    data = replication.table
     found = data["summary"]["findings"]
     verdicts = {
         k: HOLDS if f["holds"] == f["n"] else FAILS if f["holds"] == 0 else PARTLY

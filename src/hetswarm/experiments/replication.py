@@ -9,8 +9,6 @@ random-effects mean over the seeds (hetswarm.experiments.meta).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from hetswarm import limits
@@ -20,10 +18,7 @@ from hetswarm.experiments.findings import FAILS, HOLDS, findings
 from hetswarm.experiments.stats import ALPHA
 from hetswarm.experiments.tidy import column
 from hetswarm.experiments.validation_dir import ValidatedRun, ValidationDirectory
-from hetswarm.io import read_json
 
-TABLE = "replication.json"  # OUT/replication.json: every number of the replication report
-SETTINGS = "replicate.json"  # OUT/replicate.json: the settings a replication directory was made with
 DEFAULT_SEEDS = 5
 # the findings followed, by key (regulator-specific ones take each seed's main regulator)
 CLAIMS = {
@@ -98,30 +93,6 @@ def parse_seeds(text, first: int) -> tuple[int, ...]:
     return tuple(seeds)
 
 
-def seed_dir(out_dir, seed: int) -> Path:
-    return Path(out_dir) / f"seed-{seed}"
-
-
-def check_settings(out_dir, settings: dict) -> bool:
-    """Refuse a directory made with other settings or not by `replicate` (writes nothing); True on resume."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"output path {str(out)!r} is a file, not a directory")
-    if not out.is_dir() or not any(out.iterdir()):
-        return False
-    if not (out / SETTINGS).is_file():
-        raise UserError(f"{str(out)!r} is not empty and holds no {SETTINGS}: not a replication directory")
-    old = read_json(out / SETTINGS)
-    if not isinstance(old, dict):
-        raise UserError(f"{str(out / SETTINGS)!r} is damaged: not the settings hetswarm writes")
-    diff = [f"{k}: {old.get(k)!r} → {v!r}" for k, v in settings.items() if old.get(k) != v]
-    if diff:
-        raise UserError(
-            f"{str(out)!r} was made with other settings ({'; '.join(diff)}); choose another --out or the same settings"
-        )
-    return True
-
-
 def _adaptive_effects(val: ValidationDirectory, label: str) -> tuple[dict, dict]:
     """§8.4–§8.7: adaptive (main regulator) − fixed 1:1, Welch; and the Student p of the training one."""
     eff, extra = {}, {}
@@ -182,10 +153,10 @@ def _ratio_effects(val: ValidationDirectory) -> tuple[dict, dict]:
     return eff, extra
 
 
-def seed_record(out_dir, seed: int) -> dict:
-    """One seed's verdicts (CLAIMS) and effects (EFFECTS) from its run directory (opened, so verified, once)."""
-    run = seed_dir(out_dir, seed)
-    study = ValidatedRun.open(run)
+def seed_record(study: ValidatedRun, seed: int) -> dict:
+    """One seed's verdicts (CLAIMS) and effects (EFFECTS) from its run directory and validation (opened,
+    so verified, once)."""
+    run = study.root
     val = study.validation
     label = val.regulator_label
     effects, extra = _adaptive_effects(val, label)
@@ -228,17 +199,3 @@ def summarise(records: list[dict]) -> dict:
         ses = [e["se"] if e else float("nan") for e in per_seed]
         pooled[key] = {"what": what, "paper": paper_value, **meta.random_effects(ys, ses).to_dict()}
     return {"findings": out_findings, "pooled": pooled}
-
-
-def read_table(out_dir) -> dict | None:
-    """OUT/replication.json (verified first), or None when the directory holds no replication."""
-    from hetswarm import integrity
-
-    out = Path(out_dir)
-    if not (out / TABLE).is_file():
-        return None
-    integrity.require_intact(out, (TABLE,))
-    data = read_json(out / TABLE)
-    if not isinstance(data, dict) or not isinstance(data.get("seeds"), list) or "summary" not in data:
-        raise UserError(f"{str(out / TABLE)!r} is damaged: not the replication table hetswarm writes")
-    return data

@@ -29,10 +29,10 @@ import numpy as np
 from hetswarm import integrity, limits
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.evolve import rundir
 from hetswarm.evolve.directory import RunDirectory
+from hetswarm.evolve.run_folder import BEST
 from hetswarm.experiments.tidy import csv_table_text, markdown_table
-from hetswarm.experiments.validate import MANIFEST, controller_digest, experiment_seeds, result_files
+from hetswarm.experiments.validation_settings import MANIFEST, controller_digest, experiment_seeds, result_files
 from hetswarm.io import json_bytes, read_json, read_text, writable_dir
 from hetswarm.model.controllers import Networks
 from hetswarm.model.task import Task
@@ -177,7 +177,7 @@ def reevaluate(
     candidates = [[run, g, c, f] for run, (_, _, tops) in runs.items() for g, c, f in tops]
     training_key = (training_ctrl.run, training_ctrl.generation, training_ctrl.candidate)
     if not any(tuple(x[:3]) == training_key for x in candidates):
-        raise UserError(f"{str(runs_dir.path / rundir.BEST)!r} is not the best of its runs' histories")
+        raise UserError(f"{str(runs_dir.path / BEST)!r} is not the best of its runs' histories")
     mine = _settings(task, reps, top, seed, candidates)
     _check_old(out, mine)
     integrity.sweep_temp(out / FOLDER)  # what a killed re-evaluation left half-written

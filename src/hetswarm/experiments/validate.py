@@ -3,151 +3,44 @@
 This writes results only (episodes, summaries, the re-test's trace); the figures, replay and video
 drawn from them are hetswarm.studies.validation's, above the report.
 
-Integrity (docs/reliability.md): every file hetswarm writes in the directory is listed in its checksums.json
-(hetswarm.integrity), and a resumed validation verifies them before it reads any. machine.json records
-where it was computed (hetswarm.machine). manifest.json holds
-the settings; a directory whose settings differ is refused only once it holds results (a command that
-failed before its first result does not block a corrected one).
+Every file goes through the directory's object (hetswarm.experiments.validation_dir: its layout,
+its checksums, docs/reliability.md), which a resumed validation verifies before it reads any, and
+where machine.json records where the results were computed (hetswarm.machine). manifest.json holds
+the settings (hetswarm.experiments.validation_settings); a directory whose settings differ is refused
+only once it holds results (a command that failed before its first result does not block a corrected one).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hetswarm import integrity, limits, locks, machine
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
 from hetswarm.experiments import summaries
-from hetswarm.experiments.registry import EXPERIMENTS, SWARM_SIZES, Condition, check_sizes, parse_only, with_needs
+from hetswarm.experiments.registry import EXPERIMENTS, Condition, check_sizes, parse_only, with_needs
 from hetswarm.experiments.regulator import (
     derive_regulator,
     load_regulator,
     regulator_toml,
-    resolve_regulator,
     training_thresholds,
 )
 from hetswarm.experiments.tidy import csv_table_text, episode_rows, finished, read_rows, rows_text
-from hetswarm.io import json_bytes, npz_bytes, read_json, writable_dir
-from hetswarm.model.fidelity import Model
+from hetswarm.experiments.validation_dir import ValidationDirectory
+from hetswarm.experiments.validation_settings import (
+    OLD_DEFAULTS,
+    SETTINGS,
+    TIMINGS,
+    check_settings,
+    controller_digest,
+    experiment_seeds,
+    reg_dict,
+)
+from hetswarm.io import json_bytes, npz_bytes
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.spawn import expected_redraws, whole_set_feasible
 from hetswarm.model.task import Task
-from hetswarm.seeds import seed_sequence
-
-MANIFEST = "manifest.json"
-SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model", "sizes")
-# what a manifest written before a setting existed meant by leaving it out (sizes: §8.5's, as JSON has them)
-OLD_DEFAULTS = {"model": "paper", "sizes": list(SWARM_SIZES)}
-UNTRACKED_WORK = (MANIFEST, "timings.json", machine.FILE, integrity.FILE)  # files that are not results
-
-
-def validation_task(task: Task, model: str | None = None) -> Task:
-    """The controller's training task under the validation's model: the one it was evolved under by
-    default. Any aspect may change except the network, which gives the genome its meaning."""
-    if model is None:
-        return task
-    new = Model.parse(model)
-    if ("network" in new) != ("network" in task.fidelity):
-        raise UserError(
-            f"this controller was evolved with the {task.fidelity.follows('network')} network (model {task.model}); "
-            f"model {new.name} has the {new.follows('network')} one, under which its genome means something else: "
-            "keep the network aspect as it was"
-        )
-    return task.with_model(new)
-
-
-def default_regulator(task: Task) -> str:
-    """`--regulator` when none is given: the regulator derived from the ratio table (§8.3), or the
-    released code's fixed one when the model's regulator aspect follows the released code."""
-    return "released" if "regulator" in task.fidelity else "derived"
-
-
-def check_settings(
-    task: Task,
-    out_dir,
-    *,
-    reps=60,
-    seed=0,
-    duration=None,
-    regulator: str | None = None,
-    model: str | None = None,
-    sizes=None,
-):
-    """Every validation setting checked, nothing written: (training, main label, main regulator).
-
-    `reproduce` calls it before its evolution stage (a bad setting wastes no evolution), `Validation` before its first write.
-    """
-    limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
-    limits.check_count("--seed", seed, 0, limits.MAX_SEED)
-    check_sizes(sizes)
-    if task.n_groups != 2:
-        raise UserError(
-            f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}"
-        )
-    task = validation_task(task, model)
-    # the training task with the validation's episode length: a bad duration fails here, before anything is written
-    training = task if duration is None else task.replace(duration=duration)
-    label, reg = resolve_regulator(regulator if regulator is not None else default_regulator(training))
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"output {str(out)!r} exists and is not a directory")
-    writable_dir(out)
-    return training, label, reg
-
-
-def check_resumable(
-    out_dir, training: Task, reps: int, seed: int, label: str, reg: Regulator | None, sizes=None
-) -> None:
-    """Refuse, before any work, a validation directory with results of other settings (the controller
-    aside: `reproduce` checks this before its evolution has chosen one)."""
-    out = Path(out_dir)
-    if not (out / MANIFEST).is_file():
-        return
-    integrity.require_intact(out, (MANIFEST,))
-    old = read_json(out / MANIFEST)
-    mine = {
-        "seed": int(seed),
-        "reps": int(reps),
-        "duration": training.duration,
-        "regulator": {"label": label, **(_reg_dict(reg) if reg else {})},
-        "model": training.model,
-        "sizes": list(check_sizes(sizes)),
-    }
-    diff = [k for k in mine if not isinstance(old, dict) or old.get(k, OLD_DEFAULTS.get(k)) != mine[k]]
-    if diff and result_files(out):
-        raise UserError(
-            f"{str(out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
-            "give the same settings to resume it, or another --out"
-        )
-
-
-def result_files(out_dir) -> list[str]:
-    """The result files of a validation directory (relative paths): what other settings must not be mixed with."""
-    out = Path(out_dir)
-    if not out.is_dir():
-        return []
-    return sorted(
-        p.relative_to(out).as_posix()
-        for p in out.rglob("*")
-        if p.is_file()
-        and p.relative_to(out).as_posix() not in UNTRACKED_WORK
-        and p.name != locks.LOCK  # who is writing (hetswarm.locks), not a result
-        and not p.relative_to(out).as_posix().startswith("selection/")  # its own settings (experiments.selection)
-        and not (p.name.startswith(".") and p.name.endswith(".tmp"))
-    )
-
-
-def controller_digest(ctrl: SavedController) -> str:
-    return hashlib.sha256(json.dumps(ctrl.to_json(), sort_keys=True).encode()).hexdigest()
-
-
-def experiment_seeds(seed: int, exp_id: int, config: int, reps: int) -> list:
-    """§9: episode seed = seed_sequence(S, experiment id, configuration index, repetition)."""
-    return [seed_sequence(seed, exp_id, config, rep) for rep in range(reps)]
 
 
 class Validation:
@@ -176,13 +69,13 @@ class Validation:
             ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model, sizes=sizes
         )
         self.sizes = check_sizes(sizes)  # §8.5's swarm sizes, ascending
-        self.ctrl, self.out, self.reps, self.seed, self.echo = ctrl, Path(out_dir), int(reps), int(seed), echo
+        self.ctrl, self.reps, self.seed, self.echo = ctrl, int(reps), int(seed), echo
         self.settings = {
             "controller_sha256": controller_digest(ctrl),
             "seed": self.seed,
             "reps": self.reps,
             "duration": self.training.duration,
-            "regulator": {"label": self.main_label, **(_reg_dict(self.main_reg) if self.main_reg else {})},
+            "regulator": {"label": self.main_label, **(reg_dict(self.main_reg) if self.main_reg else {})},
             "model": self.training.model,
             "sizes": list(self.sizes),
         }
@@ -190,41 +83,30 @@ class Validation:
             self.settings["select"] = select
         if elite is not None:  # the archive cell `--elite` picked (recorded, not compared, like select)
             self.settings["elite"] = elite
-        self._check_manifest()
+        self._check_manifest(out_dir)
 
     # ---- settings and resume -------------------------------------------------------------
-    def _check_manifest(self) -> None:
-        """Verify the directory's files, then that its settings are ours, if it holds any result."""
-        integrity.require_intact(self.out, (MANIFEST,))
-        machine.read(self.out)  # a damaged machine record is refused before any work (it is appended to)
-        path = self.out / MANIFEST
-        if not path.exists():
+    def _check_manifest(self, out_dir) -> None:
+        """Verify the directory's files (and machine record), then that its settings are ours, if it holds any result."""
+        self.dir = ValidationDirectory.prepare(out_dir)  # every file of the results goes through it
+        self.out = self.dir.path
+        old = self.dir.manifest
+        if old is None:
             return
-        old = read_json(path)
         diff = [k for k in SETTINGS if not isinstance(old, dict) or old.get(k, OLD_DEFAULTS.get(k)) != self.settings[k]]
-        if diff and result_files(self.out):
+        if diff and self.dir.result_files():
             raise UserError(
                 f"{str(self.out)!r} holds a validation with other settings ({', '.join(diff)} differ); "
                 "give the same settings to resume it, or another --out"
             )
 
     def write(self, rel: str, data: bytes) -> None:
-        """Write OUT/rel atomically and record it in OUT/checksums.json (two-phase)."""
-        integrity.write_file(self.out, rel, data)
+        """Write OUT/rel atomically and record it in OUT/checksums.json (ValidationDirectory.write)."""
+        self.dir.write(rel, data)
 
     def _write_manifest(self) -> None:
-        self.write(
-            MANIFEST,
-            json_bytes(
-                {
-                    **self.settings,
-                    "training": self.training.to_dict(),
-                    "controller": {
-                        k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")
-                    },
-                }
-            ),
-        )
+        controller = {k: self.ctrl.to_json()[k] for k in ("fitness", "run", "generation", "candidate", "task")}
+        self.dir.write_manifest({**self.settings, "training": self.training.to_dict(), "controller": controller})
 
     def path(self, exp: str, name: str = "episodes.csv") -> Path:
         return self.out / exp / name
@@ -279,12 +161,7 @@ class Validation:
     def run(self, only: str | None = None) -> Path:
         names = with_needs(parse_only(only), self.has)
         added = [n for n in names if n not in parse_only(only)]
-        # what a killed validation left half-written (hetswarm.io's temp files, the video's)
-        integrity.sweep_temp(self.out, recursive=True, patterns=(".*.tmp", ".retest.*.mp4"))
-        integrity.settle(self.out)
-        # where the results are computed (hetswarm.machine): once, or again when a resume runs on another machine
-        older = not (self.out / machine.FILE).exists() and bool(result_files(self.out))
-        machine.note(self.out, "validate", older=older)
+        self.dir.begin("validate")  # half-written files swept; where the results are computed (hetswarm.machine)
         self._write_manifest()
         t = self.training
         self.echo(
@@ -300,8 +177,7 @@ class Validation:
             self.echo(f"== {name} ({EXPERIMENTS[name].section}: {EXPERIMENTS[name].title})")
             getattr(self, f"_run_{name}", self._run_conditions)(name)
             timings[name] = round(time.perf_counter() - start, 2)
-        old = read_json(self.out / "timings.json") if (self.out / "timings.json").is_file() else {}
-        self.write("timings.json", json_bytes({**(old if isinstance(old, dict) else {}), **timings}))
+        self.write(TIMINGS, json_bytes({**self.dir.recorded_timings, **timings}))
         return self.out
 
     def _task(self, cond: Condition) -> Task:
@@ -358,8 +234,7 @@ class Validation:
 
     def _summarise(self, exp: str, summary) -> None:
         md = f"# {EXPERIMENTS[exp].title} ({EXPERIMENTS[exp].section})\n\n{summary.markdown}"
-        integrity.write_files(
-            self.out,
+        self.dir.write_files(
             {
                 f"{exp}/summary.csv": csv_table_text(summary.header, summary.body).encode("utf-8"),
                 f"{exp}/summary.md": md.encode("utf-8"),
@@ -408,10 +283,6 @@ class Validation:
         self._summarise(
             exp, summaries.aggregate(read_rows(self.path("scalability")), read_rows(self.path("robustness")))
         )
-
-
-def _reg_dict(reg: Regulator) -> dict:
-    return {"thresholds": list(reg.thresholds), "p_green": list(reg.p_green), "period": reg.period}
 
 
 def run_validation(

@@ -3,9 +3,10 @@
 `ValidationDirectory.open(path)` checks the directory's checksums (docs/reliability.md) and the
 shape of its manifest; it raises one UserError naming the first damage. Its parts then load on
 first use, each once, read-only: the report, the figures, the findings and the ablation and
-replication tables take the opened object and never open the directory again. The writers are
-hetswarm.experiments.validate (`Validation`, the results), hetswarm.experiments.selection (the
-`--select` re-tests) and hetswarm.studies.validation (the drawings).
+replication tables take the opened object and never open the directory again. The results are
+written through the same class (`prepare`, then `write`, each file recorded in the checksums):
+hetswarm.experiments.validate's `Validation` holds one; hetswarm.experiments.selection (the
+`--select` re-tests) and hetswarm.studies.validation (the drawings) write their files beside them.
 
 The layout (EXP is an experiment of hetswarm.experiments.registry: retest, ratios, regulator,
 adaptive, periods, scalability, robustness, aggregate):
@@ -33,14 +34,16 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from hetswarm import integrity
+from hetswarm import integrity, locks, machine
 from hetswarm.errors import UserError
-from hetswarm.evolve.directory import RunDirectory
+from hetswarm.evolve.directory import ChecksumList, RunDirectory
 from hetswarm.experiments.tidy import read_rows
-from hetswarm.experiments.validate import MANIFEST
-from hetswarm.io import read_json, read_text
+from hetswarm.experiments.validation_settings import MANIFEST, TIMINGS, result_files
+from hetswarm.io import json_bytes, read_json, read_text
 
-TIMINGS = "timings.json"
+
+def _temp(name: str) -> bool:
+    return name.startswith(".") and name.endswith(".tmp")
 
 
 class ValidationDirectory:
@@ -76,6 +79,68 @@ class ValidationDirectory:
             raise UserError(f"{str(path / MANIFEST)!r} is damaged: not the settings hetswarm writes")
         return cls(path, manifest)
 
+    @staticmethod
+    def looks_like(path) -> bool:
+        """Whether `path` holds a validation's settings, damaged or not (what `hetswarm check` asks)."""
+        return (Path(path) / MANIFEST).is_file()
+
+    @staticmethod
+    def checksum_lists(path) -> list[ChecksumList]:
+        """What `hetswarm check` verifies of a validation directory, damaged or not (nothing is opened):
+        one list of every file in it but the lock, whose note changes with every writer."""
+        path = Path(path)
+
+        def everything():
+            return sorted(
+                p.relative_to(path).as_posix()
+                for p in path.rglob("*")
+                if p.is_file() and p.name not in (integrity.FILE, locks.LOCK) and not _temp(p.name)
+            )
+
+        return [ChecksumList(path, everything, lambda: machine.read(path))]
+
+    @cached_property
+    def machine(self) -> dict | None:
+        """VAL/machine.json (hetswarm.machine), or None if an older hetswarm computed the results."""
+        return machine.read(self.path)
+
+    # ---- writing: the results' (hetswarm.experiments.validate.Validation) -----------------------
+    @classmethod
+    def prepare(cls, path) -> ValidationDirectory:
+        """A directory to write results into, maybe empty: its files verified against its checksums and
+        its machine record read (a damaged one is refused before any work); `manifest` is the recorded
+        settings as they are (None when there are none: the writer compares them to its own)."""
+        path = Path(path)
+        integrity.require_intact(path, (MANIFEST,))
+        directory = cls(path, read_json(path / MANIFEST) if (path / MANIFEST).exists() else None)
+        _ = directory.machine  # a damaged machine record is refused before any work (it is appended to)
+        return directory
+
+    def result_files(self) -> list[str]:
+        """The result files (relative paths): what other settings must not be mixed with."""
+        return result_files(self.path)
+
+    def begin(self, command: str = "validate") -> None:
+        """Sweep what a killed writer left half-written (temp files, the video's), settle the checksums,
+        and record this session's machine (once, or again on another machine: hetswarm.machine)."""
+        integrity.sweep_temp(self.path, recursive=True, patterns=(".*.tmp", ".retest.*.mp4"))
+        integrity.settle(self.path)
+        older = not (self.path / machine.FILE).exists() and bool(self.result_files())
+        machine.note(self.path, command, older=older)
+        self.__dict__.pop("machine", None)
+
+    def write(self, rel: str, data: bytes) -> None:
+        """Write VAL/rel atomically and record it in VAL/checksums.json (two-phase)."""
+        integrity.write_file(self.path, rel, data)
+
+    def write_files(self, items: dict[str, bytes]) -> None:
+        """Several files of VAL in one two-phase step."""
+        integrity.write_files(self.path, items)
+
+    def write_manifest(self, manifest: dict) -> None:
+        self.write(MANIFEST, json_bytes(manifest))
+        self.manifest = manifest
+
     def file(self, rel: str) -> Path | None:
         """VAL/rel if it is there, else None."""
         path = self.path / rel
@@ -89,6 +154,12 @@ class ValidationDirectory:
         if not isinstance(label, str):
             raise UserError(f"{str(self.path / MANIFEST)!r} is damaged: it names no regulator")
         return label
+
+    @property
+    def recorded_timings(self) -> dict:
+        """timings.json as it is now ({} if absent or not a table): what a writer adds its own to."""
+        data = read_json(self.path / TIMINGS) if (self.path / TIMINGS).is_file() else {}
+        return data if isinstance(data, dict) else {}
 
     @cached_property
     def timings(self) -> dict[str, float]:
@@ -150,20 +221,24 @@ class ValidatedRun:
     validation: ValidationDirectory
     runs: RunDirectory | None
 
+    @property
+    def evolution_machine(self) -> dict | None:
+        """Where the evolution was computed: the run directory's machine record (ROOT's own, if any,
+        for a validation of a controller file)."""
+        return self.runs.machine if self.runs is not None else machine.read(self.root)
+
     @classmethod
     def open(cls, root, validation=None) -> ValidatedRun:
         """Open ROOT (if it is a run directory) and its validation (default ROOT/validation), each verified once."""
-        from hetswarm.evolve import rundir
-
         root = Path(root)
         if not root.is_dir():
             raise UserError(f"runs directory {str(root)!r} does not exist")
         val = Path(validation) if validation is not None else root / "validation"
         scopes = [(val, (MANIFEST,))]  # verified with the run directory's: one line counts every problem
-        if (root / rundir.CONFIG).exists() or (root / rundir.RUNS).is_dir():
+        if RunDirectory.looks_like(root):
             runs = RunDirectory.open(root, also=scopes)
         else:  # a validation of a controller file: ROOT's own checksums, if it has any
-            integrity.require(rundir.integrity_scopes(root) + scopes, root)
+            integrity.require(RunDirectory.integrity_scopes(root) + scopes, root)
             runs = None
         if not (val / MANIFEST).is_file():
             raise UserError(f"no validation results in {str(val)!r}; run `hetswarm validate {root}` first")

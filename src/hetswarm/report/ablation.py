@@ -5,12 +5,10 @@ from __future__ import annotations
 import datetime as _dt
 from pathlib import Path
 
-from hetswarm import integrity
-from hetswarm.experiments.ablation import FINDINGS, TABLE, table_markdown
-from hetswarm.io import json_bytes
+from hetswarm.experiments.ablation import FINDINGS, table_markdown
+from hetswarm.experiments.study_dirs import AblationDirectory
 from hetswarm.model.fidelity import ASPECTS
 
-FILES = (TABLE, "ablation.md", "ablation.html")
 TITLE = "Fidelity ablation: the paper's model against the authors' released code, aspect by aspect"
 
 
@@ -58,19 +56,14 @@ def _seeds_part(rows: list[dict], settings: dict) -> str:
     )
 
 
-def write_ablation_report(out_dir, rows: list[dict], settings: dict) -> Path:
-    """Write the table's numbers (ablation.json), its Markdown and its HTML page, each checksummed."""
+def write_ablation_report(out: AblationDirectory | Path, rows: list[dict], settings: dict) -> Path:
+    """Write the table's numbers (ablation.json), its Markdown and its HTML page, each checksummed,
+    through the ablation directory `out` (a path is taken as one)."""
     from hetswarm.report.page import wide_page
 
-    out = Path(out_dir)
+    out = out if isinstance(out, AblationDirectory) else AblationDirectory(out, settings)
     md = ablation_markdown(rows, settings)
-    page = wide_page(md, out, TITLE)  # the report's page shell, its own title first and wider: wide tables
-    integrity.write_files(
-        out,
-        {
-            TABLE: json_bytes({"settings": settings, "variants": rows}),
-            "ablation.md": md.encode("utf-8"),
-            "ablation.html": page.encode("utf-8"),
-        },
-    )
-    return out / "ablation.html"
+    page = wide_page(md, out.path, TITLE)  # the report's page shell, its own title first and wider: wide tables
+    pages = dict(zip(AblationDirectory.PAGES, (md.encode("utf-8"), page.encode("utf-8"))))
+    out.write_table({"settings": settings, "variants": rows}, pages)
+    return out.path / "ablation.html"

@@ -21,7 +21,7 @@ def evolution_curves(runs: RunDirectory) -> dict[str, np.ndarray]:
     over the runs that reached that generation; genotype_sd (G_best, K + 1) of the best run, whose index
     is `best_run`.
     """
-    from hetswarm.evolve import rundir
+    from hetswarm.evolve.history import genotype_sd
 
     histories = {run.index: run.history for run in runs.runs if run.history.generations}
     if not histories:
@@ -38,7 +38,7 @@ def evolution_curves(runs: RunDirectory) -> dict[str, np.ndarray]:
         "sd": np.nanmean(stats[1], axis=0),
         "best": np.nanmean(stats[2], axis=0),
         "runs": np.array([np.sum(~np.isnan(stats[0, :, g])) for g in range(longest)]),
-        "genotype_sd": rundir.genotype_sd(histories[best_run].genomes, runs.config.controller.n_groups),
+        "genotype_sd": genotype_sd(histories[best_run].genomes, runs.config.controller.n_groups),
         "best_run": np.asarray(best_run),
     }
     curves.update(archive_curves(runs, histories, longest))

@@ -7,14 +7,12 @@ import datetime as _dt
 import math
 from pathlib import Path
 
-from hetswarm import integrity
-from hetswarm.experiments.replication import CLAIMS, EFFECT_OF, EFFECTS, TABLE
+from hetswarm.experiments.replication import CLAIMS, EFFECT_OF, EFFECTS
 from hetswarm.experiments.stats import fmt_p
+from hetswarm.experiments.study_dirs import ReplicationDirectory
 from hetswarm.experiments.tidy import markdown_table
-from hetswarm.io import json_bytes
 
-FILES = (TABLE, "replication.md", "replication.html")
-FIGURE = "figures/forest"
+FIGURE = ReplicationDirectory.FIGURE
 TITLE = "Replication: the paper's findings across evolution seeds"
 MARK = {"holds": "✔", "similar": "✔", "partly": "◐", "does not hold": "✘", "differs": "✘"}
 
@@ -119,25 +117,22 @@ def replication_markdown(records: list[dict], summary: dict, settings: dict, fig
     return text
 
 
-def write_replication_report(out_dir, records: list[dict], summary: dict, settings: dict) -> Path:
-    """Write the forest plot, replication.json, .md and .html (each checksummed); return the HTML page."""
+def write_replication_report(
+    out: ReplicationDirectory | Path, records: list[dict], summary: dict, settings: dict
+) -> Path:
+    """Write the forest plot, replication.json, .md and .html (each checksummed) through the replication
+    directory `out` (a path is taken as one); return the HTML page."""
     from hetswarm.report.forest import forest_figure
     from hetswarm.report.page import wide_page
 
-    out = Path(out_dir)
+    out = out if isinstance(out, ReplicationDirectory) else ReplicationDirectory(out, settings)
     figure = None
     if summary["pooled"]:
-        with integrity.writing(out, [f"{FIGURE}.png", f"{FIGURE}.pdf"]):
-            forest_figure(records, summary["pooled"], out / FIGURE)
+        with out.writing_figure():
+            forest_figure(records, summary["pooled"], out.path / FIGURE)
         figure = f"{FIGURE}.png"
     md = replication_markdown(records, summary, settings, figure)
-    page = wide_page(md, out, TITLE)  # the report's page shell, its own title first and wider: wide tables
-    integrity.write_files(
-        out,
-        {
-            TABLE: json_bytes({"settings": settings, "seeds": records, "summary": summary}),
-            "replication.md": md.encode("utf-8"),
-            "replication.html": page.encode("utf-8"),
-        },
-    )
-    return out / "replication.html"
+    page = wide_page(md, out.path, TITLE)  # the report's page shell, its own title first and wider: wide tables
+    pages = dict(zip(ReplicationDirectory.PAGES, (md.encode("utf-8"), page.encode("utf-8"))))
+    out.write_table({"settings": settings, "seeds": records, "summary": summary}, pages)
+    return out.path / "replication.html"

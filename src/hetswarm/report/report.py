@@ -59,7 +59,7 @@ def read_progress(path: Path) -> list[dict[str, float]]:
 
 def evolution_numbers(runs) -> dict | None:
     """Per run, from progress.csv: best of generation 0, final best-so-far, and when 90 % of it was reached."""
-    from hetswarm.evolve.rundir import PROGRESS
+    from hetswarm.evolve.run_folder import PROGRESS
 
     out = {}
     for run in runs.runs if runs is not None else ():
@@ -76,7 +76,7 @@ def evolution_numbers(runs) -> dict | None:
 
 def evolution_figure(runs, stem: Path) -> list[Path]:
     """Figure 5 (hetswarm.report.evolution_figure), when the run directory has runs (else nothing)."""
-    from hetswarm.evolve.rundir import RUNS
+    from hetswarm.evolve.run_folder import RUNS
     from hetswarm.report.evolution_figure import plot_evolution
 
     if runs is None or not (runs.path / RUNS).is_dir():
@@ -111,7 +111,7 @@ def build_markdown(study: ValidatedRun) -> str:
         "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
     ]
     parts.append(_section("Configuration", _configuration(study)))
-    parts.append(_section("Made on", _made_on(runs_dir, val.path)))
+    parts.append(_section("Made on", _made_on(study)))
     parts += _selection_section(val)
     found = findings(val)
     if found:
@@ -209,13 +209,15 @@ def _configuration(study: ValidatedRun) -> str:
     return body or "No configuration recorded.\n"
 
 
-def _made_on(runs_dir: Path, val: Path) -> str:
+def _made_on(study: ValidatedRun) -> str:
     """Where the evolution and the validation were computed: one row per recorded session (hetswarm.machine)."""
     from hetswarm import machine
 
     rows, missing = [], []
-    for label, root in (("evolution", runs_dir), ("validation", val)):
-        record = machine.read(root)  # a damaged record is one error line
+    for label, root, record in (
+        ("evolution", study.root, study.evolution_machine),  # a damaged record is one error line
+        ("validation", study.validation.path, study.validation.machine),
+    ):
         if record is None:
             missing.append(f"{label} (`{root}`)")
             continue
@@ -248,19 +250,20 @@ def _made_on(runs_dir: Path, val: Path) -> str:
 def _ablation_lines(runs_dir: Path) -> dict[str, str]:
     """Per finding key, "holds under: …" over the variants, when `runs_dir` is a variant of an
     ablation (`hetswarm ablate` writes its table beside the variants); {} otherwise."""
-    from hetswarm.experiments.ablation import holds_under, read_table
+    from hetswarm.experiments.ablation import holds_under
+    from hetswarm.experiments.study_dirs import AblationDirectory
 
-    rows = read_table(Path(runs_dir).parent)
-    return holds_under(rows) if rows else {}
+    ablation = AblationDirectory.around(runs_dir)
+    return holds_under(ablation.rows) if ablation is not None and ablation.rows else {}
 
 
 def _replication_lines(runs_dir: Path) -> dict[str, str]:
     """Per finding key, "holds in k of n (fragile)" when `runs_dir` is a seed of a replication
     (`hetswarm replicate` writes its table beside the seeds, docs/replication.md); {} otherwise."""
-    from hetswarm.experiments.replication import read_table
+    from hetswarm.experiments.study_dirs import ReplicationDirectory
 
-    data = read_table(Path(runs_dir).parent)
-    found = data["summary"].get("findings", {}) if data else {}
+    replication = ReplicationDirectory.around(runs_dir)
+    found = replication.table["summary"].get("findings", {}) if replication is not None else {}
     return {k: f["text"] + (", **fragile**" if f["fragile"] else "") for k, f in found.items()}
 
 

@@ -36,14 +36,16 @@ class Ablation:
         seeds: tuple[int, ...] | None = None,
     ) -> Ablation:
         from hetswarm.config import load_config
-        from hetswarm.experiments.ablation import variant_dir
+        from hetswarm.experiments.study_dirs import AblationDirectory
 
         target = Path(target)
         settings = {"scale": scale, "seed": seed, "select": select}
         if seeds is not None:
             variants = {
                 m: Replication.plan(
-                    variant_dir(target, m), replication_settings(scale, m, seeds, seed, select), reeval_reps
+                    AblationDirectory.variant_path(target, m),
+                    replication_settings(scale, m, seeds, seed, select),
+                    reeval_reps,
                 )
                 for m in names
             }
@@ -52,7 +54,7 @@ class Ablation:
         variants = {
             m: Reproduction.plan(
                 configs[m],
-                variant_dir(target, m),
+                AblationDirectory.variant_path(target, m),
                 scale,
                 seed=seed,
                 select=select,
@@ -79,11 +81,16 @@ class Ablation:
         """OUT/ablation.json, .md and .html from the variants' validations (or replications); without
         seeds, each variant's report again, now with a "holds under" line per finding."""
         from hetswarm.experiments.ablation import replication_row, variant_row
+        from hetswarm.experiments.study_dirs import AblationDirectory
         from hetswarm.report.ablation import write_ablation_report
         from hetswarm.report.report import report_directory
 
-        row = replication_row if self.replicated else variant_row
-        page = write_ablation_report(self.target, [row(self.target, m) for m in self.variants], self.settings)
+        out = AblationDirectory(self.target, self.settings)
+        if self.replicated:
+            rows = [replication_row(out.replication(m), m) for m in self.variants]
+        else:
+            rows = [variant_row(out.variant(m), m) for m in self.variants]
+        page = write_ablation_report(out, rows, self.settings)
         if not self.replicated:
             for study in self.variants.values():
                 report_directory(study.target)

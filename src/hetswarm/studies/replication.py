@@ -33,7 +33,7 @@ class Replication:
     def plan(cls, target, settings: dict, reeval_reps: int | None = None) -> Replication:
         """Every setting of every seed's stages checked before anything is written."""
         from hetswarm.config import load_config
-        from hetswarm.experiments.replication import check_settings, seed_dir
+        from hetswarm.experiments.study_dirs import ReplicationDirectory
         from hetswarm.io import writable_dir
 
         target = Path(target)
@@ -41,11 +41,11 @@ class Replication:
         configs = {
             s: load_config(settings["scale"], {"model.name": settings["model"], "seed": s}) for s in settings["seeds"]
         }
-        check_settings(target, settings)
+        ReplicationDirectory.prepare(target, settings)
         seeds = {
             s: Reproduction.plan(
                 configs[s],
-                seed_dir(target, s),
+                ReplicationDirectory.seed_path(target, s),
                 settings["scale"],
                 seed=settings["seed"],
                 select=settings["select"],
@@ -58,12 +58,9 @@ class Replication:
     def run(self, *, echo=print, prefix: str = "", **stages) -> Path:
         """Record the settings, run (or resume) each seed's reproduction, then write the replication's
         tables and pages (`write`); returns the HTML page. `stages`: Reproduction.run's quiet, dask, dask_timeout."""
-        from hetswarm import integrity
-        from hetswarm.experiments.replication import SETTINGS
-        from hetswarm.io import json_bytes
+        from hetswarm.experiments.study_dirs import ReplicationDirectory
 
-        if not (self.target / SETTINGS).is_file():
-            integrity.write_files(self.target, {SETTINGS: json_bytes(self.settings)})
+        ReplicationDirectory(self.target, self.settings).write_settings()
         for i, (s, study) in enumerate(self.seeds.items()):
             echo(f"{prefix}== evolution seed {s} ({i + 1}/{len(self.seeds)})")
             study.run(echo=echo, prefix=prefix + "  ", **stages)
@@ -73,11 +70,13 @@ class Replication:
         """OUT/replication.json, .md, .html and the forest plot from the seeds' validations, then each
         seed's report again, now with "holds in k of n" per finding. Returns the HTML page."""
         from hetswarm.experiments.replication import seed_record, summarise
+        from hetswarm.experiments.study_dirs import ReplicationDirectory
         from hetswarm.report.replication import write_replication_report
         from hetswarm.report.report import report_directory
 
-        records = [seed_record(self.target, s) for s in self.seeds]
-        page = write_replication_report(self.target, records, summarise(records), self.settings)
+        out = ReplicationDirectory(self.target, self.settings)
+        records = [seed_record(out.seed(s), s) for s in self.seeds]
+        page = write_replication_report(out, records, summarise(records), self.settings)
         for study in self.seeds.values():
             report_directory(study.target)
         return page

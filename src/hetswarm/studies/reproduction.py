@@ -55,10 +55,10 @@ class Reproduction:
         sizes=None,
     ) -> Reproduction:
         """Every setting of every stage checked, nothing written; `reeval_reps` None is the scale's."""
-        from hetswarm.evolve.rundir import check_out_dir
+        from hetswarm.evolve.directory import RunDirectory
         from hetswarm.experiments import selection
         from hetswarm.experiments.scales import validation_scale
-        from hetswarm.experiments.validate import check_resumable, check_settings
+        from hetswarm.experiments.validation_settings import check_resumable, check_settings
 
         check_scale(scale)
         target = Path(target)
@@ -67,7 +67,7 @@ class Reproduction:
         training, label, reg = check_settings(
             config.to_task(), target / "validation", reps=vscale.reps, seed=seed, duration=vscale.duration, sizes=sizes
         )
-        check_out_dir(target, config)
+        RunDirectory.prepare(target, config)
         check_resumable(target / "validation", training, vscale.reps, seed, label, reg, sizes)
         reeval_reps = vscale.reeval_reps if reeval_reps is None else reeval_reps
         selection.check_settings(

@@ -21,11 +21,11 @@ def reading_run(runs_dir, stage: str, target=None):
     while `evolve` writes it (docs/reliability.md, "Two writers, one directory"). Not when the validation
     is written into RUNS_DIR itself (`--out RUNS_DIR`): its writer's lock is the same file, and covers both."""
     from hetswarm import locks
-    from hetswarm.evolve import rundir
+    from hetswarm.evolve.directory import CONFIG
 
     runs_dir = Path(runs_dir)
     into_itself = target is not None and Path(target).resolve() == runs_dir.resolve()
-    if into_itself or not (runs_dir / rundir.CONFIG).is_file():  # (--controller FILE with a folder that is no run)
+    if into_itself or not (runs_dir / CONFIG).is_file():  # (--controller FILE with a folder that is no run)
         yield
         return
     with locks.holding(runs_dir, stage, shared=True, hint=f"wait for it to finish, then {stage} again"):
@@ -38,7 +38,7 @@ def writing_validation(ctrl, target: Path, stage: str, settings: dict):
     known to be valid (a refused command creates nothing): a second `validate`, or a `report`, is
     refused naming this process."""
     from hetswarm import locks
-    from hetswarm.experiments.validate import check_settings
+    from hetswarm.experiments.validation_settings import check_settings
     from hetswarm.io import ensure_dir
 
     check_settings(ctrl.task, target, **settings)
@@ -98,7 +98,7 @@ def select_controller(runs, target, *, select="training", reeval_reps=60, echo=p
     directory of other settings; `settings` are the validation's reps, seed, duration, regulator.
     """
     from hetswarm.experiments import selection
-    from hetswarm.experiments.validate import check_resumable, check_settings
+    from hetswarm.experiments.validation_settings import check_resumable, check_settings
 
     selection.check_select(select)
     training, label, reg = check_settings(runs.best.task, target, **settings)

@@ -58,7 +58,7 @@ class CommonOptions(Section):
 
 
 class History(Protocol):
-    """What an optimiser reads of a run's record (hetswarm.evolve.rundir.History): per generation g,
+    """What an optimiser reads of a run's record (hetswarm.evolve.history.History): per generation g,
     genomes[g] (λ, L), fitness[g] (λ,) and descriptors[g] (λ, D)."""
 
     genomes: np.ndarray

@@ -40,7 +40,7 @@ from hetswarm.io import npz_bytes
 from hetswarm.seeds import seed_sequence
 
 KIND = "evosax"
-STATE_FILE = "optimiser.npz"  # rundir.OPTIMISER_STATE
+STATE_FILE = "optimiser.npz"  # hetswarm.evolve.run_folder.OPTIMISER_STATE
 EXTRA = "pip install 'hetswarm[evosax]'"
 PlainValue = bool | int | float | str | list[float]
 
