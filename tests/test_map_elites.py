@@ -425,6 +425,7 @@ def test_the_report_names_the_optimiser_the_elite_and_shows_the_archive(evolved,
     assert "](validation/figures/archive.png)" in md and (run / "validation/figures/archive.png").is_file()
     # docs/architecture.md: from `hetswarm report DIR` to the last figure, each directory is opened (and
     # verified) once, the config parsed once, and no run's reservoirs are drawn to find its history
+    from hetswarm.evolve import directory as run_directory
     from hetswarm.experiments.validation_dir import ValidationDirectory
     from hetswarm.model import controllers
 
@@ -440,7 +441,7 @@ def test_the_report_names_the_optimiser_the_elite_and_shows_the_archive(evolved,
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(RunDirectory, "open", classmethod(counted("open", RunDirectory.open.__func__)))
         mp.setattr(ValidationDirectory, "read", classmethod(counted("read", ValidationDirectory.read.__func__)))
-        mp.setattr(rundir, "saved_config", counted("config", rundir.saved_config))
+        mp.setattr(run_directory, "saved_config", counted("config", run_directory.saved_config))
         mp.setattr(integrity, "require", counted("verify", integrity.require))
         mp.setattr(rundir, "run_networks", counted("draw", rundir.run_networks))
         mp.setattr(controllers, "draw_networks", counted("draw", controllers.draw_networks))
