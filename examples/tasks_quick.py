@@ -54,15 +54,49 @@ def numbers(run: Path) -> dict:
     return {
         "first_generation_best": [b[0] for b in best],
         "best_so_far": [b[1] for b in best],
-        "retest": {k: float(v) for k, v in retest.items() if k not in skip and v != ""},
+        "retest": {k: float(v) for k, v in retest.items() if k not in skip and v not in ("", "nan")},
     }
+
+
+STATISTIC = {"aggregation": "centroid_distance", "dispersion": "nearest_neighbour", "coverage": "coverage"}
+STATISTIC |= {"light-late": "late_light", "light-and-coverage": "coverage"}
+
+
+def markdown(found: dict) -> str:
+    """docs/tasks.md's measured section from tasks.json: one table row and two figures per task."""
+    lines = [
+        "| task | best of generation 0 (run 0, run 1) | best after 50 generations | re-test: fitness (group 0, group 1) "
+        "| order Φ (group 0, group 1) | statistic (group 0, group 1) |",
+        "|---|---|---|---|---|---|",
+    ]
+    figures = []
+    for task, got in found.items():
+        r, stat = got["retest"], STATISTIC[task]
+        lines.append(
+            f"| `{task}` | {', '.join(f'{b:.3f}' for b in got['first_generation_best'])} "
+            f"| {', '.join(f'{b:.3f}' for b in got['best_so_far'])} "
+            f"| {r['fitness']:.3f} ({r['fitness_g0']:.3f}, {r['fitness_g1']:.3f}) "
+            f"| {r['order']:.3f} ({r['order_g0']:.3f}, {r['order_g1']:.3f}) "
+            f"| `{stat}` {r[stat]:.3f} ({r[stat + '_g0']:.3f}, {r[stat + '_g1']:.3f}) |"
+        )
+        figures.append(
+            f"![{task}: best and mean fitness per generation](figures/tasks/{task}-evolution.png)\n"
+            f"![{task}: the re-tested controller's episode](figures/tasks/{task}-snapshots.png)\n"
+        )
+    return "\n".join(lines) + "\n\n" + "\n".join(figures)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/tasks-quick"))
     parser.add_argument("--tasks", default=",".join(TASKS))
+    parser.add_argument(
+        "--markdown", action="store_true", help="print docs/tasks.md's section from tasks.json, run nothing"
+    )
     args = parser.parse_args()
+    if args.markdown:
+        print(markdown(json.loads((FIGURES / "tasks.json").read_text(encoding="utf-8"))))
+        return
     FIGURES.mkdir(parents=True, exist_ok=True)
     record = FIGURES / "tasks.json"
     found = json.loads(record.read_text(encoding="utf-8")) if record.is_file() else {}
