@@ -116,3 +116,18 @@ def test_switching_happens_only_at_multiples_of_the_period(swarm, period):
     changed = np.nonzero((net[2:] != net[1:-1]).any(axis=1))[0] + 1  # control steps where a robot switched
     assert changed.size > 0
     assert np.all(changed % steps == 0)
+
+
+def test_a_preset_name_means_the_preset_even_beside_a_folder_of_that_name(tmp_path, monkeypatch):
+    """`--regulator paper` in a directory that holds `paper/` (a replication's output, say) is the
+    paper's preset, not "regulator file 'paper' does not exist"; `./paper.toml` is still a file."""
+    from hetswarm.experiments.regulator import resolve_regulator
+    from hetswarm.model.regulator import PRESETS
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "released").write_text("not a regulator", encoding="utf-8")
+    assert resolve_regulator("paper") == ("paper", PRESETS["paper"])
+    assert resolve_regulator("released") == ("released", PRESETS["released"])
+    with pytest.raises(UserError, match="regulator file"):
+        resolve_regulator("./released")

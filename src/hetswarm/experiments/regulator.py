@@ -12,7 +12,7 @@ from hetswarm.errors import UserError
 from hetswarm.io import write_text
 from hetswarm.model.arenas import SPAWN_DISTANCE, circle_light
 from hetswarm.model.arenas import arena as get_arena
-from hetswarm.model.regulator import Regulator, regulator_preset
+from hetswarm.model.regulator import PRESETS, Regulator, regulator_preset
 from hetswarm.model.robot import RobotParams
 from hetswarm.seeds import generator
 
@@ -139,9 +139,13 @@ def load_regulator(path) -> Regulator:
 
 
 def resolve_regulator(spec: str) -> tuple[str, Regulator | None]:
-    """`--regulator` → (label, regulator): 'derived' (None until the ratios ran), a preset name, or a TOML file."""
+    """`--regulator` → (label, regulator): 'derived' (None until the ratios ran), a preset name, or a
+    TOML file. A preset's name means the preset even where a file or folder of that name lies in the
+    working directory (`./paper` names the file)."""
     if spec == "derived":
         return "derived", None
+    if spec in PRESETS:
+        return spec, regulator_preset(spec)
     if spec.endswith(".toml") or Path(spec).exists():
         return Path(spec).stem, load_regulator(spec)
     return spec, regulator_preset(spec)
