@@ -285,3 +285,20 @@ def test_episode_tables_keep_each_statistic_s_columns_and_refuse_damaged_ones(tm
     (tmp_path / "episodes.csv").write_text(text, encoding="utf-8")
     with pytest.raises(UserError, match=r"line 3: column 'coverage_g0' is 'lots', not a number"):
         read_rows(tmp_path / "episodes.csv")
+
+
+def test_simulate_prints_each_statistic_the_task_reads():
+    """`hetswarm simulate --fitness coverage` shows the statistic beside the fitness (docs/tasks.md)."""
+    from types import SimpleNamespace
+
+    from hetswarm.commands.simulate import _summary
+
+    task = hs.Task(n_robots=4, counts=(2, 2), duration=1.0, fitness="coverage")
+    result = SimpleNamespace(
+        fitness=np.array([0.25]),
+        group_fitness=np.array([[0.1, 0.2]]),
+        order=np.array([0.5]),
+        statistics={"coverage": (np.array([0.25]), np.array([[0.1, np.nan]]))},
+    )
+    text = _summary(result, task)
+    assert "fitness: coverage" in text and "coverage  0.2500  (groups 0.1000, —)" in text

@@ -68,6 +68,9 @@ def _summary(result, task) -> str:
         shown = "—" if np.all(np.isnan(values)) else f"{np.nanmean(values):.4f}"
         lines.append(f"  group {k} ({n} robots)  fitness {shown}")
     lines.append(f"order    {result.order.mean():.4f}")
+    for name, (swarm, groups) in result.statistics.items():  # what the task's fitness reads (docs/tasks.md)
+        per_group = ", ".join("—" if np.all(np.isnan(g)) else f"{np.nanmean(g):.4f}" for g in groups.T)
+        lines.append(f"{name}  {swarm.mean():.4f}  (groups {per_group})")
     if len(fit) > 1:
         lines.append("episodes " + " ".join(f"{f:.4f}" for f in fit))
     return "\n".join(lines)
