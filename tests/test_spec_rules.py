@@ -777,13 +777,14 @@ def test_a_period_far_below_one_control_period_is_refused():
 
 
 def test_an_episode_without_trace_returns_the_metrics_only():
-    """§6: the trace is returned only when asked for."""
+    """§6: the trace is returned only when asked for (and no statistic under the paper's fitness, docs/tasks.md)."""
     from hetswarm.model.reference import run_episode
 
     task = hs.Task(n_robots=2, counts=(1, 1), duration=0.2)
     res = hs.draw_reservoirs(generator(1), 2)
     out = run_episode(task, res, np.zeros(36), np.array([[5.0, 5.0], [9.0, 9.0]]), np.zeros(2))
-    assert sorted(out) == ["fitness", "group_fitness", "group_light", "group_order", "light", "order"]
+    assert sorted(out) == ["fitness", "group_fitness", "group_light", "group_order", "light", "order", "statistics"]
+    assert out["statistics"] == {}
 
 
 def test_a_robot_going_straight_raises_no_floating_point_warning():
