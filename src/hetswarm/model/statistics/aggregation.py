@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm.model.fitness import EpisodeMeans, fitness
-from hetswarm.model.statistics.base import Periods, Statistic, group_mean_values, reference_group_means
+from hetswarm.model.statistics.base import Periods, Statistic, add_means, group_mean_values, reference_group_means
 
 NAME = "centroid_distance"
 
@@ -41,24 +41,12 @@ def add(acc, c, t, x, y, h, network, light, phi):
         cy += y[i]
     cx /= n
     cy /= n
-    total = 0.0
+    d = np.empty(n)
     for i in range(n):
         dx = x[i] - cx
         dy = y[i] - cy
-        total += math.sqrt(dx * dx + dy * dy) / reach
-    acc[0] += total / n
-    for g in range(k):
-        s = 0.0
-        m = 0
-        for i in range(n):
-            if network[i] == g:
-                dx = x[i] - cx
-                dy = y[i] - cy
-                s += math.sqrt(dx * dx + dy * dy) / reach
-                m += 1
-        if m > 0:
-            acc[1 + 2 * g] += s / m
-            acc[2 + 2 * g] += 1.0
+        d[i] = math.sqrt(dx * dx + dy * dy) / reach
+    add_means(acc, d, network, k)
 
 
 def value(acc: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
 
 class Periods(NamedTuple):
@@ -56,6 +57,27 @@ class Statistic:
     add: Any  # a numba dispatcher
     value: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
     reference: Callable[[Periods, np.ndarray], tuple[float, np.ndarray]]
+
+
+@njit(cache=True)
+def add_means(acc, values, network, k):
+    """Add one period's mean of `values` (N,) over the swarm into acc[0] and over each group's robots
+    into acc[1 + 2g], counting the period in acc[2 + 2g] where the group has robots (§6)."""
+    n = values.shape[0]
+    total = 0.0
+    for i in range(n):
+        total += values[i]
+    acc[0] += total / n
+    for g in range(k):
+        s = 0.0
+        m = 0
+        for i in range(n):
+            if network[i] == g:
+                s += values[i]
+                m += 1
+        if m > 0:
+            acc[1 + 2 * g] += s / m
+            acc[2 + 2 * g] += 1.0
 
 
 def group_mean_values(acc: np.ndarray, k: int, at: int) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm.model.fitness import EpisodeMeans, fitness
-from hetswarm.model.statistics.base import Periods, Statistic, group_mean_values, reference_group_means
+from hetswarm.model.statistics.base import Periods, Statistic, add_means, group_mean_values, reference_group_means
 
 NAME = "nearest_neighbour"
 
@@ -46,20 +46,10 @@ def add(acc, c, t, x, y, h, network, light, phi):
     k = int(c[0])
     reach = c[1]
     n = x.shape[0]
-    total = 0.0
+    spacing = np.empty(n)
     for i in range(n):
-        total += _spacing(x, y, i, reach)
-    acc[0] += total / n
-    for g in range(k):
-        s = 0.0
-        m = 0
-        for i in range(n):
-            if network[i] == g:
-                s += _spacing(x, y, i, reach)
-                m += 1
-        if m > 0:
-            acc[1 + 2 * g] += s / m
-            acc[2 + 2 * g] += 1.0
+        spacing[i] = _spacing(x, y, i, reach)
+    add_means(acc, spacing, network, k)
 
 
 def value(acc: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from numba import njit
 
 from hetswarm.model.fitness import EpisodeMeans, fitness
 from hetswarm.model.metrics import G_MAX
-from hetswarm.model.statistics.base import Periods, Statistic, group_mean_values, reference_group_means
+from hetswarm.model.statistics.base import Periods, Statistic, add_means, group_mean_values, reference_group_means
 
 NAME = "late_light"
 LATE = 60.0  # seconds
@@ -38,20 +38,10 @@ def add(acc, c, t, x, y, h, network, light, phi):
         return
     k = int(c[0])
     n = light.shape[0]
-    total = 0.0
+    scaled = np.empty(n)
     for i in range(n):
-        total += light[i]
-    acc[0] += total / n / G_MAX
-    for g in range(k):
-        s = 0.0
-        m = 0
-        for i in range(n):
-            if network[i] == g:
-                s += light[i]
-                m += 1
-        if m > 0:
-            acc[1 + 2 * g] += s / m / G_MAX
-            acc[2 + 2 * g] += 1.0
+        scaled[i] = light[i] / G_MAX
+    add_means(acc, scaled, network, k)
 
 
 def value(acc: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
