@@ -260,6 +260,15 @@ def test_replicate_smoke_two_seeds_equals_reproduce_per_seed_and_resumes_after_c
     assert (out / "figures" / "forest.png").is_file() and (out / "replication.html").is_file()
     assert "| across the evolution seeds |" in (out / "seed-1" / "report.md").read_text()  # each seed's report
     assert run_cli(capsys, "check", str(out))[0] == 0
+    # the small files alone (docs/results/README.md) prove themselves and give the same table
+    from hetswarm.experiments import results
+
+    results.export(out, tmp_path / "copy")
+    assert results.problems(tmp_path / "copy") == []
+    assert not list((tmp_path / "copy").rglob("history.npz"))
+    settings, records = results.replication_records(tmp_path / "copy")
+    assert json.dumps(records, sort_keys=True) == json.dumps(data["seeds"], sort_keys=True)
+    assert json.dumps(summarise(records), sort_keys=True) == json.dumps(data["summary"], sort_keys=True)
 
 
 @pytest.mark.parametrize("value", ["0", "1,1", "x"])

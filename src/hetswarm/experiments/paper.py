@@ -2,6 +2,7 @@
 
 RETEST_FITNESS = 0.38
 FIRST_GENERATION_BEST = 0.3
+RISE_GENERATION, PLATEAU_GENERATION = 20, 50  # Figure 5: the best rises fast around 20, plateaus near 50
 RATIO_COUNTS = ("20:0", "15:5", "10:10", "5:15", "0:20")
 RATIOS = {  # r_dist → mean fitness per ratio, N = 60 each
     0.0: (0.79, 0.78, 0.77, 0.73, 0.69),

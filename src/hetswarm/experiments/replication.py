@@ -156,8 +156,12 @@ def _ratio_effects(val: ValidationDirectory) -> tuple[dict, dict]:
 def seed_record(study: ValidatedRun, seed: int) -> dict:
     """One seed's verdicts (CLAIMS) and effects (EFFECTS) from its run directory and validation (opened,
     so verified, once)."""
-    run = study.root
-    val = study.validation
+    return validation_record(study.validation, seed, study.root.name, study.runs.best.fitness)
+
+
+def validation_record(val: ValidationDirectory, seed: int, name: str, best_fitness: float) -> dict:
+    """`seed_record` from the seed's validation `val`, its directory's `name` (OUT/`name`) and the best
+    training fitness of its runs: what a copy of the small files (hetswarm.experiments.results) holds."""
     label = val.regulator_label
     effects, extra = _adaptive_effects(val, label)
     more, ratio_extra = _ratio_effects(val)
@@ -172,10 +176,10 @@ def seed_record(study: ValidatedRun, seed: int) -> dict:
         verdicts["adaptive_training"] = HOLDS if ok else FAILS
     return {
         "seed": seed,
-        "dir": run.name,
-        "report": f"{run.name}/report.html",
+        "dir": name,
+        "report": f"{name}/report.html",
         "regulator": label,
-        "best_training_fitness": study.runs.best.fitness,
+        "best_training_fitness": best_fitness,
         "verdicts": verdicts,
         "effects": {k: e.to_dict() for k, e in effects.items()},
         **extra,

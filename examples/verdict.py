@@ -1,0 +1,444 @@
+"""The verdict at the paper's scale, for docs/findings.md: every number read from docs/results/.
+
+    python examples/verdict.py export [--source DIR]   # copy the studies' small files into docs/results/
+    python examples/verdict.py render                  # docs/findings.md and its figures from docs/results/
+
+`export` copies each study under DIR (default /work/verdict; the commands that compute them are in
+docs/results/README.md) with hetswarm.experiments.results: byte for byte, with the checksum lists that
+prove it. `render` fills docs/results/findings.template.md: each `{{name}}` is a value this module
+reads from the copies (the template itself holds no result; tests/test_results.py checks both
+that and that docs/findings.md is the template filled from the files as they are).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import re
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from hetswarm.experiments import paper, replication, results
+from hetswarm.experiments.tidy import column, markdown_table, read_rows
+from hetswarm.model.regulator import PRESETS as REGULATOR_PRESETS
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "docs" / "results"
+TEMPLATE = RESULTS / "findings.template.md"
+PAGE = ROOT / "docs" / "findings.md"
+README_TEMPLATE = RESULTS / "readme.template.md"  # the README's "What we found", between BLOCK's markers
+README = ROOT / "README.md"
+BLOCK = re.compile(r"(<!-- findings: [^>]*-->\n)(.*?)(<!-- /findings -->)", re.S)
+FIGURES = RESULTS / "figures"
+MODELS = ("paper", "released")
+SCALES = {"paper": "", "quick": "quick-"}  # scale → the prefix of its studies' folders
+PERIODS = (1.0, 5.0, 10.0, 30.0, 60.0, 100.0)  # the sweep of §8.4
+REGULATORS = ("derived", "paper", "released")
+PLATEAU_TOLERANCE = 0.01  # a run has plateaued once its best so far is within this of its last value
+RISING_WINDOW = 5  # a run still rises when its best so far grew over its last this-many generations
+MARK = {"holds": "✔", "similar": "✔", "partly": "◐", "does not hold": "✘", "differs": "✘"}
+PLACEHOLDER = re.compile(r"\{\{([a-z0-9_.:=-]+)\}\}")
+
+
+# ---- reading the copies ---------------------------------------------------------------------------
+
+
+def study(name: str) -> dict | None:
+    """A copied replication: its settings, the records of its finished seeds (recomputed from their
+    files), their summary, and the replication's own table if it is complete; None if not copied."""
+    folder = RESULTS / name
+    if not (folder / results.RECORD).is_file():
+        return None
+    settings, records = results.replication_records(folder)
+    return {
+        "name": name,
+        "folder": folder,
+        "settings": settings,
+        "records": records,
+        "summary": replication.summarise(records) if records else None,
+        "complete": (folder / "replication.json").is_file(),
+    }
+
+
+def progress(folder: Path, seed: int) -> list[np.ndarray]:
+    """Each run's best-so-far curve (generations 0 … G−1) and first-generation best, from progress.csv."""
+    curves = []
+    for path in sorted((folder / f"seed-{seed}" / "runs").glob("run_*/progress.csv")):
+        with path.open(encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+        curves.append(np.array([[float(r["best"]), float(r["best_so_far"])] for r in rows]))
+    return curves
+
+
+def selection(folder: Path, seed: int) -> list[dict]:
+    path = folder / f"seed-{seed}" / "validation" / "selection" / "summary.csv"
+    if not path.is_file():
+        return []
+    with path.open(encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def period_means(folder: Path, exp: str = "periods") -> dict[float, float]:
+    """Mean fitness per regulator period in a validation's EXP/episodes.csv ({} if absent)."""
+    path = folder / exp / "episodes.csv"
+    if not path.is_file():
+        return {}
+    rows = read_rows(path)
+    periods = sorted({r["period"] for r in rows if math.isfinite(r["period"])})  # NaN: the fixed split's rows
+    return {p: float(column(rows, "fitness", period=p).mean()) for p in periods}
+
+
+# ---- formatting -----------------------------------------------------------------------------------
+
+
+def ci(e: dict | None) -> str:
+    m = e.get("estimate", e.get("mean", math.nan)) if e else math.nan  # a seed's estimate or a pooled mean
+    if not math.isfinite(m):
+        return "–"
+    return f"{m:+.3f} [{e['low']:+.3f}, {e['high']:+.3f}]"
+
+
+def f3(x: float) -> str:
+    return f"{x:.3f}" if math.isfinite(x) else "–"
+
+
+def p_text(p: float) -> str:
+    return "–" if not math.isfinite(p) else ("< 1e-10" if p < 1e-10 else f"{p:.2g}")
+
+
+def tau(p: dict | None) -> str:
+    return "–" if not p or not math.isfinite(p["tau2"]) else f"{p['tau2']:.2g}"
+
+
+def i2(p: dict | None) -> str:
+    return "–" if not p or not math.isfinite(p["i2"]) else f"{100 * p['i2']:.0f} %"
+
+
+def holds_in(s: dict | None, key: str) -> str:
+    f = s["summary"]["findings"].get(key) if s and s["summary"] else None
+    return "–" if f is None else f["text"] + (" (fragile)" if f["fragile"] else "")
+
+
+def marks(s: dict | None, key: str) -> str:
+    if not s or not s["records"]:
+        return "–"
+    return " ".join(MARK.get(r["verdicts"].get(key), "–") for r in s["records"])
+
+
+# ---- the page's values ----------------------------------------------------------------------------
+
+
+def context() -> dict[str, str]:
+    """Every `{{name}}` of the template, as the text that replaces it."""
+    studies = {(scale, m): study(f"{prefix}{m}") for scale, prefix in SCALES.items() for m in MODELS}
+    ctx = {
+        "published.retest": f"{paper.RETEST_FITNESS:.2f}",
+        "published.first_generation_best": f"{paper.FIRST_GENERATION_BEST:.1f}",
+        "published.rise_generation": str(paper.RISE_GENERATION),
+        "published.plateau_generation": str(paper.PLATEAU_GENERATION),
+        "published.headline": f"{replication.EFFECTS['adaptive_training'][1]:+.2f}",
+        "published.scalability_20": "{1[0]:.2f} vs {0[0]:.2f}".format(*paper.SCALABILITY[20]),
+        "plateau_tolerance": f"{PLATEAU_TOLERANCE:g}",
+        "rising_window": str(RISING_WINDOW),
+        "periods": ", ".join(f"{p:g}" for p in PERIODS),
+    }
+    for name in ("paper", "released"):
+        ctx[f"{name}.regulator_period"] = f"{REGULATOR_PRESETS[name].period:g}"
+    s = studies[("paper", "paper")]
+    if s:
+        config = tomllib.loads((s["folder"] / f"seed-{s['settings']['seeds'][0]}" / "config.toml").read_text("utf-8"))
+        seen = config["runs"] * config["optimiser"]["generations"] * config["optimiser"]["popsize"]
+        ctx["paper.candidates_seen"] = f"{seen:,}".replace(",", " ")
+    ctx["status"] = status(studies)
+    ctx["status_short"] = "; ".join(f"{m} model: {ctx_done(studies[('paper', m)])}" for m in MODELS)
+    ctx["findings_table"] = findings_table(studies)
+    ctx["effects_table"] = effects_table(studies)
+    ctx["headline_table"] = headline_table(studies)
+    ctx["budget_table"] = budget_table(studies)
+    ctx["periods_table"] = periods_table(studies[("paper", "paper")])
+    ctx["evolution_table"] = evolution_table(studies)
+    ctx["selection_table"] = selection_table(studies)
+    for m in MODELS:
+        s = studies[("paper", m)]
+        pooled = s["summary"]["pooled"] if s and s["summary"] else {}
+        head = pooled.get("adaptive_training")
+        ctx[f"{m}.seeds_done"] = f"{len(s['records']) if s else 0} of {len(s['settings']['seeds']) if s else 5}"
+        ctx[f"{m}.headline"] = ci(head)
+        ctx[f"{m}.headline_i2"] = i2(head)
+        ctx[f"{m}.headline_holds"] = holds_in(s, "adaptive_training")
+        ctx[f"{m}.aggregate"] = ci(pooled.get("aggregate"))
+        ctx[f"{m}.aggregate_holds"] = holds_in(s, "aggregate")
+        ctx[f"{m}.distance_holds"] = holds_in(s, "falls_with_distance")
+        ctx[f"{m}.mixed_far_holds"] = holds_in(s, "mixed_far")
+        ctx[f"{m}.mixed_far"] = ci(pooled.get("mixed_far"))
+        ctx[f"{m}.specialisation_holds"] = holds_in(s, "specialisation")
+        ctx[f"{m}.retest_holds"] = holds_in(s, "retest")
+        ctx[f"{m}.forest"] = (
+            f"![Forest plot, {m} model](results/{m}/figures/forest.png)"
+            if s and (s["folder"] / "figures" / "forest.png").is_file()
+            else f"(the forest plot of the {m} model comes with its last seed)"
+        )
+    return ctx
+
+
+def ctx_done(s: dict | None) -> str:
+    done, total = (len(s["records"]), len(s["settings"]["seeds"])) if s else (0, 5)
+    return f"all {total} seeds" if s and s["complete"] else f"{done} of {total} seeds so far"
+
+
+def status(studies) -> str:
+    parts = []
+    for (scale, m), s in studies.items():
+        done = len(s["records"]) if s else 0
+        total = len(s["settings"]["seeds"]) if s else 5
+        state = "complete" if s and s["complete"] else "in progress"
+        parts.append(f"{scale} scale, {m} model: {done} of {total} seeds validated ({state})")
+    return "; ".join(parts)
+
+
+def findings_table(studies) -> str:
+    body = []
+    for key, claim in replication.CLAIMS.items():
+        row = [f"{claim} (`{key}`)"]
+        for m in MODELS:
+            s = studies[("paper", m)]
+            row += [marks(s, key), holds_in(s, key)]
+        row += [holds_in(studies[("quick", m)], key) for m in MODELS]
+        body.append(row)
+    head = ["finding"]
+    for m in MODELS:
+        s = studies[("paper", m)]
+        seeds = " ".join(str(r["seed"]) for r in s["records"]) if s else ""
+        head += [f"{m} model, seeds {seeds}".strip(), f"{m} model: holds in"]
+    head += [f"quick scale, {m} model" for m in MODELS]
+    return markdown_table(head, body)
+
+
+def effects_table(studies) -> str:
+    body = []
+    for key, (what, paper_value) in replication.EFFECTS.items():
+        row = [what, f"{paper_value:+.2f}" if paper_value is not None else "–"]
+        for m in MODELS:
+            s = studies[("paper", m)]
+            p = s["summary"]["pooled"].get(key) if s and s["summary"] else None
+            row += [f"**{ci(p)}**" if p else "–", i2(p)]
+        body.append(row)
+    head = ["effect", "paper"]
+    for m in MODELS:
+        head += [f"{m} model: pooled [95 % CI]", "I²"]
+    return markdown_table(head, body)
+
+
+def headline_table(studies) -> str:
+    seeds = []
+    for m in MODELS:
+        s = studies[("paper", m)]
+        seeds += [r["seed"] for r in s["records"]] if s else []
+    body = []
+    for seed in dict.fromkeys(seeds):
+        row = [str(seed)]
+        for m in MODELS:
+            s = studies[("paper", m)]
+            r = next((r for r in s["records"] if r["seed"] == seed), None) if s else None
+            row += (
+                [ci(r["effects"].get("adaptive_training")), p_text(r.get("adaptive_p", math.nan))] if r else ["–"] * 2
+            )
+        body.append(row)
+    head = ["evolution seed"]
+    for m in MODELS:
+        head += [f"{m} model: adaptive − fixed [95 % CI]", "p (§8)"]
+    return markdown_table(head, body)
+
+
+def budget_table(studies) -> str:
+    body = []
+    for key, (what, _) in replication.EFFECTS.items():
+        row = [what]
+        for m in MODELS:
+            for scale in SCALES:
+                s = studies[(scale, m)]
+                row.append(tau(s["summary"]["pooled"].get(key) if s and s["summary"] else None))
+        body.append(row)
+    head = ["effect"] + [f"τ², {m} model, {scale} scale" for m in MODELS for scale in SCALES]
+    return markdown_table(head, body)
+
+
+def periods_table(s) -> str:
+    """Per regulator and period: each seed's mean fitness over the sweep's episodes, and their mean."""
+    if not s or not s["records"]:
+        return "(no seed validated yet)"
+    seeds = [r["seed"] for r in s["records"]]
+    sweeps = {}
+    for seed in seeds:
+        val = s["folder"] / f"seed-{seed}" / "validation"
+        sweeps[("derived", seed)] = period_means(val)
+        for reg in ("paper", "released"):
+            sweeps[(reg, seed)] = period_means(RESULTS / "periods" / f"paper-seed-{seed}-{reg}")
+            own = period_means(RESULTS / "periods" / f"paper-seed-{seed}-{reg}", "adaptive")
+            sweeps[(reg, seed)] |= {p: v for p, v in own.items() if p not in PERIODS}
+        rows = read_rows(val / "adaptive" / "episodes.csv")
+        sweeps[("fixed", seed)] = {None: float(column(rows, "fitness", controller="fixed").mean())}
+    body = []
+    for reg in (*REGULATORS, "fixed"):
+        periods = sorted({p for seed in seeds for p in sweeps[(reg, seed)]}, key=lambda p: p or 0.0)
+        for p in periods:
+            values = [sweeps[(reg, seed)].get(p, math.nan) for seed in seeds]
+            label = "fixed 1:1 (no switching)" if reg == "fixed" else f"{reg}, every {p:g} s"
+            body.append([label, *(f3(v) for v in values), f3(float(np.mean(values)))])
+    return markdown_table(["regulator", *(f"seed {seed}" for seed in seeds), "mean over seeds"], body)
+
+
+def evolution_table(studies) -> str:
+    body = []
+    for m in MODELS:
+        s = studies[("paper", m)]
+        for seed in (r["seed"] for r in s["records"]) if s else ():  # the seeds whose runs are all done
+            curves = progress(s["folder"], seed)
+            first = np.array([c[0, 0] for c in curves])
+            last = np.array([c[-1, 1] for c in curves])
+            plateau = [int(np.argmax(c[:, 1] >= c[-1, 1] - PLATEAU_TOLERANCE)) for c in curves]
+            rising = sum(c[-1, 1] > c[max(0, len(c) - 1 - RISING_WINDOW), 1] for c in curves)
+            body.append(
+                [
+                    f"{m} model, seed {seed}",
+                    f"{len(curves)} × {max(len(c) for c in curves)}",
+                    f"{first.mean():.3f} ({first.min():.3f}–{first.max():.3f})",
+                    f"{last.mean():.3f} ({last.min():.3f}–{last.max():.3f})",
+                    f"{np.median(plateau):g}",
+                    f"{rising} of {len(curves)}",
+                ]
+            )
+    head = [
+        "study",
+        "runs × generations",
+        "first generation's best: mean (range)",
+        "best so far at the end: mean (range)",
+        "plateau generation (median)",
+        "runs still rising",
+    ]
+    return markdown_table(head, body) if body else "(no run recorded yet)"
+
+
+def selection_table(studies) -> str:
+    from scipy.stats import spearmanr
+
+    body = []
+    for m in MODELS:
+        s = studies[("paper", m)]
+        for r in s["records"] if s else ():
+            rows = selection(s["folder"], r["seed"])
+            if not rows:
+                continue
+            train = np.array([float(x["training_fitness"]) for x in rows])
+            retest = np.array([float(x["retest_mean"]) for x in rows])
+            pick = next(i for i, x in enumerate(rows) if "training" in x["pick"].split("+"))
+            rank = int(np.sum(retest > retest[pick])) + 1
+            rho = spearmanr(train, retest).statistic
+            body.append(
+                [
+                    f"{m} model, seed {r['seed']}",
+                    f"{train[pick]:.3f}",
+                    f"{retest[pick]:.3f}",
+                    f"{train[pick] - retest[pick]:+.3f}",
+                    f"{float(np.mean(train - retest)):+.3f}",
+                    f"{rank} of {len(rows)}",
+                    f"{retest.max():.3f}",
+                    f"{rho:+.2f}",
+                ]
+            )
+    head = [
+        "study",
+        "validated controller: training fitness",
+        "its re-test",
+        "gap",
+        "mean gap, all candidates",
+        "its re-test's rank",
+        "best re-test of any candidate",
+        "Spearman ρ, training vs re-test",
+    ]
+    return markdown_table(head, body) if body else "(no selection re-test yet)"
+
+
+# ---- the page -------------------------------------------------------------------------------------
+
+
+def fill(template: str, values: dict[str, str]) -> str:
+    """The template with each {{name}} replaced; a name without a value is an error, not a blank."""
+
+    def one(match):
+        name = match.group(1)
+        if name not in values:
+            raise KeyError(f"the template names {{{{{name}}}}}, which this module does not compute")
+        return values[name]
+
+    return PLACEHOLDER.sub(one, template)
+
+
+def page_text(values: dict[str, str] | None = None) -> str:
+    return fill(TEMPLATE.read_text(encoding="utf-8"), values or context())
+
+
+def readme_text(values: dict[str, str] | None = None) -> str:
+    """README.md with its "What we found" block filled afresh."""
+    block = fill(README_TEMPLATE.read_text(encoding="utf-8"), values or context())
+    text = README.read_text(encoding="utf-8")
+    if not BLOCK.search(text):
+        raise ValueError("README.md has lost its findings markers")
+    return BLOCK.sub(lambda m: m.group(1) + block + m.group(3), text, count=1)
+
+
+def figures() -> None:
+    """docs/results/figures/evolution.png: every run's best so far, per model, beside the paper's marks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, len(MODELS), figsize=(11, 4), sharey=True)
+    for ax, m in zip(axes, MODELS, strict=True):
+        s = study(m)
+        for i, seed in enumerate(r["seed"] for r in s["records"]) if s else ():
+            for j, c in enumerate(progress(s["folder"], seed)):
+                label = f"seed {seed}" if j == 0 else None
+                ax.plot(np.arange(1, len(c) + 1), c[:, 1], color=f"C{i}", lw=0.8, alpha=0.7, label=label)
+        ax.axhline(paper.FIRST_GENERATION_BEST, color="k", ls=":", lw=1, label="paper: first generation's best")
+        ax.axhline(paper.RETEST_FITNESS, color="k", ls="--", lw=1, label="paper: re-test")
+        ax.axvline(paper.PLATEAU_GENERATION, color="0.5", ls=":", lw=1, label="paper: plateau")
+        ax.set(title=f"{m} model", xlabel="generation")
+        ax.legend(fontsize=7, loc="lower right")
+    axes[0].set_ylabel("best fitness so far")
+    fig.tight_layout()
+    fig.savefig(FIGURES / "evolution.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    ex = sub.add_parser("export", help="copy the studies' small files into docs/results/")
+    ex.add_argument("--source", type=Path, default=Path("/work/verdict"))
+    sub.add_parser("render", help="docs/findings.md and its figures from docs/results/")
+    args = parser.parse_args(argv)
+    if args.what == "export":
+        names = [f"{prefix}{m}" for prefix in SCALES.values() for m in MODELS]
+        names += [f"periods/{p.name}" for p in sorted((args.source / "periods").glob("*-seed-*"))]
+        for name in names:
+            if (args.source / name).is_dir():
+                copied = results.export(args.source / name, RESULTS / name)
+                print(f"{name}: {len(copied)} files")
+        return 0
+    figures()
+    values = context()
+    PAGE.write_text(page_text(values), encoding="utf-8")
+    README.write_text(readme_text(values), encoding="utf-8")
+    print(f"wrote {PAGE.relative_to(ROOT)}, README.md's findings and {FIGURES.relative_to(ROOT)}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
