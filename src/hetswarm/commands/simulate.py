@@ -55,13 +55,17 @@ def load_genome(path: Path) -> np.ndarray:
     return genome
 
 
-def _summary(result, task) -> str:
+def _summary(result, task, engine: str = "kernel") -> str:
+    from hetswarm.sim.physics import CLI_ENGINES
+
     lines = [] if task.fitness == "light" else [f"fitness: {task.fitness}"]
     if task.model != "paper":
         lines.append(f"model: {task.model}")
     counts = task.counts
     fit = result.fitness
     sd = f" ± {fit.std(ddof=1):.4f}" if len(fit) > 1 else ""
+    if engine != "kernel":
+        lines.append(f"engine: {CLI_ENGINES[engine]}")
     lines.append(f"fitness  {fit.mean():.4f}{sd}  (n = {len(fit)})")
     for k, n in enumerate(counts):
         values = result.group_fitness[:, k]
@@ -102,6 +106,10 @@ def simulate(
     model: str = typer.Option(
         "paper", help="Model: paper, released, or paper+ASPECT+… (docs/fidelity.md: network, wheels, …)."
     ),
+    engine: str = typer.Option(
+        "kinematic", help="What moves the robots: kinematic (SPEC §3) or mujoco (rigid bodies, docs/physics.md)."
+    ),
+    workers: int | None = typer.Option(None, help="Processes of the mujoco engine (default: one per core)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON instead of text."),
     trace: Path | None = typer.Option(None, help="Save the trace of every episode to this .npz file."),
     trace_every: int = typer.Option(1, help="Record one trace frame every this many control periods."),
@@ -111,11 +119,13 @@ def simulate(
 ) -> None:
     """Run episodes of a swarm and print their fitness, per-group fitness and order."""
     from hetswarm.sim.batch import run_batch, save_trace
+    from hetswarm.sim.physics import CLI_ENGINES, check_engine
 
     limits.check_count("--robots", robots, 1, limits.MAX_ROBOTS, limits.ROBOTS_WHY)
     limits.check_count("--reps", reps, 1, limits.MAX_EPISODES, "episodes in one batch")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
     limits.check_count("--trace-every", trace_every, 1, 10**9)
+    engine = check_engine(engine, workers)
     max_mb = limits.check_max_mb(max_mb)
     # --groups lists counts (zeros allowed, §5); the default is N split in two (one group of 1 robot: 1,0)
     counts = parse_counts(groups) if groups is not None else even_counts(robots) if robots > 1 else (robots, 0)
@@ -176,7 +186,9 @@ def simulate(
     if trace is not None:
         ensure_dir(trace.parent)  # every input is checked: make the folder now, so a refusal comes before the work
     seeds = [seed_sequence(seed, EPISODE_KEY, e) for e in range(reps)]
-    result = run_batch(task, res, weights, seeds, trace=trace is not None, trace_every=trace_every)
+    result = run_batch(
+        task, res, weights, seeds, trace=trace is not None, trace_every=trace_every, engine=engine, workers=workers
+    )
     replay = None
     if trace is not None:
         from hetswarm.report.viewer import write_replay
@@ -200,11 +212,12 @@ def simulate(
                     "fitness_name": task.fitness,
                     "controller": task.controller,
                     "model": task.model,
+                    "engine": CLI_ENGINES[engine],
                 }
             )
         )
     else:
-        typer.echo(_summary(result, task))
+        typer.echo(_summary(result, task, engine))
         if trace is not None:
             typer.echo(f"trace written to {trace}")
             typer.echo(f"replay written to {replay}")

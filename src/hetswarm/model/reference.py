@@ -1,6 +1,8 @@
 """The readable NumPy reference of one episode, line by line as SPEC §3–§6 say.
 
 Clarity lives here; speed lives in `hetswarm.sim.kernel`. Tests hold the two to each other.
+The motion is a swappable part (`Kinematic` here, MuJoCo's rigid bodies in `hetswarm.sim.physics`,
+docs/physics.md): sensing, networks, wheel commands and metrics are this one loop for both.
 """
 
 from __future__ import annotations
@@ -19,6 +21,26 @@ from hetswarm.model.statistics import Periods, statistics_of
 from hetswarm.model.task import Task
 
 
+class Kinematic:
+    """§3's motion: exact unicycle arcs with the held (u, ω), then one collision pass, per substep."""
+
+    def __init__(self, task: Task):
+        self.params = task.robot
+
+    def reset(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Start from positions (N, 2), headings (N,); returns the state the robots sense first."""
+        self.pos, self.head = positions.astype(np.float64).copy(), headings.astype(np.float64).copy()
+        return self.pos, self.head
+
+    def move(self, u: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One control period with forward speeds u (N,) m/s and turn rates ω (N,) rad/s held."""
+        params = self.params
+        for _ in range(params.substeps):  # §3: exact arcs, then one collision pass
+            self.pos, self.head = unicycle_step(self.pos, self.head, u, omega, params.substep_dt)
+            resolve_collisions(self.pos, params.contact_distance)
+        return self.pos, self.head
+
+
 def run_episode(
     task: Task,
     networks: Networks,
@@ -28,16 +50,19 @@ def run_episode(
     regulator_draws: np.ndarray | None = None,
     regulator: Regulator | None = None,
     trace_every: int = 0,
+    motion=None,
 ) -> dict:
     """One episode from a given spawn; returns the metrics of §6 (fitness by `task.fitness`) and,
     if `trace_every`, the trace.
 
     `regulator_draws` (updates, N) are the U[0, 1) numbers of the adaptive controller (§8.4).
+    `motion`: what moves the bodies (`reset`, `move` as `Kinematic`'s); §3's kinematics by default.
     """
     arena, params, ceil = task.field, task.robot, task.fidelity.light_ceil
     weights = networks.weights(genome)
     k = networks.n_groups
-    pos, head = positions.astype(np.float64).copy(), headings.astype(np.float64).copy()
+    motion = Kinematic(task) if motion is None else motion
+    pos, head = motion.reset(positions, headings)
     network = task.groups.copy()
     period = regulator.period_steps(params.control_dt) if regulator is not None else 0
     light = arena.light(pos, ceil)
@@ -56,9 +81,7 @@ def run_episode(
             network = np.where(regulator_draws[t // period] < regulator.probability(light), 0, 1)
         inputs = observe(pos, head, arena, params, ceil)  # §4: sensed at the start of the period
         u, omega = wheel_commands(networks.forward(weights, inputs, network), params)
-        for _ in range(params.substeps):  # §3: exact arcs, then one collision pass
-            pos, head = unicycle_step(pos, head, u, omega, params.substep_dt)
-            resolve_collisions(pos, params.contact_distance)
+        pos, head = motion.move(u, omega)
         # §6: metrics on the state after the move
         light = arena.light(pos, ceil)
         phi = order_per_robot(head, neighbours(pos, params.sense_range))

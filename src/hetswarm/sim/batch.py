@@ -33,7 +33,9 @@ from hetswarm.sim.kernel import (
     spawned_state,
 )
 
-ENGINES = ("kernel", "reference")
+# kernel: the numba kernel of §3's kinematics ("kinematic" names it too); reference: the same model in
+# NumPy; mujoco: MuJoCo's rigid bodies moving the reference's robots (docs/physics.md)
+ENGINES = ("kernel", "reference", "mujoco", "kinematic")
 # robot-control-periods of one kernel call (≈ 0.3 s on 2 cores): Ctrl-C is answered between calls
 CHUNK_WORK = 2_000_000
 
@@ -154,6 +156,7 @@ def run_batch(
     trace_every: int = 1,
     engine: str = "kernel",
     neighbours: str = "auto",
+    workers: int | None = None,
 ) -> BatchResult:
     """Run one episode per seed with the genome of the same row (a single genome serves all).
 
@@ -161,7 +164,8 @@ def run_batch(
     `task.counts` then only fixes N. With `trace=True` the result carries the trace of §6,
     one frame every `trace_every` control periods (plus the spawn). `neighbours`: how the kernel
     finds each robot's neighbours, `auto` (all pairs for small swarms, the grid for big ones),
-    `grid` or `all-pairs`; the numbers are the same whichever (docs/performance.md).
+    `grid` or `all-pairs`; the numbers are the same whichever (docs/performance.md). `workers`:
+    the processes of the mujoco engine (default one per core; the numbers are the same whichever).
     """
     grid_from(neighbours)  # a bad choice fails before the spawns are drawn
     seeds = [seed_sequence(s) for s in seeds]
@@ -181,6 +185,7 @@ def run_batch(
         trace_every=trace_every,
         engine=engine,
         neighbours=neighbours,
+        workers=workers,
     )
 
 
@@ -197,6 +202,7 @@ def simulate_states(
     trace_every: int = 1,
     engine: str = "kernel",
     neighbours: str = "auto",
+    workers: int | None = None,
 ) -> BatchResult:
     """Like `run_batch`, from given spawns pos0 (E, N, 2), head0 (E, N) and regulator draws (E, updates, N)."""
     e, n, k, steps = len(pos0), task.n_robots, networks.n_groups, task.n_steps
@@ -207,9 +213,18 @@ def simulate_states(
         draws = np.zeros((e, 0, n))
     pos0 = np.ascontiguousarray(pos0, dtype=np.float64)
     head0 = np.ascontiguousarray(head0, dtype=np.float64)
-    if engine == "reference":
+    if engine in ("reference", "mujoco"):
         genomes = weights.reshape(e, -1)
-        return _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace_every if trace else 0)
+        every = trace_every if trace else 0
+        if engine == "reference":
+            runs = [
+                run_episode(task, networks, genomes[i], pos0[i], head0[i], draws[i], regulator, every) for i in range(e)
+            ]
+        else:
+            from hetswarm.sim.physics import physics_episodes
+
+            runs = physics_episodes(task, networks, genomes, pos0, head0, draws, regulator, every, workers)
+        return _collect(task, regulator, runs, every)
     every = int(trace_every) if trace else 0
     frames = steps // every + 1 if trace else 0
     e_tr = e if trace else 0
@@ -268,11 +283,8 @@ def task_world(task: Task, hidden: int, neighbours: str = "auto", stats: statist
     )
 
 
-def _run_reference(task, networks, genomes, pos0, head0, draws, regulator, trace_every) -> BatchResult:
-    runs = [
-        run_episode(task, networks, genomes[e], pos0[e], head0[e], draws[e], regulator, trace_every)
-        for e in range(len(genomes))
-    ]
+def _collect(task, regulator, runs: list[dict], trace_every: int) -> BatchResult:
+    """The batch result of episodes run one by one (`run_episode`'s dicts)."""
     column = lambda key: np.array([r[key] for r in runs])  # noqa: E731
     out = BatchResult(
         *(column(key) for key in ("fitness", "group_fitness", "order", "group_order", "light", "group_light")),
