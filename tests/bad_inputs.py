@@ -170,6 +170,8 @@ SIMULATE = {
     "--controller": st.sampled_from(["reservoir", "mlp", "", "MLP", "rnn"]),
     "--fitness": st.sampled_from(["light", "flocking", "", "Light", "nope"]),
     "--hidden": ints(st.integers(1, 12), 1, 1_000),
+    "--engine": st.sampled_from(["kinematic", "mujoco", "", "MuJoCo", "isaac"]),  # docs/physics.md
+    "--workers": ints(st.just(1), 1, 1024),  # one process: a spawned pool costs seconds an example
 }
 BENCH_BAD = {  # only bad values: a valid bench runs for minutes
     "--repeats": st.one_of(

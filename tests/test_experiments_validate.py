@@ -54,7 +54,9 @@ def test_registry_ids_and_names_are_unique():
         "scalability",
         "robustness",
         "aggregate",
+        "transfer",
     ]
+    assert "transfer" not in parse_only(None)  # docs/physics.md: MuJoCo's episodes only when asked for
 
 
 @pytest.mark.parametrize("name", [n for n, e in EXPERIMENTS.items() if e.conditions is not None])

@@ -349,9 +349,10 @@ def test_bad_model_settings_exit_2_with_one_line(capsys, tmp_path, body, message
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("dropped", [("model",), ("fitness_name", "model")])
+@pytest.mark.parametrize("dropped", [("model",), ("fitness_name", "model"), ("engine",), ("model", "engine")])
 def test_episode_tables_written_before_the_model_column_read_as_the_paper_model(tmp_path, dropped):
-    """Old tables lack the newer columns; they mean the paper's model and the light fitness."""
+    """Old tables lack the newer columns; they mean the paper's model, the light fitness and the
+    kinematic engine (docs/physics.md)."""
     import csv
 
     from hetswarm.experiments.tidy import COLUMNS, read_rows
@@ -368,6 +369,7 @@ def test_episode_tables_written_before_the_model_column_read_as_the_paper_model(
         episode_seed="1-2",
         fitness_name="light",
         model="paper",
+        engine="kinematic",
         fitness="0.5",
         order="0.25",
         fitness_g0="0.5",
@@ -382,7 +384,12 @@ def test_episode_tables_written_before_the_model_column_read_as_the_paper_model(
         writer.writerow(kept)
         writer.writerow([row[c] for c in kept])
     (read,) = read_rows(path)
-    assert read["model"] == "paper" and read["fitness_name"] == "light" and read["fitness"] == 0.5
+    assert (
+        read["model"] == "paper"
+        and read["fitness_name"] == "light"
+        and read["fitness"] == 0.5
+        and read["engine"] == "kinematic"
+    )
 
 
 def test_released_kernel_step_matches_the_reference_across_robot_blocks():

@@ -250,6 +250,7 @@ def _row(**over) -> dict:
         "episode_seed": "1-2-3",
         "fitness_name": "light",
         "model": "paper",
+        "engine": "kinematic",
         "fitness": 0.5,
         "fitness_g0": 0.5,
         "fitness_g1": float("nan"),
@@ -288,7 +289,7 @@ def test_a_row_with_a_missing_cell_is_refused(tmp_path):
     path = tmp_path / "episodes.csv"
     text = rows_text([_row()]).splitlines()
     path.write_text(text[0] + "\n" + text[1].rsplit(",", 1)[0] + "\n")
-    with pytest.raises(UserError, match="line 2 has 19 cells, not 20"):
+    with pytest.raises(UserError, match="line 2 has 20 cells, not 21"):
         read_rows(path)
 
 

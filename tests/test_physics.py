@@ -39,6 +39,15 @@ def drive(task: Task, u: float, omega: float, periods: int) -> np.ndarray:
     return np.array(poses)
 
 
+def episode_inputs(task: Task, seed: int):
+    """Networks, a genome and a spawn near the arena's centre (no §2 spawn rule: any positions do)."""
+    nets = draw_networks("reservoir", generator(seed, 0), 2)
+    genome = generator(seed, 1).uniform(-1, 1, nets.genome_length)
+    rng = generator(seed, 2)
+    n = task.n_robots
+    return nets, genome, rng.uniform(14, 16, (n, 2)), rng.uniform(-math.pi, math.pi, n)
+
+
 def time_constant(body: physics.Thymio = physics.THYMIO) -> float:
     """τ = J / k_v of a wheel's velocity drive, J its spin inertia, armature and half the robot's mass at r²."""
     mass = body.chassis_mass + body.caster_mass + 2 * body.wheel_mass
@@ -101,10 +110,7 @@ def test_reset_state_is_the_spawn_bit_for_bit():
 def test_first_frame_and_sensing_are_the_same_in_both_engines():
     """§4, §6: the traced spawn frames agree bit for bit; the episode's inputs are `observe` of the state."""
     task = Task(n_robots=4, counts=(2, 2), duration=0.5, r_dist=0.1)
-    nets = draw_networks("reservoir", generator(1, 0), 2)
-    genome = generator(1, 1).uniform(-1, 1, nets.genome_length)
-    rng = generator(1, 2)
-    pos, head = rng.uniform(14, 16, (4, 2)), rng.uniform(-math.pi, math.pi, 4)
+    nets, genome, pos, head = episode_inputs(task, 1)
     kin = run_episode(task, nets, genome, pos, head, trace_every=1)
     phy = run_episode(task, nets, genome, pos, head, trace_every=1, motion=physics.Physics(task))
     for a, b in zip(kin["frames"][0], phy["frames"][0]):
@@ -117,10 +123,7 @@ def test_fitness_of_a_trace_is_section_6s():
     from hetswarm.model.sensors import neighbours
 
     task = Task(n_robots=5, counts=(3, 2), duration=1.0, r_dist=0.2)
-    nets = draw_networks("reservoir", generator(2, 0), 2)
-    genome = generator(2, 1).uniform(-1, 1, nets.genome_length)
-    rng = generator(2, 2)
-    pos, head = rng.uniform(14, 16, (5, 2)), rng.uniform(-math.pi, math.pi, 5)
+    nets, genome, pos, head = episode_inputs(task, 2)
     out = run_episode(task, nets, genome, pos, head, trace_every=1, motion=physics.Physics(task))
     frames = out["frames"][1:]  # the states after each move, t = 1 … T
     light = np.array([task.field.light(f[0]).mean() for f in frames])
@@ -159,3 +162,46 @@ def test_missing_mujoco_is_one_line(monkeypatch):
 def test_bad_timestep_is_refused():
     with pytest.raises(UserError, match="must divide the control period"):
         physics.Physics(ONE, physics.Thymio(timestep=0.03))
+
+
+def test_a_signal_stops_the_batch_between_episodes(monkeypatch):
+    """docs/reliability.md: a stop requested while episodes run ends the batch at the next episode."""
+    from hetswarm import interrupt
+
+    task = Task(n_robots=3, counts=(2, 1), duration=0.5)
+    nets = draw_networks("reservoir", generator(4, 0), 2)
+    genome = generator(4, 1).uniform(-1, 1, nets.genome_length)
+    ran = []
+    real = physics.physics_episode
+
+    def counted(*args, **kwargs):
+        ran.append(1)
+        interrupt.STOP.set()  # as the handler does when Ctrl-C arrives
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(physics, "physics_episode", counted)
+    try:
+        with pytest.raises(interrupt.Interrupted):
+            run_batch(task, nets, genome, [1, 2, 3], engine="mujoco", workers=1)
+    finally:
+        interrupt.STOP.clear()
+    assert len(ran) == 1
+
+
+def test_step_api_under_mujoco_reproduces_the_batch():
+    """docs/rl.md: a controller's actions through SwarmBatch(engine='mujoco') give run_batch's numbers
+    (the same motion and sensing; the §6 sums added period by period, so equal to rounding)."""
+    from hetswarm.sim.step import SwarmBatch
+
+    task = Task(n_robots=4, counts=(2, 2), duration=1.0, r_dist=0.2)
+    nets, genome, _, _ = episode_inputs(task, 6)
+    weights = nets.weights(genome)
+    batch = SwarmBatch(task, 2, engine="mujoco")
+    obs, _ = batch.reset([11, 12])
+    for _ in range(task.n_steps):
+        actions = np.stack([nets.forward(weights, o, task.groups) for o in obs])
+        obs, rewards, _, truncated, _ = batch.step(actions)
+    assert truncated.all() and rewards.shape == (2, 4)
+    got, want = batch.result(), run_batch(task, nets, genome, [11, 12], engine="mujoco", workers=1)
+    np.testing.assert_allclose(got.fitness, want.fitness, rtol=1e-12)
+    np.testing.assert_allclose(got.group_order, want.group_order, rtol=1e-12)

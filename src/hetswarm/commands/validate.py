@@ -28,7 +28,8 @@ def validate(
     only: str | None = typer.Option(
         None,
         help="Comma-separated experiments: retest, ratios, regulator, adaptive, "
-        "periods, scalability, robustness, aggregate (default: all).",
+        "periods, scalability, robustness, aggregate (default: all of these), transfer (docs/physics.md: "
+        "under both engines; only when named).",
     ),
     out: Path | None = typer.Option(None, "--out", "-o", help="Output directory (default RUNS_DIR/validation)."),
     duration: float | None = typer.Option(None, help="Episode length in seconds (default: the training task's)."),
@@ -60,6 +61,10 @@ def validate(
         "(e.g. 3,7,2), or best; from the run whose elite there is best unless --run is given.",
     ),
     run: int | None = typer.Option(None, help="With --elite: the run whose archive the elite is taken from."),
+    engine: str = typer.Option(
+        "kinematic", help="What moves the robots: kinematic (SPEC §3) or mujoco (rigid bodies, docs/physics.md)."
+    ),
+    workers: int | None = typer.Option(None, help="Processes of the mujoco engine (default: one per core)."),
 ) -> None:
     """Run the validation experiments of SPEC §8 on the best controller; resumes an interrupted run."""
     from hetswarm import limits
@@ -67,10 +72,13 @@ def validate(
     from hetswarm.evolve.directory import RunDirectory
     from hetswarm.experiments.registry import parse_only, parse_sizes
     from hetswarm.experiments.selection import check_select
+    from hetswarm.sim.physics import check_engine
     from hetswarm.studies.validation import reading_run, select_controller, validate_and_draw, writing_validation
 
     parse_only(only)
     swarm_sizes = parse_sizes(sizes)
+    # transfer runs MuJoCo whatever --engine says: its import is checked before anything runs
+    engine_name = check_engine(engine, workers, needed="transfer" in parse_only(only))
     check_select(select)
     limits.check_count("--reeval-reps", reeval_reps, 1, limits.MAX_REPS, "re-test episodes per candidate")
     if controller is not None and select == "reeval":
@@ -91,6 +99,8 @@ def validate(
         "regulator": regulator,
         "model": model,
         "sizes": swarm_sizes,
+        "engine": engine_name,
+        "workers": workers,
     }
     with reading_run(runs_dir, "validate", target):
         runs = RunDirectory.open(runs_dir) if controller is None else None  # verified once, read by every stage

@@ -32,6 +32,7 @@ class Condition:
     controller: str = "fixed"  # "fixed" or "adaptive" (§8.4)
     regulator: str = ""  # adaptive only: 'derived', a preset name or a regulator file's stem
     period: float = math.nan  # adaptive only, seconds
+    engine: str = ""  # run_batch's engine ('kernel', 'mujoco'); '' the validation's own (`validate --engine`)
 
     @property
     def name(self) -> str:
@@ -41,7 +42,8 @@ class Condition:
             if self.controller == "fixed"
             else f"adaptive[{self.regulator},{self.period:g}s]"
         )
-        return f"{self.arena}|N={self.n_robots}|r_dist={self.r_dist:g}|{what}"
+        engine = "|mujoco" if self.engine == "mujoco" else ""  # the kinematic names are the earlier ones
+        return f"{self.arena}|N={self.n_robots}|r_dist={self.r_dist:g}|{what}{engine}"
 
     @property
     def counts_label(self) -> str:
@@ -85,6 +87,35 @@ def _periods(t: Task, regs: dict) -> list[Condition]:
         for p in PERIODS
         for c in _adaptive_variants("periods", 0, t.arena_name, t.n_robots, t.r_dist, {label: reg}, p)
     ]
+
+
+TRANSFER_ENGINES = ("kernel", "mujoco")  # docs/physics.md: the kinematic model of §3, then MuJoCo's rigid bodies
+
+
+def _transfer(t: Task, regs: dict) -> list[Condition]:
+    """docs/physics.md: the validated controller at the training configuration (its counts, and the
+    fixed 1:1 split if they differ) and the adaptive controller with the main regulator, under both
+    engines on the same spawns (one configuration: every variant paired)."""
+    label, reg = next(iter(regs.items()))
+    counts = list(dict.fromkeys([tuple(t.counts), split(t.n_robots, 0.5)]))
+    out = []
+    for engine in TRANSFER_ENGINES:
+        out += [Condition("transfer", 0, t.arena_name, t.n_robots, c, t.r_dist, engine=engine) for c in counts]
+        out.append(
+            Condition(
+                "transfer",
+                0,
+                t.arena_name,
+                t.n_robots,
+                split(t.n_robots, 0.5),
+                t.r_dist,
+                "adaptive",
+                label,
+                reg.period,
+                engine,
+            )
+        )
+    return out
 
 
 def _fixed_vs_adaptive(exp: str, configs) -> Callable:
@@ -140,6 +171,7 @@ class Experiment:
     needs: tuple[str, ...] = ()
     uses_regulator: bool = False
     options: tuple[str, ...] = ()  # validation settings its conditions take, as keywords (scalability: sizes)
+    on_request: bool = False  # run only when `--only` names it, never by default (transfer: MuJoCo's episodes)
 
 
 EXPERIMENTS: dict[str, Experiment] = {
@@ -172,14 +204,25 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "aggregate", 8, "Aggregate of scalability and robustness", "§8.7", None, needs=("scalability", "robustness")
         ),
+        # id 9 is the selection's re-test (experiments.selection); 10 the transfer to rigid bodies
+        Experiment(
+            "transfer",
+            10,
+            "Transfer to rigid-body physics",
+            "docs/physics.md",
+            _transfer,
+            needs=("regulator",),
+            uses_regulator=True,
+            on_request=True,
+        ),
     )
 }
 
 
 def parse_only(text: str | None) -> list[str]:
-    """`--only a,b` → the experiment names, checked against the registry (all of them when None)."""
+    """`--only a,b` → the experiment names, checked against the registry (all but the on-request ones when None)."""
     if text is None:
-        return list(EXPERIMENTS)
+        return [n for n, e in EXPERIMENTS.items() if not e.on_request]
     names = [n.strip() for n in text.split(",") if n.strip()]
     bad = [n for n in names if n not in EXPERIMENTS]
     if bad or not names:

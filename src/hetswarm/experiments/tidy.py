@@ -31,6 +31,7 @@ COLUMNS = (
     "episode_seed",
     "fitness_name",
     "model",
+    "engine",
     "fitness",
     "fitness_g0",
     "fitness_g1",
@@ -46,15 +47,19 @@ MAY_BE_NAN = GROUP_UNIT + ("period",)  # period: adaptive controllers only
 # built-in fitness in [0, 1] (docs/tasks.md); a plugin's may have any range
 BOUNDED_FITNESS = ("light", "flocking", "aggregation", "dispersion", "coverage", "light-late", "light-and-coverage")
 # columns newer than the first tables, and the value an older table means by leaving them out
-ADDED_COLUMNS = {"fitness_name": "light", "model": "paper"}
+ADDED_COLUMNS = {"fitness_name": "light", "model": "paper", "engine": "kinematic"}
+ENGINES = ("kinematic", "mujoco")  # the `engine` column: what moved the robots (docs/physics.md)
 # after COLUMNS, a table has three columns per statistic its fitness reads (docs/tasks.md): NAME,
 # NAME_g0, NAME_g1, the swarm's value and each group's (NaN for an empty group)
 STATISTIC_COLUMN = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 
 
-def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "light", model: str = "paper") -> list[dict]:
+def episode_rows(
+    cond, duration: float, seeds, result, fitness_name: str = "light", model: str = "paper", engine: str = "kinematic"
+) -> list[dict]:
     """The rows of one condition's batch: every condition column, the seed, and the §6 metrics
-    (`fitness` by the task's fitness function, named in `fitness_name`; `model` the model that ran)."""
+    (`fitness` by the task's fitness function, named in `fitness_name`; `model` the model that ran,
+    `engine` what moved the robots)."""
     rows = []
     for rep, seed in enumerate(seeds):
         rows.append(
@@ -73,6 +78,7 @@ def episode_rows(cond, duration: float, seeds, result, fitness_name: str = "ligh
                 "episode_seed": seed_label(seed),
                 "fitness_name": fitness_name,
                 "model": model,
+                "engine": engine,
                 "fitness": result.fitness[rep],
                 "fitness_g0": result.group_fitness[rep, 0],
                 "fitness_g1": result.group_fitness[rep, 1],
@@ -119,7 +125,8 @@ def rows_text(rows: list[dict]) -> str:
     header = COLUMNS + statistic_columns(rows)
     writer.writerow(header)
     for row in rows:
-        writer.writerow([_cell(row[c]) for c in header])
+        # a row made before a column was added means its default (ADDED_COLUMNS)
+        writer.writerow([_cell(row[c] if c in row or c not in ADDED_COLUMNS else ADDED_COLUMNS[c]) for c in header])
     return buf.getvalue()
 
 
@@ -182,6 +189,8 @@ def _parse_row(row: dict, path: Path, number: int) -> dict:
     for c in COLUMNS:
         if row[c] == "" and c != "regulator":  # the regulator of a fixed controller is empty
             raise UserError(f"{where}: column {c!r} is empty")
+    if row["engine"] not in ENGINES:
+        raise UserError(f"{where}: column 'engine' is {row['engine']!r}, not one of {', '.join(ENGINES)}")
     for c in INTEGER:
         try:
             row[c] = int(row[c])

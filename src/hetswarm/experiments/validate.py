@@ -18,7 +18,7 @@ from pathlib import Path
 
 from hetswarm.controller import SavedController
 from hetswarm.errors import UserError
-from hetswarm.experiments import summaries
+from hetswarm.experiments import summaries, transfer
 from hetswarm.experiments.registry import EXPERIMENTS, Condition, check_sizes, parse_only, with_needs
 from hetswarm.experiments.regulator import (
     derive_regulator,
@@ -41,6 +41,7 @@ from hetswarm.io import json_bytes, npz_bytes
 from hetswarm.model.regulator import Regulator, regulator_preset
 from hetswarm.model.spawn import expected_redraws, whole_set_feasible
 from hetswarm.model.task import Task
+from hetswarm.sim.physics import CLI_ENGINES
 
 
 class Validation:
@@ -60,14 +61,26 @@ class Validation:
         echo: Callable[[str], None] = print,
         select: str | None = None,
         elite: str | None = None,
+        engine: str = "kernel",
+        workers: int | None = None,
     ):
         if ctrl.networks.n_groups != 2:
             raise UserError(
                 f"the validation experiments need a 2-group controller; this one has {ctrl.networks.n_groups} groups"
             )
         self.training, self.main_label, self.main_reg = check_settings(
-            ctrl.task, out_dir, reps=reps, seed=seed, duration=duration, regulator=regulator, model=model, sizes=sizes
+            ctrl.task,
+            out_dir,
+            reps=reps,
+            seed=seed,
+            duration=duration,
+            regulator=regulator,
+            model=model,
+            sizes=sizes,
+            engine=engine,
+            workers=workers,
         )
+        self.engine, self.workers = engine, workers  # what moves the robots; the mujoco engine's processes
         self.sizes = check_sizes(sizes)  # §8.5's swarm sizes, ascending
         self.ctrl, self.reps, self.seed, self.echo = ctrl, int(reps), int(seed), echo
         self.settings = {
@@ -78,6 +91,7 @@ class Validation:
             "regulator": {"label": self.main_label, **(reg_dict(self.main_reg) if self.main_reg else {})},
             "model": self.training.model,
             "sizes": list(self.sizes),
+            "engine": CLI_ENGINES[engine],
         }
         if select is not None:  # recorded, not compared: another pick is refused by controller_sha256
             self.settings["select"] = select
@@ -167,7 +181,7 @@ class Validation:
         self.echo(
             f"validating the {t.controller} controller ({self.ctrl.networks.n_groups} groups × {self.ctrl.networks.hidden} "
             f"hidden units) on fitness {t.fitness!r}, model {t.model}, {self.reps} repetitions per condition, "
-            f"seed {self.seed}"
+            f"seed {self.seed}" + (f", engine {CLI_ENGINES[self.engine]}" if self.engine != "kernel" else "")
         )
         if added:
             self.echo(f"also running {', '.join(added)}: needed by the experiments asked for and not done yet")
@@ -199,7 +213,10 @@ class Validation:
                 f"the released whole-set spawn would need ≈ {expected_redraws(cond.n_robots):.0e} redraws"
             )
 
-    def _run_conditions(self, exp: str) -> None:
+    def _run_transfer(self, exp: str) -> None:
+        self._run_conditions(exp, transfer.summary)
+
+    def _run_conditions(self, exp: str, summarise=None) -> None:
         from hetswarm.sim.batch import run_batch
 
         spec = EXPERIMENTS[exp]
@@ -219,15 +236,18 @@ class Validation:
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
             task = self._task(cond)
             self._note_spawn(task, cond)
-            result = run_batch(task, self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg)
-            done += episode_rows(cond, task.duration, seeds, result, task.fitness, task.model)
+            engine = cond.engine or self.engine
+            result = run_batch(
+                task, self.ctrl.networks, self.ctrl.genome, seeds, regulator=reg, engine=engine, workers=self.workers
+            )
+            done += episode_rows(cond, task.duration, seeds, result, task.fitness, task.model, CLI_ENGINES[engine])
             self._write_rows(exp, done + [r for r in rows if r["condition"] not in {c.name for c in conds[: i + 1]}])
             self.echo(
                 f"  [{i + 1}/{len(conds)}] {cond.name}: fitness {result.fitness.mean():.3f} "
                 f"({len(seeds)} episodes, {time.perf_counter() - start:.1f} s)"
             )
         self._write_rows(exp, done)
-        self._summarise(exp, getattr(summaries, exp)(done))
+        self._summarise(exp, (summarise or getattr(summaries, exp))(done))
 
     def _write_rows(self, exp: str, rows: list[dict]) -> None:
         self.write(f"{exp}/episodes.csv", rows_text(rows).encode("utf-8"))
@@ -254,9 +274,11 @@ class Validation:
         rows = finished(read_rows(self.path(exp)), cond, seeds)
         if rows is None or not trace_path.is_file():
             task = self._task(cond)
-            result = run_batch(task, self.ctrl.networks, self.ctrl.genome, seeds, trace=True)
+            result = run_batch(
+                task, self.ctrl.networks, self.ctrl.genome, seeds, trace=True, engine=self.engine, workers=self.workers
+            )
             self.write(f"{exp}/trace.npz", npz_bytes(**result.trace))  # as sim.batch.save_trace writes it
-            rows = episode_rows(cond, task.duration, seeds, result, task.fitness, task.model)
+            rows = episode_rows(cond, task.duration, seeds, result, task.fitness, task.model, CLI_ENGINES[self.engine])
             self._write_rows(exp, rows)
             self.echo(f"  trace {trace_path}")
         else:
@@ -285,37 +307,12 @@ class Validation:
         )
 
 
-def run_validation(
-    ctrl: SavedController,
-    out_dir,
-    *,
-    reps: int = 60,
-    seed: int = 0,
-    only: str | None = None,
-    duration: float | None = None,
-    regulator: str | None = None,
-    model: str | None = None,
-    sizes=None,
-    echo=print,
-    select: str | None = None,
-    elite: str | None = None,
-) -> Path:
+def run_validation(ctrl: SavedController, out_dir, *, only: str | None = None, echo=print, **settings) -> Path:
     """Run the experiments named in `only` (all by default) and the ones they need; returns `out_dir`.
+    `settings`: `Validation`'s (reps, seed, duration, regulator, model, sizes, select, elite, engine, workers).
 
     Results only: `hetswarm validate` then draws the figures, replay and video
     (hetswarm.studies.validation.draw_validation).
     """
     parse_only(only)  # unknown names fail before anything is written
-    return Validation(
-        ctrl,
-        out_dir,
-        reps=reps,
-        seed=seed,
-        duration=duration,
-        regulator=regulator,
-        model=model,
-        sizes=sizes,
-        echo=echo,
-        select=select,
-        elite=elite,
-    ).run(only)
+    return Validation(ctrl, out_dir, echo=echo, **settings).run(only)

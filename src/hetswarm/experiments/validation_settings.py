@@ -24,9 +24,10 @@ from hetswarm.model.task import Task
 from hetswarm.seeds import seed_sequence
 
 MANIFEST, TIMINGS = "manifest.json", "timings.json"
-SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model", "sizes")
+SETTINGS = ("controller_sha256", "seed", "reps", "duration", "regulator", "model", "sizes", "engine")
 # what a manifest written before a setting existed meant by leaving it out (sizes: §8.5's, as JSON has them)
-OLD_DEFAULTS = {"model": "paper", "sizes": list(SWARM_SIZES)}
+OLD_DEFAULTS = {"model": "paper", "sizes": list(SWARM_SIZES), "engine": "kinematic"}
+VALIDATION_ENGINES = ("kernel", "mujoco")  # run_batch's engines a validation runs under (docs/physics.md)
 UNTRACKED_WORK = (MANIFEST, TIMINGS, machine.FILE, integrity.FILE)  # files that are not results
 
 
@@ -61,6 +62,8 @@ def check_settings(
     regulator: str | None = None,
     model: str | None = None,
     sizes=None,
+    engine: str = "kernel",
+    workers: int | None = None,
 ):
     """Every validation setting checked, nothing written: (training, main label, main regulator).
 
@@ -69,6 +72,10 @@ def check_settings(
     limits.check_count("--reps", reps, 1, limits.MAX_REPS, "repetitions per condition")
     limits.check_count("--seed", seed, 0, limits.MAX_SEED)
     check_sizes(sizes)
+    if engine not in VALIDATION_ENGINES:
+        raise UserError(f"unknown engine {limits.shown(engine)}; valid: {', '.join(VALIDATION_ENGINES)}")
+    if workers is not None:
+        limits.check_count("--workers", workers, 1, 1024)
     if task.n_groups != 2:
         raise UserError(
             f"the validation experiments need a controller of 2 sub-groups; its task has counts {list(task.counts)}"

@@ -108,7 +108,12 @@ def build_markdown(study: ValidatedRun) -> str:
         f"# {TITLE}\n\n",
         f"Run directory `{runs_dir}`, validation `{val.path}`; generated {_dt.datetime.now(_dt.UTC):%Y-%m-%d %H:%M} UTC "
         "by hetswarm. Numbers in brackets, or in the *paper* columns, are the paper's (SPEC §10). Physics differ "
-        "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly.\n\n",
+        "on purpose (SPEC §11: kinematic model instead of Isaac Gym), so numbers compare in kind, not exactly"
+        + (
+            "; the section *Transfer to rigid-body physics* re-tests the controller in MuJoCo.\n\n"
+            if val.summary_markdown("transfer") is not None
+            else " (`hetswarm validate RUNS_DIR --only transfer` re-tests them in MuJoCo, docs/physics.md).\n\n"
+        ),
     ]
     task = task_of(val)
     if task != "light":
@@ -379,6 +384,7 @@ def _validation_sections(runs_dir: Path, val: ValidationDirectory, figs: Path) -
             "Fixed 1:1 vs adaptive; diamonds are means, crosses the paper's; stars: t-test",
         ),
         ("aggregate", "Aggregate of scalability and robustness (§8.7)", None, ""),
+        ("transfer", "Transfer to rigid-body physics (MuJoCo, docs/physics.md)", None, ""),
     ):
         body = val.summary_markdown(exp)
         if body is None:

@@ -28,16 +28,17 @@ CLI_ENGINES = {"kernel": "kinematic", "mujoco": "mujoco"}  # run_batch's engine 
 MAX_WORKERS = 1024
 
 
-def check_engine(name: str, workers: int | None = None) -> str:
-    """`--engine kinematic|mujoco` (and `--workers`) → run_batch's engine name; a missing MuJoCo fails now."""
+def check_engine(name: str, workers: int | None = None, needed: bool = False) -> str:
+    """`--engine kinematic|mujoco` (and `--workers`) → run_batch's engine name; a missing MuJoCo fails now
+    (also under `kinematic` when `needed`: a run that will use MuJoCo anyway)."""
     engines = {cli: engine for engine, cli in CLI_ENGINES.items()}
     if name not in engines:
         raise UserError(f"unknown engine {limits.shown(name)}; valid: {', '.join(engines)}")
     if workers is not None:
         limits.check_count("--workers", workers, 1, MAX_WORKERS)
-        if engines[name] != "mujoco":
+        if engines[name] != "mujoco" and not needed:
             raise UserError("--workers sets the mujoco engine's processes: give --engine mujoco, or drop --workers")
-    if engines[name] == "mujoco":
+    if engines[name] == "mujoco" or needed:
         mujoco_module()
     return engines[name]
 
@@ -168,7 +169,6 @@ class Physics:
         n = task.n_robots
         # qpos per robot: x, y, z, yaw, left wheel, right wheel; the wheels' actuators alternate
         self.x, self.y, self.yaw = (np.arange(n) * 6 + k for k in (0, 1, 3))
-        self.track = task.robot.axle if body.wheel_track is None else body.wheel_track
         self.limit = body.wheel_speed_limit
 
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -193,16 +193,18 @@ class Physics:
     def move(self, u: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.data.ctrl[:] = self.wheel_targets(u, omega).ravel()
         self.mujoco.mj_step(self.model, self.data, self.steps)
+        if not np.isfinite(self.data.qpos).all():
+            raise UserError(
+                f"the mujoco engine went unstable (NaN in the state at t = {self.data.time:g} s): a smaller "
+                "timestep may help (Thymio(timestep=...), docs/physics.md)"
+            )
         return self.state()
 
 
 def physics_episode(task, networks, genome, pos0, head0, draws, regulator, trace_every, body=THYMIO) -> dict:
     """One episode of `run_episode` with MuJoCo's motion; the same result dict."""
     motion = Physics(task, body)
-    result = run_episode(task, networks, genome, pos0, head0, draws, regulator, trace_every, motion=motion)
-    if not np.all(np.isfinite(motion.data.qpos)):
-        raise UserError("the mujoco engine went unstable (NaN in the state): a smaller timestep may help")
-    return result
+    return run_episode(task, networks, genome, pos0, head0, draws, regulator, trace_every, motion=motion)
 
 
 def physics_episodes(
@@ -212,7 +214,7 @@ def physics_episodes(
     per episode); each episode is its own model and data, so the results do not depend on `workers`."""
     mujoco_module()  # a missing MuJoCo fails before any worker starts
     e = len(genomes)
-    workers = min(e, os.cpu_count() or 1) if workers is None else int(workers)
+    workers = min(e, cores()) if workers is None else int(workers)
     if workers < 1:
         raise UserError(f"workers must be ≥ 1, got {workers!r}")
     jobs = [(genomes[i], pos0[i], head0[i], draws[i]) for i in range(e)]
@@ -223,6 +225,14 @@ def physics_episodes(
             interrupt.check()  # Ctrl-C between episodes (each one checks nothing inside)
         return out
     return _in_processes(task, networks, jobs, regulator, trace_every, min(workers, e))
+
+
+def cores() -> int:
+    """The cores this process may run on (its affinity, where the platform tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1
 
 
 _WORKER: dict = {}
@@ -262,16 +272,3 @@ def _in_processes(task, networks, jobs, regulator, trace_every, workers) -> list
     finally:
         pool.terminate()
         pool.join()
-
-
-def speed(task: Task, networks, genome, seeds_pos, seeds_head, repeats: int = 3) -> dict:
-    """Median wall time of `repeats` episodes on one core, and robot-control-periods per second."""
-    import time
-
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        physics_episode(task, networks, genome, seeds_pos, seeds_head, np.zeros((0, task.n_robots)), None, 0)
-        times.append(time.perf_counter() - start)
-    median = float(np.median(times))
-    return {"episode_s": median, "rcp_per_s": task.n_robots * task.n_steps / median, "times_s": times}

@@ -50,6 +50,8 @@ class SwarmBatch:
     period is little work per call, and each call's threads must all be scheduled before it ends: on
     an idle machine two threads double the throughput, on a busy one (an RL learner's own threads
     beside it) they can lose several times over, while one thread holds (docs/rl.md).
+    `engine`: "kernel" (§3's kinematics, the default) or "mujoco" (MuJoCo's rigid bodies, one swarm
+    per episode in this process: `hetswarm.sim.physics_step`, docs/physics.md).
     """
 
     def __init__(
@@ -63,6 +65,7 @@ class SwarmBatch:
         record: bool = False,
         threads: int | None = 1,
         neighbours: str = "auto",
+        engine: str = "kernel",
     ):
         if not isinstance(task, Task):
             raise UserError(f"a SwarmBatch needs a hetswarm Task, got {limits.shown(task)}")
@@ -95,6 +98,13 @@ class SwarmBatch:
         with np.errstate(invalid="ignore", divide="ignore"):  # §6: an empty group's mean is NaN
             self._group_weights = members / members.sum(axis=0)
         self._st = None
+        if engine not in ("kernel", "kinematic", "mujoco"):
+            raise UserError(f"unknown engine {limits.shown(engine)}; valid: kernel (kinematic), mujoco")
+        self._physics = None
+        if engine == "mujoco":
+            from hetswarm.sim.physics_step import PhysicsStep
+
+            self._physics = PhysicsStep(task, e)
         self._network_given = False
         self.t = 0
         self.seeds: list[np.random.SeedSequence] = []
@@ -109,6 +119,8 @@ class SwarmBatch:
         self.seeds = [seed_sequence(s) for s in seeds]  # a bad seed: one UserError naming it
         pos0, head0 = initial_states(self.task, self.seeds)
         self._st = spawned_state(pos0, head0, self.task.groups, self.n_networks, self._stats.width)
+        if self._physics is not None:
+            self._physics.reset(self._st)
         self._fitness_so_far = np.zeros(self.n_episodes)
         self._network_given = False
         self.t = 0
@@ -235,6 +247,9 @@ class SwarmBatch:
 
     # ---- inside -------------------------------------------------------------------------------
     def _call(self, t0: int, t1: int) -> None:
+        if self._physics is not None:  # MuJoCo moves the robots; the same State, sums and outputs
+            self._physics.call(self._st, self._actions, self._out, t0, t1)
+            return
         if self.threads is None:
             self._kernel(self._ctrl, self._world, self._st, self._sw, self._tr, self._out, t0, t1)
             return
