@@ -10,6 +10,7 @@ import pytest
 import hetswarm as h
 from hetswarm.cli import main
 from hetswarm.controller import SavedController
+from hetswarm.errors import UserError
 from hetswarm.experiments import transfer
 from hetswarm.experiments.registry import EXPERIMENTS
 from hetswarm.experiments.tidy import read_rows
@@ -53,6 +54,9 @@ def test_transfer_runs_both_engines_and_resumes(tmp_path):
     again = []
     run_validation(controller(), out, reps=2, seed=3, only="transfer", regulator="paper", workers=1, echo=again.append)
     assert sum("done earlier, skipped" in line for line in again) == 4
+    # the rest of this directory was (would be) made by the kinematic engine: another engine is refused
+    with pytest.raises(UserError, match="engine differ"):
+        run_validation(controller(), out, reps=2, seed=3, only="transfer", regulator="paper", engine="mujoco")
 
 
 def test_paired_gap_is_the_mean_twin_difference():
