@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hetswarm.errors import UserError
-from hetswarm.model.controllers import draw_networks
+from hetswarm.model.controllers import KINDS, draw_networks
 from hetswarm.model.reference import Kinematic, run_episode
 from hetswarm.model.sensors import observe
 from hetswarm.model.task import Task
@@ -205,3 +205,15 @@ def test_step_api_under_mujoco_reproduces_the_batch():
     got, want = batch.result(), run_batch(task, nets, genome, [11, 12], engine="mujoco", workers=1)
     np.testing.assert_allclose(got.fitness, want.fitness, rtol=1e-12)
     np.testing.assert_allclose(got.group_order, want.group_order, rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_controller_kind_runs_in_mujoco(kind):
+    """§5: the networks are the reference's own code under either engine; the same spawn is sensed first."""
+    task = Task(n_robots=4, counts=(2, 2), duration=0.3, r_dist=0.2, controller=kind)
+    nets = draw_networks(kind, generator(7, 0), 2)
+    genome = generator(7, 1).uniform(-1, 1, nets.genome_length)
+    phy = run_batch(task, nets, genome, [5], engine="mujoco", trace=True, workers=1)
+    kin = run_batch(task, nets, genome, [5], engine="reference", trace=True)
+    assert np.isfinite(phy.fitness).all() and 0 <= phy.fitness[0] <= 1
+    assert np.array_equal(phy.trace["positions"][:, 0], kin.trace["positions"][:, 0])

@@ -85,14 +85,15 @@ def test_summary_reports_roles_and_the_adaptive_effect():
                         "fitness_g0": f + 0.05,
                         "fitness_g1": f - 0.05,
                         "order": 0.4 + shift,
-                        "order_g0": 0.3,
-                        "order_g1": 0.5,
+                        "order_g0": 0.3 + 0.001 * rep,
+                        "order_g1": 0.5 - 0.002 * rep,
                     }
                 )
     s = transfer.summary(rows)
     assert math.isclose(s.facts["variants"]["10:10"]["fitness"]["gap"], -0.02)
     roles = s.facts["roles"]["10:10"]
-    assert roles["kept"] and roles["mujoco"]["light_lead"] == "group 0" and roles["mujoco"]["order_lead"] == "group 1"
+    assert roles["verdict"] == {"fitness": "holds", "order": "holds"}
+    assert roles["mujoco"]["fitness_lead"]["group"] == "group 0" and roles["mujoco"]["order_lead"]["group"] == "group 1"
     effect = s.facts["effect"]["adaptive (paper, 5 s)"]
     assert effect["survives"] and all(effect[e]["p"] < 0.05 for e in ("kinematic", "mujoco"))
 

@@ -37,8 +37,10 @@ def paired_gap(kinematic: np.ndarray, mujoco: np.ndarray) -> dict:
     d = mujoco - kinematic
     n = d.size
     mean = float(d.mean()) if n else math.nan
-    if n < 2 or np.ptp(d) == 0:
-        return {"gap": mean, "low": mean, "high": mean, "p": 1.0 if n and mean == 0 else math.nan, "n": n}
+    if n < 2:
+        return {"gap": mean, "low": mean, "high": mean, "p": math.nan, "n": n}
+    if np.ptp(d) == 0:  # every twin differs by the same amount: no difference, or a certain one
+        return {"gap": mean, "low": mean, "high": mean, "p": 1.0 if mean == 0 else 0.0, "n": n}
     half = float(scipy_stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
     p = float(scipy_stats.ttest_rel(mujoco, kinematic).pvalue)
     return {"gap": mean, "low": mean - half, "high": mean + half, "p": p, "n": n}
@@ -51,19 +53,30 @@ def _gap_text(g: dict) -> str:
 
 
 def _roles(rows: list[dict], variant: str, engine: str) -> dict:
-    """Each group's mean fitness and order, and which group leads in each (SPEC §10's two roles)."""
-    out = {
-        c: describe(_values(rows, variant, engine, c))[0] for c in ("fitness_g0", "fitness_g1", "order_g0", "order_g1")
-    }
-    out["light_lead"] = _lead(out["fitness_g0"], out["fitness_g1"])
-    out["order_lead"] = _lead(out["order_g0"], out["order_g1"])
+    """Each group's mean fitness and order, and which group leads in each (SPEC §10's two roles): the
+    lead of group 0 over group 1 within each episode, tested over the episodes (paired t-test)."""
+    out = {}
+    for metric in ("fitness", "order"):
+        g0, g1 = (_values(rows, variant, engine, f"{metric}_g{g}") for g in (0, 1))
+        out[f"{metric}_g0"], out[f"{metric}_g1"] = describe(g0)[0], describe(g1)[0]
+        lead = paired_gap(g1, g0)  # group 0 − group 1, episode by episode
+        out[f"{metric}_lead"] = {"gap": lead["gap"], "p": lead["p"], "group": _lead(lead)}
     return out
 
 
-def _lead(g0: float, g1: float) -> str:
-    if not (math.isfinite(g0) and math.isfinite(g1)) or g0 == g1:
+def _lead(gap: dict) -> str:
+    """Which group leads: 'group 0' or 'group 1' where the paired test says so (p < 0.05), else '–'."""
+    if not (math.isfinite(gap["gap"]) and math.isfinite(gap["p"])) or gap["p"] >= ALPHA or gap["gap"] == 0:
         return "–"
-    return "group 0" if g0 > g1 else "group 1"
+    return "group 0" if gap["gap"] > 0 else "group 1"
+
+
+def _role_verdict(kinematic: dict, mujoco: dict) -> str:
+    """'holds' (the same group leads under both engines), 'changes' (each engine names another), or
+    'not clear' (no significant lead under one of them)."""
+    if "–" in (kinematic["group"], mujoco["group"]):
+        return "not clear"
+    return "holds" if kinematic["group"] == mujoco["group"] else "changes"
 
 
 def summary(rows: list[dict]) -> Summary:
@@ -95,11 +108,14 @@ def summary(rows: list[dict]) -> Summary:
 
 def _roles_markdown(rows, variants, facts) -> str:
     fixed = [v for v in variants if not v.startswith("adaptive")]
-    md_body = []
+    md_body, verdicts = [], []
     for v in fixed:
         roles = {e: _roles(rows, v, e) for e in ENGINES}
-        kept = all(roles["kinematic"][k] == roles["mujoco"][k] for k in ("light_lead", "order_lead"))
-        facts["roles"][v] = {**roles, "kept": kept}
+        kept = {
+            m: _role_verdict(roles["kinematic"][f"{m}_lead"], roles["mujoco"][f"{m}_lead"])
+            for m in ("fitness", "order")
+        }
+        facts["roles"][v] = {**roles, "verdict": kept}
         for e in ENGINES:
             r = roles[e]
             md_body.append(
@@ -107,19 +123,20 @@ def _roles_markdown(rows, variants, facts) -> str:
                     v,
                     e,
                     f"{r['fitness_g0']:.3f} / {r['fitness_g1']:.3f}",
+                    f"{r['fitness_lead']['group']} (p {fmt_p(r['fitness_lead']['p'])})",
                     f"{r['order_g0']:.3f} / {r['order_g1']:.3f}",
-                    r["light_lead"],
-                    r["order_lead"],
+                    f"{r['order_lead']['group']} (p {fmt_p(r['order_lead']['p'])})",
                 ]
             )
+        verdicts.append(
+            f"- {v}: the group finding more light {kept['fitness']}; the more aligned group {kept['order']}"
+        )
     table = markdown_table(
-        ["controller", "engine", "fitness g0 / g1", "order g0 / g1", "more light", "more aligned"], md_body
+        ["controller", "engine", "fitness g0 / g1", "more light", "order g0 / g1", "more aligned"], md_body
     )
-    verdicts = [f"- {v}: the groups' roles {'hold' if facts['roles'][v]['kept'] else 'change'}" for v in fixed]
     return (
-        "Group roles (SPEC §10: one group aligns more, the other exploits near the source):\n\n"
-        + table
-        + ("\n\n" + "\n".join(verdicts) if verdicts else "")
+        "Group roles (SPEC §10: one group aligns more, the other exploits near the source; a lead is a "
+        "paired t-test of group 0 − group 1 over the episodes, p < 0.05):\n\n" + table + "\n\n" + "\n".join(verdicts)
     )
 
 
