@@ -79,9 +79,10 @@ def _role_verdict(kinematic: dict, mujoco: dict) -> str:
     return "holds" if kinematic["group"] == mujoco["group"] else "changes"
 
 
-def summary(rows: list[dict]) -> Summary:
+def summary(rows: list[dict], engine: str = "") -> Summary:
     """The transfer tables: per variant the fitness and order under each engine and their paired gap;
-    the groups' roles; the adaptive − fixed effect per engine (docs/physics.md)."""
+    the groups' roles; the adaptive − fixed effect per engine (docs/physics.md). `engine`: a line
+    naming the rigid-body engine (`hetswarm.sim.physics.describe`)."""
     variants = list(dict.fromkeys(_variant(r) for r in rows))
     header = ["variant", "metric", "kinematic_mean", "kinematic_sd", "mujoco_mean", "mujoco_sd", "gap", "gap_low"]
     header += ["gap_high", "p_paired", "n"]
@@ -98,7 +99,8 @@ def summary(rows: list[dict]) -> Summary:
                 [v, metric, ms(km, ksd), ms(mm, msd), _gap_text(g), f"{fmt_p(g['p'])} {stars(g['p'])}", g["n"]]
             )
             facts["variants"][v][metric] = {"kinematic": km, "mujoco": mm, **g}
-    md = markdown_table(
+    md = f"Rigid bodies: {engine}.\n\n" if engine else ""
+    md += markdown_table(
         ["controller", "metric", "kinematic", "mujoco", "gap, mujoco − kinematic [95 % CI]", "p (paired)", "n"], md_body
     )
     md += "\n\n" + _roles_markdown(rows, variants, facts)

@@ -214,7 +214,9 @@ class Validation:
             )
 
     def _run_transfer(self, exp: str) -> None:
-        self._run_conditions(exp, transfer.summary)
+        from hetswarm.sim.physics import describe
+
+        self._run_conditions(exp, lambda rows: transfer.summary(rows, describe()))
 
     def _run_conditions(self, exp: str, summarise=None) -> None:
         from hetswarm.sim.batch import run_batch

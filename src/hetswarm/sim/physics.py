@@ -143,6 +143,15 @@ def swarm_xml(task: Task, body: Thymio = THYMIO) -> str:
     )
 
 
+def describe(body: Thymio = THYMIO) -> str:
+    """One line for a report: MuJoCo's version and the body's settings that differ between runs."""
+    return (
+        f"MuJoCo {mujoco_module().__version__}, the released Thymio (hetswarm.sim.physics.Thymio), "
+        f"{body.timestep * 1000:g} ms steps"
+        + ("" if body.wheel_track is None else f", wheel track {body.wheel_track:g} m")
+    )
+
+
 def check_timestep(task: Task, body: Thymio) -> int:
     """MuJoCo steps per control period: the control period must be a whole number of steps."""
     steps = task.robot.control_dt / body.timestep
