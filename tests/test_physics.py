@@ -159,6 +159,22 @@ def test_missing_mujoco_is_one_line(monkeypatch):
         physics.check_engine("mujoco")
 
 
+def test_an_unstable_simulation_is_one_line_and_writes_no_log(tmp_path, monkeypatch):
+    """MuJoCo resets a simulation whose accelerations blow up (its state is finite again, the robots
+    back at the origin): the engine names it instead of scoring that episode, and MuJoCo's warning
+    does not land in MUJOCO_LOG.TXT in the user's directory."""
+    monkeypatch.chdir(tmp_path)
+    stiff = physics.Thymio(timestep=0.05, drive_gain=1e6, armature=0.0, drive_effort=1e9)
+    motion = physics.Physics(Task(), stiff)
+    rng = np.random.default_rng(0)
+    motion.reset(rng.uniform(-1.0, 1.0, (20, 2)), np.zeros(20))
+    with pytest.raises(UserError, match="went unstable .*QACC.*smaller timestep") as err:
+        for _ in range(50):
+            motion.move(np.full(20, 0.14), np.full(20, 3.0))
+    assert "\n" not in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_bad_timestep_is_refused():
     with pytest.raises(UserError, match="must divide the control period"):
         physics.Physics(ONE, physics.Thymio(timestep=0.03))

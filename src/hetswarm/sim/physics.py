@@ -43,12 +43,22 @@ def check_engine(name: str, workers: int | None = None, needed: bool = False) ->
     return engines[name]
 
 
+_WARNINGS: list[str] = []  # MuJoCo's warning texts in this process, newest last (`mujoco_module`)
+# warnings after which MuJoCo has reset the simulation (mj_checkPos/Vel/Acc) or dropped contacts:
+# the episode's numbers would be those of robots put back at the origin, so it is an error instead
+UNSTABLE = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_CONTACTFULL", "mjWARN_CNSTRFULL")
+
+
 def mujoco_module():
-    """The `mujoco` package, or one UserError saying how to install it."""
+    """The `mujoco` package, or one UserError saying how to install it. Its warnings are kept for
+    `Physics.move`'s error line instead of printed and appended to MUJOCO_LOG.TXT in the working
+    directory (MuJoCo's default)."""
     try:
         import mujoco
     except ImportError:
         raise UserError(f"the mujoco engine needs MuJoCo: {INSTALL}") from None
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda text: _WARNINGS.append(text) if len(_WARNINGS) < 100 else None)
     return mujoco
 
 
@@ -179,6 +189,7 @@ class Physics:
         # qpos per robot: x, y, z, yaw, left wheel, right wheel; the wheels' actuators alternate
         self.x, self.y, self.yaw = (np.arange(n) * 6 + k for k in (0, 1, 3))
         self.limit = body.wheel_speed_limit
+        self.unstable = [int(getattr(mujoco.mjtWarning, w)) for w in UNSTABLE]
 
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.mujoco.mj_resetData(self.model, self.data)
@@ -202,10 +213,14 @@ class Physics:
     def move(self, u: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self.data.ctrl[:] = self.wheel_targets(u, omega).ravel()
         self.mujoco.mj_step(self.model, self.data, self.steps)
-        if not np.isfinite(self.data.qpos).all():
+        bad = [i for i in self.unstable if self.data.warning[i].number]
+        if bad or not np.isfinite(self.data.qpos).all():
+            # MuJoCo resets the data after a bad acceleration, so its state is finite again: the
+            # warning's counter is what tells
+            what = _WARNINGS[-1].rstrip(".") if bad and _WARNINGS else "NaN in the state"
             raise UserError(
-                f"the mujoco engine went unstable (NaN in the state at t = {self.data.time:g} s): a smaller "
-                "timestep may help (Thymio(timestep=...), docs/physics.md)"
+                f"the mujoco engine went unstable (MuJoCo: {what}): a smaller timestep may help "
+                "(Thymio(timestep=...), docs/physics.md)"
             )
         return self.state()
 
