@@ -257,3 +257,27 @@ def test_the_example_runs_every_interface_to_run_batch_fitness(capsys):
     evolved_lines = [line for line in out.splitlines() if "evolved" in line]
     assert len(evolved_lines) == 4
     assert want.strip("[]").split()[0] in evolved_lines[0]
+
+
+def test_the_environments_take_the_mujoco_engine():
+    """docs/physics.md: `engine="mujoco"` reaches the step API under each environment, whose
+    observations are then those of `SwarmBatch(engine="mujoco")` on the same seed and actions."""
+    pytest.importorskip("mujoco")
+    task = hs.Task(duration=1.0)
+    actions = np.random.default_rng(3).uniform(-1.0, 1.0, (3, task.n_robots, 2))
+    batch = SwarmBatch(task, 1, engine="mujoco")
+    batch.reset([seed_sequence(7)])
+    expected = [batch.step(a[None])[0][0] for a in actions]
+    env = SwarmEnv(task, engine="mujoco")
+    env.reset(seed=7)
+    for a, want in zip(actions, expected, strict=True):
+        np.testing.assert_array_equal(env.step(a)[0], want)
+    vec = SwarmVectorEnv(1, task, engine="mujoco")
+    vec.reset(seed=7)
+    np.testing.assert_array_equal(vec.step(actions[0][None])[0][0], expected[0])
+    par = SwarmParallelEnv(task, engine="mujoco")
+    obs, _ = par.reset(seed=7)
+    obs = par.step({f"robot_{i}": actions[0][i] for i in range(task.n_robots)})[0]
+    np.testing.assert_array_equal(np.stack([obs[f"robot_{i}"] for i in range(task.n_robots)]), expected[0])
+    with pytest.raises(UserError, match="unknown engine"):
+        SwarmEnv(task, engine="bullet")

@@ -39,6 +39,7 @@ class SwarmEnv(gym.Env):
     default the paper's task (600 s, 20 robots). `dtype` of observations and actions: float64 (the
     kernel's own numbers) or float32. `clip_actions`: clip actions outside [−1, 1] instead of refusing
     them. `render_mode="rgb_array"`: `render()` gives the video's picture of the frame now.
+    `engine="mujoco"`: the robots are MuJoCo's rigid bodies instead of §3's kinematics (docs/physics.md).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
@@ -51,12 +52,15 @@ class SwarmEnv(gym.Env):
         render_size: int = 720,
         clip_actions: bool = False,
         dtype=np.float64,
+        engine: str = "kernel",
         **settings,
     ):
         configure(self, task, settings, render_mode, render_size, dtype)
         self.observation_space, self.action_space = swarm_spaces(self.task, dtype)
         # one episode is little work per step: one thread spares the cost of waking a second
-        self.batch = SwarmBatch(self.task, 1, clip_actions=clip_actions, record=render_mode is not None, threads=1)
+        self.batch = SwarmBatch(
+            self.task, 1, clip_actions=clip_actions, record=render_mode is not None, threads=1, engine=engine
+        )
         self._seeds = EpisodeSeeds()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -107,6 +111,7 @@ class SwarmVectorEnv(VectorEnv):
         clip_actions: bool = False,
         dtype=np.float64,
         threads: int | None = 1,
+        engine: str = "kernel",
         **settings,
     ):
         limits.check_count("num_envs", num_envs, 1, limits.MAX_EPISODES)
@@ -116,7 +121,12 @@ class SwarmVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.batch = SwarmBatch(
-            self.task, self.num_envs, clip_actions=clip_actions, record=render_mode is not None, threads=threads
+            self.task,
+            self.num_envs,
+            clip_actions=clip_actions,
+            record=render_mode is not None,
+            threads=threads,
+            engine=engine,
         )
         self._seeds = [EpisodeSeeds() for _ in range(self.num_envs)]
         self._ended = False

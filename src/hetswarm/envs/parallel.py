@@ -46,6 +46,7 @@ class SwarmParallelEnv(ParallelEnv):
         shared_reward: bool = False,
         clip_actions: bool = False,
         dtype=np.float64,
+        engine: str = "kernel",
         **settings,
     ):
         configure(self, task, settings, render_mode, render_size, dtype)
@@ -60,7 +61,9 @@ class SwarmParallelEnv(ParallelEnv):
         low = np.array([-np.inf, -np.inf, -np.pi])
         self.state_space = Box(np.tile(low, (n, 1)), np.tile(-low, (n, 1)), dtype=np.float64)
         self._groups = [int(g) for g in self.task.groups]
-        self.batch = SwarmBatch(self.task, 1, clip_actions=clip_actions, record=render_mode is not None, threads=1)
+        self.batch = SwarmBatch(
+            self.task, 1, clip_actions=clip_actions, record=render_mode is not None, threads=1, engine=engine
+        )
         self._seeds = EpisodeSeeds()
         self._actions = np.zeros((1, n, 2))
 
