@@ -25,6 +25,7 @@ import numpy as np
 from hetswarm.experiments import paper, replication, results
 from hetswarm.experiments.tidy import column, markdown_table, read_rows
 from hetswarm.model.regulator import PRESETS as REGULATOR_PRESETS
+from hetswarm.report.replication import MARK, interval_text
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results"
@@ -40,7 +41,6 @@ PERIODS = (1.0, 5.0, 10.0, 30.0, 60.0, 100.0)  # the sweep of §8.4
 REGULATORS = ("derived", "paper", "released")
 PLATEAU_TOLERANCE = 0.01  # a run has plateaued once its best so far is within this of its last value
 RISING_WINDOW = 5  # a run still rises when its best so far grew over its last this-many generations
-MARK = {"holds": "✔", "similar": "✔", "partly": "◐", "does not hold": "✘", "differs": "✘"}
 PLACEHOLDER = re.compile(r"\{\{([a-z0-9_.:=-]+)\}\}")
 
 
@@ -95,13 +95,6 @@ def period_means(folder: Path, exp: str = "periods") -> dict[float, float]:
 # ---- formatting -----------------------------------------------------------------------------------
 
 
-def ci(e: dict | None) -> str:
-    m = e.get("estimate", e.get("mean", math.nan)) if e else math.nan  # a seed's estimate or a pooled mean
-    if not math.isfinite(m):
-        return "–"
-    return f"{m:+.3f} [{e['low']:+.3f}, {e['high']:+.3f}]"
-
-
 def f3(x: float) -> str:
     return f"{x:.3f}" if math.isfinite(x) else "–"
 
@@ -132,9 +125,14 @@ def marks(s: dict | None, key: str) -> str:
 # ---- the page's values ----------------------------------------------------------------------------
 
 
-def context() -> dict[str, str]:
+def all_studies() -> dict[tuple[str, str], dict | None]:
+    """(scale, model) → `study`, each copy read and its seeds re-derived once."""
+    return {(scale, m): study(f"{prefix}{m}") for scale, prefix in SCALES.items() for m in MODELS}
+
+
+def context(studies: dict | None = None) -> dict[str, str]:
     """Every `{{name}}` of the template, as the text that replaces it."""
-    studies = {(scale, m): study(f"{prefix}{m}") for scale, prefix in SCALES.items() for m in MODELS}
+    studies = all_studies() if studies is None else studies
     ctx = {
         "published.retest": f"{paper.RETEST_FITNESS:.2f}",
         "published.first_generation_best": f"{paper.FIRST_GENERATION_BEST:.1f}",
@@ -167,14 +165,14 @@ def context() -> dict[str, str]:
         pooled = s["summary"]["pooled"] if s and s["summary"] else {}
         head = pooled.get("adaptive_training")
         ctx[f"{m}.seeds_done"] = f"{len(s['records']) if s else 0} of {len(s['settings']['seeds']) if s else 5}"
-        ctx[f"{m}.headline"] = ci(head)
+        ctx[f"{m}.headline"] = interval_text(head)
         ctx[f"{m}.headline_i2"] = i2(head)
         ctx[f"{m}.headline_holds"] = holds_in(s, "adaptive_training")
-        ctx[f"{m}.aggregate"] = ci(pooled.get("aggregate"))
+        ctx[f"{m}.aggregate"] = interval_text(pooled.get("aggregate"))
         ctx[f"{m}.aggregate_holds"] = holds_in(s, "aggregate")
         ctx[f"{m}.distance_holds"] = holds_in(s, "falls_with_distance")
         ctx[f"{m}.mixed_far_holds"] = holds_in(s, "mixed_far")
-        ctx[f"{m}.mixed_far"] = ci(pooled.get("mixed_far"))
+        ctx[f"{m}.mixed_far"] = interval_text(pooled.get("mixed_far"))
         ctx[f"{m}.specialisation_holds"] = holds_in(s, "specialisation")
         ctx[f"{m}.retest_holds"] = holds_in(s, "retest")
         ctx[f"{m}.forest"] = (
@@ -225,7 +223,7 @@ def effects_table(studies) -> str:
         for m in MODELS:
             s = studies[("paper", m)]
             p = s["summary"]["pooled"].get(key) if s and s["summary"] else None
-            row += [f"**{ci(p)}**" if p else "–", i2(p)]
+            row += [f"**{interval_text(p)}**" if p else "–", i2(p)]
         body.append(row)
     head = ["effect", "paper"]
     for m in MODELS:
@@ -245,7 +243,9 @@ def headline_table(studies) -> str:
             s = studies[("paper", m)]
             r = next((r for r in s["records"] if r["seed"] == seed), None) if s else None
             row += (
-                [ci(r["effects"].get("adaptive_training")), p_text(r.get("adaptive_p", math.nan))] if r else ["–"] * 2
+                [interval_text(r["effects"].get("adaptive_training")), p_text(r.get("adaptive_p", math.nan))]
+                if r
+                else ["–"] * 2
             )
         body.append(row)
     head = ["evolution seed"]
@@ -391,7 +391,7 @@ def readme_text(values: dict[str, str] | None = None) -> str:
     return BLOCK.sub(lambda m: m.group(1) + block + m.group(3), text, count=1)
 
 
-def figures() -> None:
+def figures(studies: dict) -> None:
     """docs/results/figures/evolution.png: every run's best so far, per model, beside the paper's marks."""
     import matplotlib
 
@@ -401,7 +401,7 @@ def figures() -> None:
     FIGURES.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(MODELS), figsize=(11, 4), sharey=True)
     for ax, m in zip(axes, MODELS, strict=True):
-        s = study(m)
+        s = studies[("paper", m)]
         for i, seed in enumerate(r["seed"] for r in s["records"]) if s else ():
             for j, c in enumerate(progress(s["folder"], seed)):
                 label = f"seed {seed}" if j == 0 else None
@@ -432,8 +432,9 @@ def main(argv=None) -> int:
                 copied = results.export(args.source / name, RESULTS / name)
                 print(f"{name}: {len(copied)} files")
         return 0
-    figures()
-    values = context()
+    studies = all_studies()
+    figures(studies)
+    values = context(studies)
     PAGE.write_text(page_text(values), encoding="utf-8")
     README.write_text(readme_text(values), encoding="utf-8")
     print(f"wrote {PAGE.relative_to(ROOT)}, README.md's findings and {FIGURES.relative_to(ROOT)}/")

@@ -16,12 +16,11 @@ describes the copies the documentation is written from.
 from __future__ import annotations
 
 import datetime as _dt
-import shutil
 from pathlib import Path
 
 from hetswarm import integrity
 from hetswarm.errors import UserError
-from hetswarm.io import ensure_dir, read_json, write_json
+from hetswarm.io import read_json, write_bytes, write_json
 
 FORMAT = "hetswarm-results"
 VERSION = 1
@@ -88,13 +87,9 @@ def export(source, dest) -> list[str]:
 
 
 def _copy(source: Path, dest: Path, rels: list[str], previous: dict | None) -> None:
-    """Each file through a temporary name and os.replace (copy2 keeps the times), then the stale ones removed."""
+    """Each file written atomically (`io.write_bytes`), then the stale ones of an earlier copy removed."""
     for rel in rels:
-        target = dest / rel
-        ensure_dir(target.parent)
-        tmp = target.with_name(f".{target.name}.tmp")
-        shutil.copy2(source / rel, tmp)
-        tmp.replace(target)
+        write_bytes(dest / rel, (source / rel).read_bytes())
     for rel in set((previous or {}).get("files", ())) - set(rels):
         (dest / rel).unlink(missing_ok=True)
 

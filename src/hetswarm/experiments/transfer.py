@@ -15,6 +15,7 @@ import math
 import numpy as np
 from scipy import stats as scipy_stats
 
+from hetswarm.experiments import meta
 from hetswarm.experiments.stats import ALPHA, describe, fmt_p, stars, ttest
 from hetswarm.experiments.summaries import Summary, ms
 from hetswarm.experiments.tidy import markdown_table
@@ -33,7 +34,8 @@ def _values(rows: list[dict], variant: str, engine: str, column: str) -> np.ndar
 
 
 def paired_gap(kinematic: np.ndarray, mujoco: np.ndarray) -> dict:
-    """Mean of mujoco − kinematic over paired episodes, its 95 % confidence interval and the paired t-test's p."""
+    """Mean of mujoco − kinematic over paired episodes, its 95 % confidence interval (`meta.paired`)
+    and the paired t-test's p."""
     d = mujoco - kinematic
     n = d.size
     mean = float(d.mean()) if n else math.nan
@@ -41,9 +43,9 @@ def paired_gap(kinematic: np.ndarray, mujoco: np.ndarray) -> dict:
         return {"gap": mean, "low": mean, "high": mean, "p": math.nan, "n": n}
     if np.ptp(d) == 0:  # every twin differs by the same amount: no difference, or a certain one
         return {"gap": mean, "low": mean, "high": mean, "p": 1.0 if mean == 0 else 0.0, "n": n}
-    half = float(scipy_stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    e = meta.paired(mujoco, kinematic)
     p = float(scipy_stats.ttest_rel(mujoco, kinematic).pvalue)
-    return {"gap": mean, "low": mean - half, "high": mean + half, "p": p, "n": n}
+    return {"gap": e.estimate, "low": e.low, "high": e.high, "p": p, "n": n}
 
 
 def _gap_text(g: dict) -> str:

@@ -17,7 +17,8 @@ TITLE = "Replication: the paper's findings across evolution seeds"
 MARK = {"holds": "✔", "similar": "✔", "partly": "◐", "does not hold": "✘", "differs": "✘"}
 
 
-def _ci(e: dict | None, digits: int = 3) -> str:
+def interval_text(e: dict | None, digits: int = 3) -> str:
+    """An estimate or a pooled mean (`estimate` or `mean`) with its interval: +0.012 [-0.020, +0.045]."""
     if not e or not math.isfinite(e.get("estimate", e.get("mean", math.nan))):
         return "–"
     m = e.get("estimate", e.get("mean"))
@@ -39,11 +40,11 @@ def effects_table(records: list[dict], summary: dict) -> str:
     body = []
     for key, p in summary["pooled"].items():
         what, paper_value = EFFECTS[key]
-        pooled = _ci(p)
+        pooled = interval_text(p)
         body.append(
             [
                 what,
-                *(_ci(r["effects"].get(key)) for r in records),
+                *(interval_text(r["effects"].get(key)) for r in records),
                 f"**{pooled}**",
                 f"{p['tau2']:.2g}" if math.isfinite(p["tau2"]) else "–",
                 f"{100 * p['i2']:.0f} %" if math.isfinite(p["i2"]) else "–",

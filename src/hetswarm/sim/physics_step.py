@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hetswarm.errors import UserError
-from hetswarm.model.metrics import order_per_robot
+from hetswarm.model.metrics import group_means, order_per_robot
 from hetswarm.model.robot import wheel_commands
 from hetswarm.model.sensors import neighbours, observe
 from hetswarm.model.statistics import statistics_of
@@ -47,15 +47,15 @@ class PhysicsStep:
         st.phi[e] = order_per_robot(st.h[e], neighbours(pos, task.robot.sense_range))
 
     def _add_metrics(self, st, e: int) -> None:
-        """§6 of the period just moved: l_t and Φ_t into st.acc, each group's means into st.g_acc / g_steps."""
+        """§6 of the period just moved: l_t and Φ_t into st.acc, each group's means (`group_means`, as the
+        reference's) into st.g_acc and the periods a group had robots into st.g_steps."""
         st.acc[e, 0] += st.light[e].mean()
         st.acc[e, 1] += st.phi[e].mean()
-        for g in range(st.g_steps.shape[1]):
-            members = st.network[e] == g
-            if members.any():
-                st.g_acc[e, g, 0] += st.light[e][members].mean()
-                st.g_acc[e, g, 1] += st.phi[e][members].mean()
-                st.g_steps[e, g] += 1
+        k = st.g_steps.shape[1]
+        present = np.bincount(st.network[e], minlength=k) > 0
+        for c, values in enumerate((st.light[e], st.phi[e])):
+            st.g_acc[e, present, c] += group_means(values, st.network[e], k)[present]
+        st.g_steps[e, present] += 1
 
     def call(self, st, actions: np.ndarray, out, t0: int, t1: int) -> None:
         """Control periods t0 … t1 − 1 with the held actions (E, N, 2); t0 = t1 senses the state only."""
