@@ -20,6 +20,7 @@ import hetswarm as hs
 import hetswarm.sim.batch as batch
 import hetswarm.sim.kernel as kernel
 from conftest import random_genomes
+from hetswarm import fmath
 from hetswarm.model import controllers
 from hetswarm.model.controllers.base import ControllerKind
 from hetswarm.model.fidelity import ASPECTS
@@ -197,6 +198,44 @@ def test_permuting_episodes_permutes_laned_results_exactly(perm_seed, size):
     part = hs.run_batch(task, res, genomes[order], [seeds[i] for i in order])
     for name in FIELDS:
         assert getattr(part, name).tobytes() == getattr(full, name)[order].tobytes(), name
+
+
+def test_laned_sensing_takes_the_scalar_way_in_the_lanes_that_need_it():
+    """§4: a neighbour at the range (within 1e-9 of it, inside or outside) or on a robot's own centre,
+    in some lanes and not in the others: each lane's inputs, light and φ are the scalar kernel's."""
+    task = hs.Task(n_robots=6, counts=(6,))
+    n, r = 6, task.robot.sense_range
+    rng = generator(21)
+    pos = rng.uniform(4.0, 8.0, (lanes.LANES, n, 2))
+    head = rng.uniform(-np.pi, np.pi, (lanes.LANES, n))
+    pos[0, 1] = pos[0, 0] + (r, 0.0)  # at the range, up to the rounding of the sum
+    pos[1, 2] = pos[1, 0] + (0.0, r * (1.0 + 4e-10))  # just outside it
+    pos[2, 3] = pos[2, 4]  # one robot on another's centre: its bearing comes from −h
+    pos[3, 5] = pos[3, 0] + r * (1.0 - 4e-10) / math.sqrt(2.0)  # just inside it, on a diagonal
+    x, y, h = (np.ascontiguousarray(a.T) for a in (pos[:, :, 0], pos[:, :, 1], head))
+    inputs = np.empty((lanes.LANES, n, 9))
+    light, phi = np.empty((n, lanes.LANES)), np.empty((n, lanes.LANES))
+    lanes.sense_lanes(
+        x,
+        y,
+        h,
+        fmath.cos(h),
+        fmath.sin(h),
+        np.ascontiguousarray(task.field.grid, dtype=np.float64),
+        float(task.field.cell),
+        False,
+        kernel.robot_vector(task.robot),
+        inputs,
+        light,
+        phi,
+        np.empty((9, lanes.LANES)),
+        np.ones(lanes.LANES, dtype=np.bool_),
+    )
+    for ln in range(lanes.LANES):
+        want_inputs, want_light, want_phi = kernel.sense(pos[ln], head[ln], task.field, task.robot)
+        assert inputs[ln].tobytes() == want_inputs.tobytes(), ln
+        assert light[:, ln].tobytes() == want_light.tobytes(), ln
+        assert phi[:, ln].tobytes() == want_phi.tobytes(), ln
 
 
 def test_the_lanes_compute_sin_and_cos_in_packed_ieee_operations_without_libm_or_fma():

@@ -10,12 +10,13 @@ any lane needs the rare side. So every number is the scalar kernel's, bit for bi
 (`tests/test_lanes.py`, `tests/test_golden.py`).
 
 What runs in lanes: the all-pairs sensing of §4 and φ of §6 (the N² part, here), the wheels of §3,
-the arcs' arithmetic and the collision passes (hetswarm.sim.lanes_motion). What stays one episode at a time, in the lane loop:
-the controller kind's act step (any kind, plugins included: it is called per lane exactly as the
-scalar kernel calls it), sin, cos and tanh (libm calls: a vectorised transcendental would change
-bits; numba's SVML is never asked for, see `tests/test_lanes.py`), the adaptive controller's
-draws, the light lookup, the §6 metrics and the trace. The grid (N ≥ `grid_from`) runs the scalar
-kernel: its candidates differ per episode.
+the arcs' arithmetic and the collision passes (hetswarm.sim.lanes_motion), sin, cos and tanh
+(`hetswarm.fmath` on `simd.vec`: the scalar code's bits in every lane; numba's SVML and the C
+library are never asked, see `tests/test_lanes.py`), and the network of a kind that brings its own
+laned step (the reservoir's and the released code's). What stays one episode at a time, in the
+lane loop: the act step of any other kind (plugins included: it is called per lane exactly as the
+scalar kernel calls it), the adaptive controller's draws, the light lookup, the §6 metrics and the
+trace. The grid (N ≥ `grid_from`) runs the scalar kernel: its candidates differ per episode.
 
 The divisions of the lane loops are compiled with numba's `error_model="numpy"` (IEEE division,
 no ZeroDivisionError check: the check is a branch that stops vectorisation); every division whose
@@ -46,7 +47,6 @@ from hetswarm.sim.rules import (
 from hetswarm.simd import (
     WIDTH,
     add,
-    any_of,
     both,
     div,
     either,
@@ -129,32 +129,51 @@ def _finish(i, ln, h, best_q, best_j, sum_c, sum_s, seen, grid, cell, ceil, p, x
     inputs[i, 8] = light[i, ln] / 127.5 - 1.0
 
 
+@njit(cache=True, inline="always")
+def _offers(fx, fy, offer, inf, zero):
+    """What each quadrant of §4 is offered by a neighbour at (fx, fy) in the robot's frame: `offer`
+    in its quadrant (`rules._quadrant`: front 0 where below and above, left 1 above only, back 2
+    neither, right 3 below only), inf in the other three. Blends of compares, not ands of masks,
+    which LLVM would narrow and widen again."""
+    minus_fx = neg(fx)
+    below = either(lt(fy, fx), both(eq(fy, fx), lt(fx, zero)))
+    above = either(gt(fy, minus_fx), both(eq(fy, minus_fx), gt(fx, zero)))
+    front_or_right = select(below, offer, inf)
+    left_or_back = select(below, inf, offer)
+    return (
+        select(above, front_or_right, inf),
+        select(above, left_or_back, inf),
+        select(above, inf, left_or_back),
+        select(above, inf, front_or_right),
+    )
+
+
 @lane_jit
 def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh):
     """§4 inputs, §1 light and §6 φ of every robot of the lanes `fresh` says, over all pairs.
 
     x, y, h, cos_h, sin_h, light, phi (N, LANES); inputs (LANES, N, 9), one (N, 9) per lane (what the
-    act step reads); scratch (12, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
+    act step reads); scratch (9, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
     lane, as `kernel._sense_rows` does: φ's sums take cos h_j, sin h_j where j is in range (a
     select, so an out-of-range neighbour leaves the sum as it was, bit for bit), and each quadrant
-    keeps a strictly nearer neighbour (ties to the lower index, §4). The scalar code skips a
-    neighbour no nearer than the farthest of its four nearest so far: such a one can never be
-    kept, so not skipping it changes nothing. sqrt decides the range only where a lane's squared
-    distance is within 1e-9 of it (the block branches on any lane being there, as rarely as the
-    scalar code does); a neighbour on the robot's own centre (q2 = 0: its quadrant needs cos and
-    sin of −h) sends that robot and lane to `_sense_one`.
+    keeps a strictly nearer neighbour's squared distance and heading (ties to the lower index, §4;
+    a quadrant that kept none is empty, its distance still inf). The scalar code skips a neighbour
+    no nearer than the farthest of its four nearest so far: such a one can never be kept, so not
+    skipping it changes nothing. Two passes over j, φ's and then the quadrants', each measuring the
+    distances anew, so that each pass's sums stay in registers (one pass spilled a third of them).
+    The loops have no branch on the data: a lane where some neighbour lies within 1e-9 of the range
+    (where the scalar code asks sqrt) or on the robot's own centre (q2 = 0: its quadrant needs cos
+    and sin of −h) is marked, and that robot and lane are sensed again by `_sense_one`, the scalar
+    way: as rarely as the scalar code takes those branches. (Measured and dropped: each pair once
+    for both robots, the second robot's side kept in scratch: 1.4 times slower, benchmarks/NOTES.md.)
     """
     n = x.shape[0]
     rng = p[RANGE]
     surely_in = splat(rng * rng * (1.0 - 1e-9))
     surely_out = splat(rng * rng * (1.0 + 1e-9))
-    in_range = splat(rng)
     inf = splat(math.inf)
-    none = splat(-1.0)
     zero = splat(0.0)
     one = splat(1.0)
-    two = splat(2.0)
-    three = splat(3.0)
     empty = splat(p[EMPTY] - 1.0)  # §4: an empty quadrant reads 2.01 and 0
     pi = splat(math.pi)
     for i in range(n):
@@ -163,82 +182,66 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
         ci = load(cos_h, i)
         si = load(sin_h, i)
         bq0 = bq1 = bq2 = bq3 = inf
-        bj0 = bj1 = bj2 = bj3 = none
+        bh0 = bh1 = bh2 = bh3 = zero
         sum_c = ci
         sum_s = si
         seen = zero
-        coincide = zero
-        for j in range(n):
+        rare = zero
+        for j in range(n):  # φ's sums and the lanes to sense again
             if j == i:
                 continue
             dx = sub(load(x, j), xi)
             dy = sub(load(y, j), yi)
             q2 = add(mul(dx, dx), mul(dy, dy))
-            # the scalar code's two `continue`s, negated (NaN counts as in range, as there)
-            if any_of(both(ge(q2, surely_in), lt(q2, surely_out))):
-                edge = both(ge(q2, surely_in), negate(lt(sqrt(q2), in_range)))
-                inside = both(negate(ge(q2, surely_out)), negate(edge))
-            else:
-                inside = negate(ge(q2, surely_in))
+            # the scalar code's two `continue`s where no sqrt is asked (NaN counts as in range, as there)
+            inside = negate(ge(q2, surely_in))
+            rare = select(either(both(ge(q2, surely_in), lt(q2, surely_out)), eq(q2, zero)), one, rare)
             seen = select(inside, add(seen, one), seen)
             sum_c = select(inside, add(sum_c, load(cos_h, j)), sum_c)
             sum_s = select(inside, add(sum_s, load(sin_h, j)), sum_s)
-            coincide = select(both(inside, eq(q2, zero)), one, coincide)
-            # `_quadrant` of (fx, fy): front 0 (below, above), left 1, back 2, right 3, as a number;
-            # each quadrant is offered q2 where j is in range and in it (inf elsewhere), and keeps it
-            # where strictly nearer (a NaN q2 is never nearer, as in the scalar code). Blends of
-            # compares, not of ands of masks, which LLVM would narrow and widen again.
-            fx = add(mul(dx, ci), mul(dy, si))
-            fy = sub(mul(dy, ci), mul(dx, si))
-            minus_fx = neg(fx)
-            below = either(lt(fy, fx), both(eq(fy, fx), lt(fx, zero)))
-            above = either(gt(fy, minus_fx), both(eq(fy, minus_fx), gt(fx, zero)))
-            quadrant = select(below, select(above, zero, three), select(above, one, two))
-            offer = select(inside, q2, inf)
-            fj = splat(float(j))
-            c = select(eq(quadrant, zero), offer, inf)
-            m = lt(c, bq0)
-            bq0 = select(m, c, bq0)
-            bj0 = select(m, fj, bj0)
-            c = select(eq(quadrant, one), offer, inf)
-            m = lt(c, bq1)
-            bq1 = select(m, c, bq1)
-            bj1 = select(m, fj, bj1)
-            c = select(eq(quadrant, two), offer, inf)
-            m = lt(c, bq2)
-            bq2 = select(m, c, bq2)
-            bj2 = select(m, fj, bj2)
-            c = select(eq(quadrant, three), offer, inf)
-            m = lt(c, bq3)
-            bq3 = select(m, c, bq3)
-            bj3 = select(m, fj, bj3)
+        for j in range(n):  # the nearest per quadrant: the same distances again, so that all fits in registers
+            if j == i:
+                continue
+            dx = sub(load(x, j), xi)
+            dy = sub(load(y, j), yi)
+            q2 = add(mul(dx, dx), mul(dy, dy))
+            offer = select(ge(q2, surely_in), inf, q2)  # a NaN q2 is never nearer, as in the scalar code
+            c0, c1, c2, c3 = _offers(add(mul(dx, ci), mul(dy, si)), sub(mul(dy, ci), mul(dx, si)), offer, inf, zero)
+            hj = load(h, j)
+            k = lt(c0, bq0)
+            bq0 = select(k, c0, bq0)
+            bh0 = select(k, hj, bh0)
+            k = lt(c1, bq1)
+            bq1 = select(k, c1, bq1)
+            bh1 = select(k, hj, bh1)
+            k = lt(c2, bq2)
+            bq2 = select(k, c2, bq2)
+            bh2 = select(k, hj, bh2)
+            k = lt(c3, bq3)
+            bq3 = select(k, c3, bq3)
+            bh3 = select(k, hj, bh3)
         # the inputs and φ of §4 and §6 in lanes, as `_finish` writes them one lane at a time
-        for ln in range(_L):  # each lane's nearest neighbours' headings (a gather)
-            scratch[0, ln] = h[max(np.int64(lane_of(bj0, ln)), 0), ln]
-            scratch[1, ln] = h[max(np.int64(lane_of(bj1, ln)), 0), ln]
-            scratch[2, ln] = h[max(np.int64(lane_of(bj2, ln)), 0), ln]
-            scratch[3, ln] = h[max(np.int64(lane_of(bj3, ln)), 0), ln]
         hi = load(h, i)
-        store(scratch, 4, select(lt(bj0, zero), empty, sub(sqrt(bq0), one)))
-        store(scratch, 5, select(lt(bj1, zero), empty, sub(sqrt(bq1), one)))
-        store(scratch, 6, select(lt(bj2, zero), empty, sub(sqrt(bq2), one)))
-        store(scratch, 7, select(lt(bj3, zero), empty, sub(sqrt(bq3), one)))
-        store(scratch, 8, select(lt(bj0, zero), zero, div(wrap(sub(load(scratch, 0), hi)), pi)))
-        store(scratch, 9, select(lt(bj1, zero), zero, div(wrap(sub(load(scratch, 1), hi)), pi)))
-        store(scratch, 10, select(lt(bj2, zero), zero, div(wrap(sub(load(scratch, 2), hi)), pi)))
-        store(scratch, 11, select(lt(bj3, zero), zero, div(wrap(sub(load(scratch, 3), hi)), pi)))
+        store(scratch, 0, select(eq(bq0, inf), empty, sub(sqrt(bq0), one)))
+        store(scratch, 1, select(eq(bq1, inf), empty, sub(sqrt(bq1), one)))
+        store(scratch, 2, select(eq(bq2, inf), empty, sub(sqrt(bq2), one)))
+        store(scratch, 3, select(eq(bq3, inf), empty, sub(sqrt(bq3), one)))
+        store(scratch, 4, select(eq(bq0, inf), zero, div(wrap(sub(bh0, hi)), pi)))
+        store(scratch, 5, select(eq(bq1, inf), zero, div(wrap(sub(bh1, hi)), pi)))
+        store(scratch, 6, select(eq(bq2, inf), zero, div(wrap(sub(bh2, hi)), pi)))
+        store(scratch, 7, select(eq(bq3, inf), zero, div(wrap(sub(bh3, hi)), pi)))
         order = div(sqrt(add(mul(sum_c, sum_c), mul(sum_s, sum_s))), add(seen, one))
-        store(scratch, 12, select(gt(seen, zero), order, zero))
+        store(scratch, 8, select(gt(seen, zero), order, zero))
         for ln in range(_L):
             if not fresh[ln]:
                 continue
             lane_inputs = inputs[ln]
-            if lane_of(coincide, ln) != 0.0:
+            if lane_of(rare, ln) != 0.0:
                 _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, lane_inputs, light, phi)
                 continue
             for q in range(8):
-                lane_inputs[i, q] = scratch[4 + q, ln]
-            phi[i, ln] = scratch[12, ln]
+                lane_inputs[i, q] = scratch[q, ln]
+            phi[i, ln] = scratch[8, ln]
             light[i, ln] = _light(grid, cell, ceil, x[i, ln], y[i, ln])
             lane_inputs[i, 8] = light[i, ln] / 127.5 - 1.0
 
@@ -281,7 +284,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     inputs = np.empty((_L, n, st.inputs.shape[2]))
     network = np.empty((_L, n), dtype=np.int64)
     outputs = np.zeros((_L, n, 2))
-    scratch = np.empty((13, _L))
+    scratch = np.empty((9, _L))
     fresh = np.zeros(_L, dtype=np.bool_)
     any_fresh = False
     for ln in range(_L):

@@ -123,6 +123,36 @@ def work(hidden):
     return np.empty(hidden), np.empty(hidden)
 
 
+@njit(cache=True, inline="always")
+def _relu_layer(wt, src, dst):
+    """dst[a] = ReLU(Σ_b wt[b, a] · src[b]) in lanes, wt (B, A), src (B, WIDTH), dst (A, WIDTH).
+
+    Each unit's sum adds its terms b = 0 … B − 1 in order from 0.0 in a register of its own (the
+    scalar `_layers`' bits in every lane). Three units go through the inputs together, so that
+    three independent sums fill the adder's pipeline instead of one waiting on itself."""
+    n_src = wt.shape[0]
+    n_dst = wt.shape[1]
+    zero = splat(0.0)
+    a = 0
+    while a + 3 <= n_dst:
+        acc0 = acc1 = acc2 = zero
+        for b in range(n_src):
+            v = load(src, b)
+            acc0 = add(acc0, mul(splat(wt[b, a]), v))
+            acc1 = add(acc1, mul(splat(wt[b, a + 1]), v))
+            acc2 = add(acc2, mul(splat(wt[b, a + 2]), v))
+        store(dst, a, select(gt(acc0, zero), acc0, zero))
+        store(dst, a + 1, select(gt(acc1, zero), acc1, zero))
+        store(dst, a + 2, select(gt(acc2, zero), acc2, zero))
+        a += 3
+    while a < n_dst:
+        acc = zero
+        for b in range(n_src):
+            acc = add(acc, mul(splat(wt[b, a]), load(src, b)))
+        store(dst, a, select(gt(acc, zero), acc, zero))
+        a += 1
+
+
 @njit(cache=True, error_model="numpy")
 def act_lanes(arrays, eps, active, inputs, network, out, scratch):
     """`act` for a block of WIDTH episodes side by side (docs/performance.md, "Lanes").
@@ -146,6 +176,7 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
     hid2 = scratch[4 + n_hidden : 4 + 2 * n_hidden]
     inputs_t = np.empty((n_in, WIDTH))
     w_lanes = np.empty((k_groups, 2 * n_hidden, WIDTH))  # each lane's W_out, lanes side by side
+    pre = np.empty((2 * n, WIDTH))  # each robot's two outputs before tanh
     for k in range(k_groups):
         for a in range(n_hidden):
             for ln in range(WIDTH):
@@ -165,17 +196,8 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
             mine = eq(net, splat(float(k)))
             if not any_of(mine):
                 continue
-            # unit by unit, each sum in a register: unit a still adds its terms b = 0 … 8 in order
-            for a in range(n_hidden):
-                acc = zero
-                for b in range(n_in):
-                    acc = add(acc, mul(splat(w1t[k, b, a]), load(inputs_t, b)))
-                store(hid1, a, select(gt(acc, zero), acc, zero))  # ReLU
-            for a in range(n_hidden):
-                acc = zero
-                for b in range(n_hidden):
-                    acc = add(acc, mul(splat(w2t[k, b, a]), load(hid1, b)))
-                store(hid2, a, select(gt(acc, zero), acc, zero))
+            _relu_layer(w1t[k], inputs_t, hid1)
+            _relu_layer(w2t[k], hid1, hid2)
             w_lane = w_lanes[k]
             v = zero
             w = zero
@@ -185,8 +207,11 @@ def act_lanes(arrays, eps, active, inputs, network, out, scratch):
                 w = add(w, mul(load(w_lane, n_hidden + a), s))
             v_all = select(mine, v, v_all)
             w_all = select(mine, w, w_all)
-        store(scratch, 0, fmath.tanh(v_all))  # the lanes' tanh: `_layers`' bits in each lane
-        store(scratch, 1, fmath.tanh(w_all))
+        store(pre, 2 * i, v_all)
+        store(pre, 2 * i + 1, w_all)
+    for i in range(n):  # the lanes' tanh, `_layers`' bits in each: independent chains, one robot after another
+        store(scratch, 0, fmath.tanh(load(pre, 2 * i)))
+        store(scratch, 1, fmath.tanh(load(pre, 2 * i + 1)))
         for ln in range(WIDTH):
             out[ln, i, 0] = scratch[0, ln]
             out[ln, i, 1] = scratch[1, ln]
