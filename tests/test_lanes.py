@@ -230,12 +230,59 @@ def test_laned_sensing_takes_the_scalar_way_in_the_lanes_that_need_it():
         phi,
         np.empty((9, lanes.LANES)),
         np.ones(lanes.LANES, dtype=np.bool_),
+        np.empty((n, n), dtype=np.int64),
     )
     for ln in range(lanes.LANES):
         want_inputs, want_light, want_phi = kernel.sense(pos[ln], head[ln], task.field, task.robot)
         assert inputs[ln].tobytes() == want_inputs.tobytes(), ln
         assert light[:, ln].tobytes() == want_light.tobytes(), ln
         assert phi[:, ln].tobytes() == want_phi.tobytes(), ln
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), spread=st.floats(0.03, 1.5), moved=st.sampled_from([0.0, 1.0]))
+def test_listed_collision_passes_are_the_all_pairs_passes(seed, spread, moved):
+    """§3: the laned sensing lists the pairs i < j closer than contact + slack in some lane, in index
+    order, and a collision pass over them gives the all-pairs pass's positions bit for bit: where
+    the list holds, and where robots have moved past the limit since (the pass runs over all pairs
+    instead, as it also does when the pushes of a heap take a robot past it)."""
+    n, width = 12, lanes.LANES
+    task = hs.Task(n_robots=n, counts=(n,))
+    p = kernel.robot_vector(task.robot)
+    rng = generator(seed)
+    x, y = (5.0 + rng.uniform(-spread, spread, (n, width)) for _ in range(2))
+    h = rng.uniform(-np.pi, np.pi, (n, width))
+    partners = np.empty((n, n), dtype=np.int64)
+    assert lanes.sense_lanes(
+        x,
+        y,
+        h,
+        fmath.cos(h),
+        fmath.sin(h),
+        np.ascontiguousarray(task.field.grid, dtype=np.float64),
+        float(task.field.cell),
+        False,
+        p,
+        np.empty((width, n, 9)),
+        np.empty((n, width)),
+        np.empty((n, width)),
+        np.empty((9, width)),
+        np.ones(width, dtype=np.bool_),
+        partners,
+    )
+    reach = 2.0 * task.robot.radius + lanes.slack(p)
+    for i in range(n - 1):
+        close = ((x[i + 1 :] - x[i]) ** 2 + (y[i + 1 :] - y[i]) ** 2 < reach**2).any(axis=1)
+        assert partners[i, 1 : 1 + partners[i, 0]].tolist() == (i + 1 + np.flatnonzero(close)).tolist()
+    contact = 2.0 * task.robot.radius
+    all_x, all_y = x.copy(), y.copy()
+    lanes.collide_lanes(all_x, all_y, contact, partners, np.zeros((n, width)))
+    moved_so_far = np.full((n, width), moved)
+    held = lanes.collide_listed_lanes(
+        x, y, contact, partners, moved_so_far, np.empty((n, width)), np.empty((n, width)), 0.25 * lanes.slack(p)
+    )
+    assert not (held and moved > 0.0)
+    assert x.tobytes() == all_x.tobytes() and y.tobytes() == all_y.tobytes()
 
 
 def test_the_lanes_compute_sin_and_cos_in_packed_ieee_operations_without_libm_or_fma():
@@ -245,7 +292,7 @@ def test_the_lanes_compute_sin_and_cos_in_packed_ieee_operations_without_libm_or
     twice). Compiled afresh (inspection needs code that was not loaded from the cache)."""
     arcs = njit(error_model="numpy")(lanes.arcs_lanes.py_func)
     z = np.zeros((3, lanes.LANES))
-    arcs(z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), 0.05, z.copy(), z.copy(), z.copy())
+    arcs(z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), 0.05, z.copy(), z.copy(), z.copy(), z.copy())
     asm = next(iter(arcs.inspect_asm().values()))
     assert "svml" not in asm.lower()
     assert not re.search(r"\b(sin|cos|sincos)\b", asm), "sin and cos should not call the C library"

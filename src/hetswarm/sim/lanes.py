@@ -31,13 +31,14 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
-from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, lane_jit, wheels_lanes
+from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, wheels_lanes
 from hetswarm.sim.rules import (
     CONTROL_DT,
     EMPTY,
     RADIUS,
     RANGE,
     SUBSTEPS,
+    WHEEL_MAX,
     _light,
     _quadrant,
     _wrap,
@@ -47,6 +48,7 @@ from hetswarm.sim.rules import (
 from hetswarm.simd import (
     WIDTH,
     add,
+    any_of,
     both,
     div,
     either,
@@ -129,6 +131,16 @@ def _finish(i, ln, h, best_q, best_j, sum_c, sum_s, seen, grid, cell, ceil, p, x
     inputs[i, 8] = light[i, ln] / 127.5 - 1.0
 
 
+@njit(cache=True)
+def slack(p):
+    """How far beyond contact the lanes' collision lists reach: the contact distance, or five
+    control periods at full speed. The lists are made anew at every sensing and hold while no
+    robot has moved a quarter of it (`collide_listed_lanes`): a robot at full speed moves four
+    fifths of that quarter in one period, so the lists hold a whole period, pushes included, where
+    the grid's (`kernel._slack`, four periods) give way at full speed."""
+    return max(2.0 * p[RADIUS], 5.0 * p[WHEEL_MAX] * p[CONTROL_DT])
+
+
 @njit(cache=True, inline="always")
 def _offers(fx, fy, offer, inf, zero):
     """What each quadrant of §4 is offered by a neighbour at (fx, fy) in the robot's frame: `offer`
@@ -149,8 +161,12 @@ def _offers(fx, fy, offer, inf, zero):
 
 
 @lane_jit
-def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh):
-    """§4 inputs, §1 light and §6 φ of every robot of the lanes `fresh` says, over all pairs.
+def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh, partners):
+    """§4 inputs, §1 light and §6 φ of every robot of the lanes `fresh` says, over all pairs; lists
+    each robot i's partners j > i closer than contact + `slack` in some lane in
+    partners (N, N) (row i: their count, then the partners in index order), for the collision
+    passes (`collide_listed_lanes`), and returns whether it listed them (not where partners has
+    no rows: no period follows in the block's call).
 
     x, y, h, cos_h, sin_h, light, phi (N, LANES); inputs (LANES, N, 9), one (N, 9) per lane (what the
     act step reads); scratch (9, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
@@ -176,6 +192,8 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     one = splat(1.0)
     empty = splat(p[EMPTY] - 1.0)  # §4: an empty quadrant reads 2.01 and 0
     pi = splat(math.pi)
+    close = splat((2.0 * p[RADIUS] + slack(p)) ** 2)
+    listing = partners.shape[0] > 0
     for i in range(n):
         xi = load(x, i)
         yi = load(y, i)
@@ -187,7 +205,8 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
         sum_s = si
         seen = zero
         rare = zero
-        for j in range(n):  # φ's sums and the lanes to sense again
+        close_ones = 0
+        for j in range(n):  # φ's sums, the lanes to sense again and the collision partners
             if j == i:
                 continue
             dx = sub(load(x, j), xi)
@@ -199,6 +218,11 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             seen = select(inside, add(seen, one), seen)
             sum_c = select(inside, add(sum_c, load(cos_h, j)), sum_c)
             sum_s = select(inside, add(sum_s, load(sin_h, j)), sum_s)
+            if listing and j > i and any_of(lt(q2, close)):
+                close_ones += 1
+                partners[i, close_ones] = j
+        if listing:
+            partners[i, 0] = close_ones
         for j in range(n):  # the nearest per quadrant: the same distances again, so that all fits in registers
             if j == i:
                 continue
@@ -244,6 +268,7 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             phi[i, ln] = scratch[8, ln]
             light[i, ln] = _light(grid, cell, ceil, x[i, ln], y[i, ln])
             lane_inputs[i, 8] = light[i, ln] / 127.5 - 1.0
+    return listing
 
 
 @njit(cache=True, inline="always")
@@ -305,8 +330,13 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             any_fresh = True
             for i in range(n):
                 sin_h[i, ln], cos_h[i, ln] = fmath.sincos(h[i, ln])
+    partners = np.empty((n, n), dtype=np.int64)  # the collision partners the last sensing listed
+    moved = np.zeros((n, _L))  # each robot's path and pushes since the last sensing (`collide_listed_lanes`)
+    x0 = np.empty((n, _L))
+    y0 = np.empty((n, _L))
+    lists = False  # none yet: a block resumed from a chunk starts over all pairs
     if any_fresh:
-        sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
+        lists = sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh, partners)
     for ln in range(_L):
         fresh[ln] = active[ln]  # idle lanes move but are never sensed
     act_scratch = np.empty((4 + 2 * max(world.hidden, 1), _L))
@@ -314,6 +344,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     substeps = int(p[SUBSTEPS])
     dt = p[CONTROL_DT] / substeps
     contact = 2.0 * p[RADIUS]
+    limit = 0.25 * slack(p)
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
     g_count = np.zeros(k, dtype=np.int64)
@@ -342,9 +373,14 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
             _ACT_LANES(ctrl, eps, active, inputs, network, outputs, act_scratch)
         wheels_lanes(outputs, p, u, omega, scratch)
         for _ in range(substeps):  # §3: the arcs, then one collision pass
-            arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh)
-            collide_lanes(x, y, contact)
-        sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh)
+            arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, moved)
+            if not lists:
+                collide_lanes(x, y, contact, partners, moved)
+            else:  # the lists no longer hold once the pass had to run over all pairs: so until the next sensing
+                lists = collide_listed_lanes(x, y, contact, partners, moved, x0, y0, limit)
+        rows = partners if t + 1 < t1 else partners[:0]  # the lists serve the next period's passes in this call
+        lists = sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh, rows)
+        moved[:] = 0.0
         for ln in range(_L):  # §6 metrics of the state after the move, swarm and per group
             if not active[ln]:
                 continue

@@ -12,6 +12,7 @@ from __future__ import annotations
 from numba import njit
 
 from hetswarm import fmath
+from hetswarm.model.controllers.base import specialise
 from hetswarm.sim.rules import AXLE, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, WHEEL_MAX, _wrap
 from hetswarm.simd import (
     WIDTH,
@@ -27,6 +28,7 @@ from hetswarm.simd import (
     lt,
     mul,
     neg,
+    negate,
     select,
     smaller,
     splat,
@@ -68,11 +70,11 @@ def wheels_lanes(out, p, u, omega, scratch):
 
 
 @lane_jit
-def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh):
+def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, moved):
     """§3: `kernel._arcs` in every lane: the new heading, its sine and cosine (`fmath.sincos` on the
     lanes, the scalar code's bits) and the arithmetic, nh (N, LANES) scratch. Both sides of the
     straight/turning choice are computed and one is selected (u / ω of a robot going straight is
-    discarded, never used)."""
+    discarded, never used). `moved` gains each robot's path length |u|·dt (`collide_listed_lanes`)."""
     n = x.shape[0]
     step = splat(dt)
     tiny = splat(1e-9)
@@ -81,6 +83,7 @@ def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh):
         s = load(sin_h, i)
         ui = load(u, i)
         om = load(omega, i)
+        store(moved, i, add(load(moved, i), mul(absolute(ui), step)))
         new_h = add(load(h, i), mul(om, step))
         store(nh, i, new_h)
         new_s, new_c = fmath.sincos(new_h)
@@ -101,13 +104,19 @@ def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh):
                 sin_h[i, ln], cos_h[i, ln] = fmath.sincos(wrapped)
 
 
-@lane_jit
-def collide_lanes(x, y, contact):
-    """§3: `kernel._collide` in every lane, pairs i < j in index order, each overlap split half-half.
+_LISTED = True  # each compiled copy of `_pass_lanes` reads its own (see below)
 
-    A pair is looked at further only when it is close along x in some lane (`abs(dx) < contact`,
-    the scalar code's first test); then every lane computes the push and keeps it where the scalar
-    code would have pushed (a select; coincident centres separate along +x)."""
+
+def _pass_lanes(x, y, contact, partners, moved):
+    """§3: `kernel._pass` in every lane: one collision pass over pairs i < j in index order, each
+    overlap split half-half.
+
+    A pair is looked at further only when it is close along x in some lane (the scalar code's
+    first test); then every lane computes the push and keeps it where the scalar code would have
+    pushed (a select; coincident centres separate along +x). Compiled twice, as `kernel._pass`:
+    `collide_lanes` visits all pairs (`partners`, `moved` unused), `_collide_lists_lanes` only the
+    partners the last sensing listed (row i: partners[i, 1:1 + partners[i, 0]], in increasing index
+    order), adding every push to `moved`."""
     n = x.shape[0]
     reach = splat(contact)
     reach2 = splat(contact * contact * (1.0 + 1e-9))
@@ -115,7 +124,8 @@ def collide_lanes(x, y, contact):
     zero = splat(0.0)
     one = splat(1.0)
     for i in range(n - 1):
-        for j in range(i + 1, n):
+        for t in range(partners[i, 0] if _LISTED else n - 1 - i):
+            j = partners[i, 1 + t] if _LISTED else i + 1 + t
             xi = load(x, i)
             xj = load(x, j)
             dx = sub(xj, xi)
@@ -136,3 +146,41 @@ def collide_lanes(x, y, contact):
             store(y, i, select(hit, sub(yi, mul(push, ny)), yi))
             store(x, j, select(hit, add(xj, mul(push, nx)), xj))
             store(y, j, select(hit, add(yj, mul(push, ny)), yj))
+            if _LISTED:
+                pushed = select(hit, push, zero)
+                store(moved, i, add(load(moved, i), pushed))
+                store(moved, j, add(load(moved, j), pushed))
+
+
+collide_lanes = lane_jit(specialise(_pass_lanes, "collide_lanes", _LISTED=False))
+_collide_lists_lanes = lane_jit(specialise(_pass_lanes, "_collide_lists_lanes", _LISTED=True))
+
+
+@lane_jit
+def collide_listed_lanes(x, y, contact, partners, moved, x0, y0, limit):
+    """`collide_lanes` over the partners the last sensing listed (those closer than contact + slack
+    in some lane, `lanes.sense_lanes`): the same pushes in the same order.
+
+    A pair off the lists started at least contact + slack apart in every lane, so it cannot
+    overlap while no robot has moved `limit` = slack / 4 in all (arcs and pushes, summed in
+    `moved` since that sensing: two robots close in by at most slack / 2). Should one reach it by
+    the end of the pass, in any lane, the pass is undone and run over all pairs, so the result is
+    always the all-pairs one (`kernel._collide_listed`, the grid's lists, in lanes). Returns
+    whether the lists still hold."""
+    n = x.shape[0]
+    for i in range(n):
+        store(x0, i, load(x, i))
+        store(y0, i, load(y, i))
+    _collide_lists_lanes(x, y, contact, partners, moved)
+    far = splat(limit)
+    held = True
+    for i in range(n):
+        if any_of(negate(lt(load(moved, i), far))):  # NaN too: not known to be near
+            held = False
+    if held:
+        return True
+    for i in range(n):  # a pair off the lists may have closed in: the pass over all pairs instead
+        store(x, i, load(x0, i))
+        store(y, i, load(y0, i))
+    collide_lanes(x, y, contact, partners, moved)
+    return False
