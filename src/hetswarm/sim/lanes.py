@@ -31,14 +31,13 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
-from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, wheels_lanes
+from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, slack, wheels_lanes
 from hetswarm.sim.rules import (
     CONTROL_DT,
     EMPTY,
     RADIUS,
     RANGE,
     SUBSTEPS,
-    WHEEL_MAX,
     _light,
     _quadrant,
     _wrap,
@@ -129,16 +128,6 @@ def _finish(i, ln, h, best_q, best_j, sum_c, sum_s, seen, grid, cell, ceil, p, x
     phi[i, ln] = math.sqrt(sum_c * sum_c + sum_s * sum_s) / (seen + 1) if seen > 0 else 0.0
     light[i, ln] = _light(grid, cell, ceil, xi, yi)
     inputs[i, 8] = light[i, ln] / 127.5 - 1.0
-
-
-@njit(cache=True)
-def slack(p):
-    """How far beyond contact the lanes' collision lists reach: the contact distance, or five
-    control periods at full speed. The lists are made anew at every sensing and hold while no
-    robot has moved a quarter of it (`collide_listed_lanes`): a robot at full speed moves four
-    fifths of that quarter in one period, so the lists hold a whole period, pushes included, where
-    the grid's (`kernel._slack`, four periods) give way at full speed."""
-    return max(2.0 * p[RADIUS], 5.0 * p[WHEEL_MAX] * p[CONTROL_DT])
 
 
 @njit(cache=True, inline="always")
