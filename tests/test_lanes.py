@@ -270,7 +270,7 @@ def test_listed_collision_passes_are_the_all_pairs_passes(seed, spread, moved):
         np.ones(width, dtype=np.bool_),
         partners,
     )
-    reach = 2.0 * task.robot.radius + lanes.slack(p)
+    reach = lanes._reach(p)
     for i in range(n - 1):
         close = ((x[i + 1 :] - x[i]) ** 2 + (y[i + 1 :] - y[i]) ** 2 < reach**2).any(axis=1)
         assert partners[i, 1 : 1 + partners[i, 0]].tolist() == (i + 1 + np.flatnonzero(close)).tolist()
@@ -279,7 +279,7 @@ def test_listed_collision_passes_are_the_all_pairs_passes(seed, spread, moved):
     lanes.collide_lanes(all_x, all_y, contact, partners, np.zeros((n, width)))
     moved_so_far = np.full((n, width), moved)
     held = lanes.collide_listed_lanes(
-        x, y, contact, partners, moved_so_far, np.empty((n, width)), np.empty((n, width)), 0.25 * lanes.slack(p)
+        x, y, contact, partners, moved_so_far, np.empty((n, width)), np.empty((n, width)), 0.25 * lanes._slack(p)
     )
     assert not (held and moved > 0.0)
     assert x.tobytes() == all_x.tobytes() and y.tobytes() == all_y.tobytes()

@@ -49,6 +49,8 @@ from hetswarm.sim.rules import (
     WHEEL_MAX,
     _light,
     _quadrant,
+    _reach,
+    _slack,
     _wrap,
     express,
     period_metrics,
@@ -219,18 +221,6 @@ def _bin(x, y, size, g):
         k = g.key[i]
         g.order[g.fill[k]] = i
         g.fill[k] += 1
-
-
-@njit(cache=True)
-def _slack(p):
-    """How far beyond contact the collision lists reach: the contact distance, or four control
-    periods at full speed for fast robots, so that the lists nearly always hold a whole period."""
-    return max(2.0 * p[RADIUS], 4.0 * p[WHEEL_MAX] * p[CONTROL_DT])
-
-
-@njit(cache=True)
-def _reach(p):
-    return 2.0 * p[RADIUS] + _slack(p)
 
 
 _ALL = True  # each compiled copy of `_sense_rows` reads its own (see below)

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
-from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, slack, wheels_lanes
+from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, wheels_lanes
 from hetswarm.sim.rules import (
     CONTROL_DT,
     EMPTY,
@@ -40,6 +40,8 @@ from hetswarm.sim.rules import (
     SUBSTEPS,
     _light,
     _quadrant,
+    _reach,
+    _slack,
     _wrap,
     express,
     period_metrics,
@@ -149,10 +151,18 @@ def _offers(fx, fy, offer, inf, zero):
     )
 
 
+@njit(cache=True, inline="always")
+def _nearer(c, hj, bq, bh):
+    """A quadrant's nearest so far (squared distance bq, heading bh) after it is offered c by a
+    neighbour of heading hj: kept where strictly nearer (ties to the lower index, §4)."""
+    k = lt(c, bq)
+    return select(k, c, bq), select(k, hj, bh)
+
+
 @lane_jit
 def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, scratch, fresh, partners):
     """§4 inputs, §1 light and §6 φ of every robot of the lanes `fresh` says, over all pairs; lists
-    each robot i's partners j > i closer than contact + `slack` in some lane in
+    each robot i's partners j > i closer than contact + slack in some lane (`rules._reach`) in
     partners (N, N) (row i: their count, then the partners in index order), for the collision
     passes (`collide_listed_lanes`), and returns whether it listed them (not where partners has
     no rows: no period follows in the block's call).
@@ -181,7 +191,7 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     one = splat(1.0)
     empty = splat(p[EMPTY] - 1.0)  # §4: an empty quadrant reads 2.01 and 0
     pi = splat(math.pi)
-    close = splat((2.0 * p[RADIUS] + slack(p)) ** 2)
+    close = splat(_reach(p) * _reach(p))
     listing = partners.shape[0] > 0
     for i in range(n):
         xi = load(x, i)
@@ -221,18 +231,10 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
             offer = select(ge(q2, surely_in), inf, q2)  # a NaN q2 is never nearer, as in the scalar code
             c0, c1, c2, c3 = _offers(add(mul(dx, ci), mul(dy, si)), sub(mul(dy, ci), mul(dx, si)), offer, inf, zero)
             hj = load(h, j)
-            k = lt(c0, bq0)
-            bq0 = select(k, c0, bq0)
-            bh0 = select(k, hj, bh0)
-            k = lt(c1, bq1)
-            bq1 = select(k, c1, bq1)
-            bh1 = select(k, hj, bh1)
-            k = lt(c2, bq2)
-            bq2 = select(k, c2, bq2)
-            bh2 = select(k, hj, bh2)
-            k = lt(c3, bq3)
-            bq3 = select(k, c3, bq3)
-            bh3 = select(k, hj, bh3)
+            bq0, bh0 = _nearer(c0, hj, bq0, bh0)
+            bq1, bh1 = _nearer(c1, hj, bq1, bh1)
+            bq2, bh2 = _nearer(c2, hj, bq2, bh2)
+            bq3, bh3 = _nearer(c3, hj, bq3, bh3)
         # the inputs and φ of §4 and §6 in lanes, as `_finish` writes them one lane at a time
         hi = load(h, i)
         store(scratch, 0, select(eq(bq0, inf), empty, sub(sqrt(bq0), one)))
@@ -333,7 +335,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     substeps = int(p[SUBSTEPS])
     dt = p[CONTROL_DT] / substeps
     contact = 2.0 * p[RADIUS]
-    limit = 0.25 * slack(p)
+    limit = 0.25 * _slack(p)
     g_light = np.zeros(k)
     g_phi = np.zeros(k)
     g_count = np.zeros(k, dtype=np.int64)

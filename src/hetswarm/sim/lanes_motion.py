@@ -13,7 +13,7 @@ from numba import njit
 
 from hetswarm import fmath
 from hetswarm.model.controllers.base import specialise
-from hetswarm.sim.rules import AXLE, CONTROL_DT, RADIUS, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, WHEEL_MAX, _wrap
+from hetswarm.sim.rules import AXLE, SPEED_OFFSET, SPEED_SCALE, TURN_SCALE, WHEEL_MAX, _wrap
 from hetswarm.simd import (
     WIDTH,
     absolute,
@@ -102,16 +102,6 @@ def arcs_lanes(x, y, h, u, omega, dt, cos_h, sin_h, nh, moved):
             h[i, ln] = wrapped
             if wrapped != nh[i, ln]:  # wrapped past ±π: its sine and cosine anew, as `kernel._arcs` does
                 sin_h[i, ln], cos_h[i, ln] = fmath.sincos(wrapped)
-
-
-@njit(cache=True)
-def slack(p):
-    """How far beyond contact the lanes' collision lists reach: the contact distance, or five
-    control periods at full speed. The lists are made anew at every sensing and hold while no
-    robot has moved a quarter of it (`collide_listed_lanes`): a robot at full speed moves four
-    fifths of that quarter in one period, so the lists hold a whole period, pushes included, where
-    the grid's (`kernel._slack`, four periods) give way at full speed."""
-    return max(2.0 * p[RADIUS], 5.0 * p[WHEEL_MAX] * p[CONTROL_DT])
 
 
 _LISTED = True  # each compiled copy of `_pass_lanes` reads its own (see below)

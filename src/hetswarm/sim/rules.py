@@ -35,6 +35,21 @@ def _light(grid, cell, ceil, x, y):
     return grid[int(r), int(c)]
 
 
+@njit(cache=True)
+def _slack(p):
+    """How far beyond contact the collision lists reach (the grid's, `kernel._collide_listed`, and
+    the lanes', `lanes_motion.collide_listed_lanes`): the contact distance, or four control periods
+    at full speed for fast robots, so that the lists nearly always hold a whole period (they hold
+    while no robot has moved a quarter of it; the paper's robot: 0.11 m, and 0.014 m a period at
+    full speed)."""
+    return max(2.0 * p[RADIUS], 4.0 * p[WHEEL_MAX] * p[CONTROL_DT])
+
+
+@njit(cache=True)
+def _reach(p):
+    return 2.0 * p[RADIUS] + _slack(p)
+
+
 @njit(cache=True, inline="always")
 def _quadrant(fx, fy):
     """§4 quadrant of a neighbour at (fx, fy) in my frame (x ahead, y to my left), without atan2.
