@@ -417,6 +417,14 @@ def figures(studies: dict) -> None:
     plt.close(fig)
 
 
+def finished(source: Path) -> bool:
+    """Whether a study under the source has something to report: a replication with a validated
+    seed, a period sweep whose validation has ended (its timings.json is written last)."""
+    if source.parent.name == "periods":
+        return (source / "timings.json").is_file()
+    return source.is_dir() and bool(results.replication_records(source)[1])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -428,7 +436,7 @@ def main(argv=None) -> int:
         names = [f"{prefix}{m}" for prefix in SCALES.values() for m in MODELS]
         names += [f"periods/{p.name}" for p in sorted((args.source / "periods").glob("*-seed-*"))]
         for name in names:
-            if (args.source / name).is_dir():
+            if finished(args.source / name):
                 copied = results.export(args.source / name, RESULTS / name)
                 print(f"{name}: {len(copied)} files")
         return 0

@@ -1,6 +1,7 @@
 """`validate`: the registry, episode seeds (§9), tidy CSVs, resume and bad input (SPEC §8)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -154,9 +155,13 @@ def test_regulator_file_is_derived_and_used(validated):
 
 
 def test_resume_skips_finished_conditions(validated, monkeypatch):
-    """Resume: a second validate with the same settings runs no episode and changes no result."""
+    """Resume: a second validate with the same settings, from another working directory and through
+    another path to the same folder, runs no episode and changes no file: not the results, not the
+    regulator file, not the seconds each experiment took to compute."""
     out, _ = validated
-    before = {p: p.read_bytes() for p in out.glob("*/episodes.csv")}
+    before = {p: p.read_bytes() for p in out.glob("*/*.*") if p.suffix in (".csv", ".md", ".toml")}
+    before[out / "timings.json"] = (out / "timings.json").read_bytes()
+    monkeypatch.chdir(out.parent)
     import hetswarm.sim.batch as batch
 
     def boom(*args, **kwargs):
@@ -164,9 +169,9 @@ def test_resume_skips_finished_conditions(validated, monkeypatch):
 
     monkeypatch.setattr(batch, "run_batch", boom)
     lines = []
-    validate_and_draw(controller(), out, reps=REPS, seed=5, echo=lines.append)
+    validate_and_draw(controller(), Path(out.name), reps=REPS, seed=5, echo=lines.append)
     assert sum("done earlier, skipped" in line for line in lines) == 1 + 30 + 3 + 6 + 9 + 9
-    assert {p: p.read_bytes() for p in out.glob("*/episodes.csv")} == before
+    assert {p: p.read_bytes() for p in before} == before
 
 
 def test_interrupted_condition_is_redone_and_others_kept(tmp_path, monkeypatch):

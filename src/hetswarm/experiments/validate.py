@@ -185,13 +185,15 @@ class Validation:
         )
         if added:
             self.echo(f"also running {', '.join(added)}: needed by the experiments asked for and not done yet")
-        timings = {}
+        timings = self.dir.recorded_timings
         for name in names:
             start = time.perf_counter()
             self.echo(f"== {name} ({EXPERIMENTS[name].section}: {EXPERIMENTS[name].title})")
+            self._ran = False  # set where episodes run: one found complete keeps the seconds it took
             getattr(self, f"_run_{name}", self._run_conditions)(name)
-            timings[name] = round(time.perf_counter() - start, 2)
-        self.write(TIMINGS, json_bytes({**self.dir.recorded_timings, **timings}))
+            if self._ran or name not in timings:
+                timings[name] = round(time.perf_counter() - start, 2)
+        self.write(TIMINGS, json_bytes(timings))
         return self.out
 
     def _task(self, cond: Condition) -> Task:
@@ -234,7 +236,7 @@ class Validation:
                 done += old
                 self.echo(f"  [{i + 1}/{len(conds)}] {cond.name}: done earlier, skipped")
                 continue
-            start = time.perf_counter()
+            start, self._ran = time.perf_counter(), True
             reg = regs[cond.regulator].with_period(cond.period) if cond.controller == "adaptive" else None
             task = self._task(cond)
             self._note_spawn(task, cond)
@@ -275,6 +277,7 @@ class Validation:
         trace_path = self.path(exp, "trace.npz")
         rows = finished(read_rows(self.path(exp)), cond, seeds)
         if rows is None or not trace_path.is_file():
+            self._ran = True
             task = self._task(cond)
             result = run_batch(
                 task, self.ctrl.networks, self.ctrl.genome, seeds, trace=True, engine=self.engine, workers=self.workers
@@ -297,7 +300,7 @@ class Validation:
         thresholds = training_thresholds(self.training.arena)
         reg, picks = derive_regulator(table["means"], table["counts"], thresholds)
         (self.out / exp).mkdir(exist_ok=True)
-        comment = f"derived from {self.path('ratios')} by the rule of SPEC §8.3 (seed {self.seed}, {self.reps} reps)"
+        comment = f"derived from this validation's ratios/episodes.csv by the rule of SPEC §8.3 (seed {self.seed}, {self.reps} reps)"
         self.write(f"{exp}/regulator.toml", regulator_toml(reg, comment).encode("utf-8"))
         summary = summaries.regulator_summary(reg, picks, table["labels"])
         self._summarise(exp, summary)

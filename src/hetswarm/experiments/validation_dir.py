@@ -14,7 +14,7 @@ adaptive, periods, scalability, robustness, aggregate):
     VAL/manifest.json        the settings (controller_sha256, seed, reps, duration, regulator {label,
                              thresholds, p_green, period}, model, sizes; select, elite when given), the
                              training task and where the controller came from (run, generation, candidate)
-    VAL/timings.json         seconds per experiment, of its last run
+    VAL/timings.json         seconds per experiment, of the last run that computed its episodes
     VAL/machine.json         where the results were computed (hetswarm.machine)
     VAL/.lock                held by the one writer, `validate` or `report` (hetswarm.locks)
     VAL/checksums.json       size and sha256 of every file below (hetswarm.integrity)

@@ -204,7 +204,7 @@ def _configuration(study: ValidatedRun) -> str:
     timings = study.validation.timings
     if timings:
         body += (
-            f"- Validation time (last run of each experiment): {sum(timings.values()):.1f} s — "
+            f"- Validation time (the last run that computed each experiment): {sum(timings.values()):.1f} s — "
             + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
             + "\n"
         )
