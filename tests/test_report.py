@@ -1,6 +1,7 @@
 """`report`: report.md + self-contained report.html, findings computed from the data (SPEC §8, §10)."""
 
 import re
+import time
 
 import pytest
 
@@ -134,3 +135,23 @@ def test_adaptive_findings_follow_the_t_tests():
     none = fixed_vs_adaptive_findings(rows(0.0), rob)
     assert good[0]["verdict"] == HOLDS and none[0]["verdict"] == FAILS
     assert none[-1]["verdict"] == FAILS
+
+
+def test_a_figure_drawn_twice_is_the_same_bytes(tmp_path):
+    """The same figure is the same file on every run (PNG and PDF alike), so a results folder's
+    checksum list does not change when its figures are drawn again (docs/reliability.md)."""
+    import matplotlib.pyplot as plt
+
+    from hetswarm.report.style import save
+
+    def draw(stem):
+        fig, ax = plt.subplots()
+        ax.plot([0, 1, 2], [0.3, 0.4, 0.35], label="fitness")
+        ax.legend()
+        paths = save(fig, stem)
+        plt.close(fig)
+        return {p.suffix: p.read_bytes() for p in paths}
+
+    first = draw(tmp_path / "a")
+    time.sleep(1.1)  # a creation date, were it written, would differ by a second
+    assert draw(tmp_path / "b") == first

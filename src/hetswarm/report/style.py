@@ -37,7 +37,8 @@ def apply() -> None:
 
 
 def save(fig, stem) -> list:
-    """Write `fig` as STEM.png and STEM.pdf (atomically) and return the two paths."""
+    """Write `fig` as STEM.png and STEM.pdf (atomically) and return the two paths. The PDF carries
+    no creation date, so the same figure is the same bytes on every run (its checksum with it)."""
     import io
     from pathlib import Path
 
@@ -47,7 +48,7 @@ def save(fig, stem) -> list:
     paths = []
     for ext in ("png", "pdf"):
         buf = io.BytesIO()
-        fig.savefig(buf, format=ext)
+        fig.savefig(buf, format=ext, metadata={"CreationDate": None} if ext == "pdf" else None)
         path = stem.with_suffix(f".{ext}")
         write_bytes(path, buf.getvalue())
         paths.append(path)
