@@ -160,6 +160,8 @@ def context(studies: dict | None = None) -> dict[str, str]:
     ctx["periods_table"] = periods_table(studies[("paper", "paper")])
     ctx["evolution_table"] = evolution_table(studies)
     ctx["selection_table"] = selection_table(studies)
+    ctx["published.fixed_rises"] = f"{replication.EFFECTS['fixed_rises'][1]:+.2f}"
+    ctx |= periods_reading(studies[("paper", "paper")])
     for m in MODELS:
         s = studies[("paper", m)]
         pooled = s["summary"]["pooled"] if s and s["summary"] else {}
@@ -175,6 +177,12 @@ def context(studies: dict | None = None) -> dict[str, str]:
         ctx[f"{m}.mixed_far"] = interval_text(pooled.get("mixed_far"))
         ctx[f"{m}.specialisation_holds"] = holds_in(s, "specialisation")
         ctx[f"{m}.retest_holds"] = holds_in(s, "retest")
+        ctx[f"{m}.fixed_rises"] = interval_text(pooled.get("fixed_rises"))
+        ctx[f"{m}.fixed_rises_holds"] = holds_in(s, "fixed_rises")
+        ctx[f"{m}.regulator_rule_holds"] = holds_in(s, "regulator_rule")
+        ctx[f"{m}.order"] = interval_text(pooled.get("order_g0_g1"))
+        ctx[f"{m}.order_i2"] = i2(pooled.get("order_g0_g1"))
+        ctx |= reading(s, m)
         ctx[f"{m}.forest"] = (
             f"![Forest plot, {m} model](results/{m}/figures/forest.png)"
             if s and (s["folder"] / "figures" / "forest.png").is_file()
@@ -267,10 +275,11 @@ def budget_table(studies) -> str:
     return markdown_table(head, body)
 
 
-def periods_table(s) -> str:
-    """Per regulator and period: each seed's mean fitness over the sweep's episodes, and their mean."""
-    if not s or not s["records"]:
-        return "(no seed validated yet)"
+def period_sweeps(s) -> dict:
+    """(regulator or "fixed", seed) → {period: mean fitness over the sweep's episodes} for each finished
+    seed of the paper model: the derived regulator from the seed's own validation, the paper's and the
+    released one from their sweeps (with the regulator's own period where it is outside the sweep),
+    the fixed 1:1 split under the key None."""
     seeds = [r["seed"] for r in s["records"]]
     sweeps = {}
     for seed in seeds:
@@ -282,6 +291,15 @@ def periods_table(s) -> str:
             sweeps[(reg, seed)] |= {p: v for p, v in own.items() if p not in PERIODS}
         rows = read_rows(val / "adaptive" / "episodes.csv")
         sweeps[("fixed", seed)] = {None: float(column(rows, "fitness", controller="fixed").mean())}
+    return sweeps
+
+
+def periods_table(s) -> str:
+    """Per regulator and period: each seed's mean fitness over the sweep's episodes, and their mean."""
+    if not s or not s["records"]:
+        return "(no seed validated yet)"
+    seeds = [r["seed"] for r in s["records"]]
+    sweeps = period_sweeps(s)
     body = []
     for reg in (*REGULATORS, "fixed"):
         periods = sorted({p for seed in seeds for p in sweeps[(reg, seed)]}, key=lambda p: p or 0.0)
@@ -292,24 +310,36 @@ def periods_table(s) -> str:
     return markdown_table(["regulator", *(f"seed {seed}" for seed in seeds), "mean over seeds"], body)
 
 
+def evolution(folder: Path, seed: int) -> dict:
+    """A seed's runs against Figure 5: each run's first-generation best and last best so far, the
+    generation by which its best so far came within PLATEAU_TOLERANCE of that, and how many runs
+    still rose over the last RISING_WINDOW generations."""
+    curves = progress(folder, seed)
+    return {
+        "runs": len(curves),
+        "generations": max(len(c) for c in curves),
+        "first": np.array([c[0, 0] for c in curves]),
+        "last": np.array([c[-1, 1] for c in curves]),
+        "plateau": float(np.median([int(np.argmax(c[:, 1] >= c[-1, 1] - PLATEAU_TOLERANCE)) for c in curves])),
+        "rising": int(sum(c[-1, 1] > c[max(0, len(c) - 1 - RISING_WINDOW), 1] for c in curves)),
+    }
+
+
 def evolution_table(studies) -> str:
     body = []
     for m in MODELS:
         s = studies[("paper", m)]
         for seed in (r["seed"] for r in s["records"]) if s else ():  # the seeds whose runs are all done
-            curves = progress(s["folder"], seed)
-            first = np.array([c[0, 0] for c in curves])
-            last = np.array([c[-1, 1] for c in curves])
-            plateau = [int(np.argmax(c[:, 1] >= c[-1, 1] - PLATEAU_TOLERANCE)) for c in curves]
-            rising = sum(c[-1, 1] > c[max(0, len(c) - 1 - RISING_WINDOW), 1] for c in curves)
+            e = evolution(s["folder"], seed)
+            first, last = e["first"], e["last"]
             body.append(
                 [
                     f"{m} model, seed {seed}",
-                    f"{len(curves)} × {max(len(c) for c in curves)}",
+                    f"{e['runs']} × {e['generations']}",
                     f"{first.mean():.3f} ({first.min():.3f}–{first.max():.3f})",
                     f"{last.mean():.3f} ({last.min():.3f}–{last.max():.3f})",
-                    f"{np.median(plateau):g}",
-                    f"{rising} of {len(curves)}",
+                    f"{e['plateau']:g}",
+                    f"{e['rising']} of {e['runs']}",
                 ]
             )
     head = [
@@ -323,6 +353,28 @@ def evolution_table(studies) -> str:
     return markdown_table(head, body) if body else "(no run recorded yet)"
 
 
+def bias(folder: Path, seed: int) -> dict | None:
+    """The validated controller against the other candidates re-tested beside it (None without
+    `--select`): training fitness, re-test, their gap, the mean gap of all, the re-test's rank."""
+    rows = selection(folder, seed)
+    if not rows:
+        return None
+    train = np.array([float(x["training_fitness"]) for x in rows])
+    retest = np.array([float(x["retest_mean"]) for x in rows])
+    pick = next(i for i, x in enumerate(rows) if "training" in x["pick"].split("+"))
+    return {
+        "trains": train,
+        "retests": retest,
+        "train": float(train[pick]),
+        "retest": float(retest[pick]),
+        "gap": float(train[pick] - retest[pick]),
+        "mean_gap": float(np.mean(train - retest)),
+        "rank": int(np.sum(retest > retest[pick])) + 1,
+        "candidates": len(rows),
+        "best_retest": float(retest.max()),
+    }
+
+
 def selection_table(studies) -> str:
     from scipy.stats import spearmanr
 
@@ -330,24 +382,19 @@ def selection_table(studies) -> str:
     for m in MODELS:
         s = studies[("paper", m)]
         for r in s["records"] if s else ():
-            rows = selection(s["folder"], r["seed"])
-            if not rows:
+            b = bias(s["folder"], r["seed"])
+            if b is None:
                 continue
-            train = np.array([float(x["training_fitness"]) for x in rows])
-            retest = np.array([float(x["retest_mean"]) for x in rows])
-            pick = next(i for i, x in enumerate(rows) if "training" in x["pick"].split("+"))
-            rank = int(np.sum(retest > retest[pick])) + 1
-            rho = spearmanr(train, retest).statistic
             body.append(
                 [
                     f"{m} model, seed {r['seed']}",
-                    f"{train[pick]:.3f}",
-                    f"{retest[pick]:.3f}",
-                    f"{train[pick] - retest[pick]:+.3f}",
-                    f"{float(np.mean(train - retest)):+.3f}",
-                    f"{rank} of {len(rows)}",
-                    f"{retest.max():.3f}",
-                    f"{rho:+.2f}",
+                    f"{b['train']:.3f}",
+                    f"{b['retest']:.3f}",
+                    f"{b['gap']:+.3f}",
+                    f"{b['mean_gap']:+.3f}",
+                    f"{b['rank']} of {b['candidates']}",
+                    f"{b['best_retest']:.3f}",
+                    f"{spearmanr(b['trains'], b['retests']).statistic:+.2f}",
                 ]
             )
     head = [
@@ -361,6 +408,105 @@ def selection_table(studies) -> str:
         "Spearman ρ, training vs re-test",
     ]
     return markdown_table(head, body) if body else "(no selection re-test yet)"
+
+
+# ---- the reading: what the prose of the page cites -----------------------------------------------
+
+READING = (
+    "headline_range",
+    "headline_signs",
+    "order_signs",
+    "regulators",
+    "one_network",
+    "selection_gap",
+    "selection_mean_gap",
+    "selection_rank",
+    "first_best",
+    "plateau",
+    "rising",
+)
+
+
+def span(values, fmt: str = "{:.3f}", sep: str = " to ") -> str:
+    """The smallest and largest of some values as text ("–" for none; one value once)."""
+    values = sorted(values)
+    if not values:
+        return "–"
+    lo, hi = fmt.format(values[0]), fmt.format(values[-1])
+    return lo if lo == hi else f"{lo}{sep}{hi}"
+
+
+def reading(s: dict | None, m: str) -> dict[str, str]:
+    """The values the page's reading of model m cites, from its finished seeds ("–" before any)."""
+    out = {f"{m}.{k}": "–" for k in READING}
+    if not s or not s["records"]:
+        return out
+    from hetswarm.experiments.regulator import load_regulator
+
+    recs, n = s["records"], len(s["records"])
+    head = {r["seed"]: r["effects"]["adaptive_training"] for r in recs if r["effects"].get("adaptive_training")}
+    if head:
+        lo, hi = min(head, key=lambda k: head[k]["estimate"]), max(head, key=lambda k: head[k]["estimate"])
+        out[f"{m}.headline_range"] = (
+            f"{head[lo]['estimate']:+.3f} (seed {lo}) to {head[hi]['estimate']:+.3f} (seed {hi})"
+        )
+        above = sum(e["low"] > 0 for e in head.values())
+        below = sum(e["high"] < 0 for e in head.values())
+        out[f"{m}.headline_signs"] = (
+            f"{above} of {len(head)} seeds have an interval above zero, {below} below it, "
+            f"{len(head) - above - below} across it"
+        )
+    order = [r["effects"]["order_g0_g1"]["estimate"] for r in recs if r["effects"].get("order_g0_g1")]
+    if order:
+        out[f"{m}.order_signs"] = (
+            f"green's order is the higher in {sum(o > 0 for o in order)} of {len(order)} seeds, red's in "
+            f"{sum(o < 0 for o in order)}"
+        )
+    regs = [
+        load_regulator(s["folder"] / f"seed-{r['seed']}" / "validation" / "regulator" / "regulator.toml") for r in recs
+    ]
+    out[f"{m}.regulators"] = f"{len({r.p_green for r in regs})} different regulators from {n} seeds"
+    out[f"{m}.one_network"] = f"{sum(len(set(r.p_green)) == 1 and r.p_green[0] in (0.0, 1.0) for r in regs)} of {n}"
+    biases = [b for b in (bias(s["folder"], r["seed"]) for r in recs) if b]
+    if biases:
+        out[f"{m}.selection_gap"] = span((b["gap"] for b in biases), "{:+.3f}")
+        out[f"{m}.selection_mean_gap"] = span((b["mean_gap"] for b in biases), "{:+.3f}")
+        out[f"{m}.selection_rank"] = (
+            f"{span((b['rank'] for b in biases), '{:d}')} of {biases[0]['candidates']}, the best of them in "
+            f"{sum(b['rank'] == 1 for b in biases)} of {len(biases)} seeds"
+        )
+    evo = [evolution(s["folder"], r["seed"]) for r in recs]
+    out[f"{m}.first_best"] = span((float(e["first"].mean()) for e in evo), sep="–")
+    out[f"{m}.plateau"] = span((e["plateau"] for e in evo), "{:g}", sep="–")
+    out[f"{m}.rising"] = f"{sum(e['rising'] for e in evo)} of {sum(e['runs'] for e in evo)}"
+    return out
+
+
+def periods_reading(s: dict | None) -> dict[str, str]:
+    """Per regulator, the mean over the paper model's seeds at its own period, at 5 s and at 100 s
+    (and how many seeds have the sweep), and the fixed split's mean: what the prose cites."""
+    regs = (*REGULATORS, "fixed")
+    out = {f"periods.{reg}": "–" for reg in regs}
+    if not s or not s["records"]:
+        return out
+    sweeps = period_sweeps(s)
+    seeds = [r["seed"] for r in s["records"]]
+    for reg in regs:
+        have = [seed for seed in seeds if sweeps[(reg, seed)]]
+        if not have:
+            continue
+        if reg == "fixed":
+            out[f"periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in have])))
+            continue
+        own = REGULATOR_PRESETS[reg].period if reg in REGULATOR_PRESETS else 5.0
+        points = sorted({own, 5.0, 100.0})
+        texts = []
+        for period in points:
+            values = [sweeps[(reg, seed)][period] for seed in have if period in sweeps[(reg, seed)]]
+            few = f" ({len(values)} seeds)" if len(values) < len(have) else ""
+            texts.append(f"{f3(float(np.mean(values))) if values else '–'} every {period:g} s{few}")
+        out[f"periods.{reg}"] = ", ".join(texts) + f" ({len(have)} of {len(seeds)} seeds)"
+    return out
 
 
 # ---- the page -------------------------------------------------------------------------------------
