@@ -1,9 +1,9 @@
 """The verdict at the paper's scale, for docs/findings.md: every number read from docs/results/.
 
-    python examples/verdict.py export [--source DIR]   # copy the studies' small files into docs/results/
+    python examples/verdict.py export --source DIR     # copy the studies' small files into docs/results/
     python examples/verdict.py render                  # docs/findings.md and its figures from docs/results/
 
-`export` copies each study under DIR (default /work/verdict; the commands that compute them are in
+`export` copies each study under DIR (the folder the commands ran in; the commands that compute them are in
 docs/results/README.md) with hetswarm.experiments.results: byte for byte, with the checksum lists that
 prove it. `render` fills docs/results/findings.template.md: each `{{name}}` is a value this module
 reads from the copies (the template itself holds no result; tests/test_results.py checks both
@@ -575,7 +575,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
     ex = sub.add_parser("export", help="copy the studies' small files into docs/results/")
-    ex.add_argument("--source", type=Path, default=Path("/work/verdict"))
+    ex.add_argument(
+        "--source", type=Path, required=True, help="the folder holding paper/, released/, quick-*/, periods/"
+    )
     sub.add_parser("render", help="docs/findings.md and its figures from docs/results/")
     args = parser.parse_args(argv)
     if args.what == "export":
