@@ -566,7 +566,7 @@ def figures(studies: dict) -> None:
 def finished(source: Path) -> bool:
     """Whether a study under the source has something to report: a replication with a validated
     seed, a period sweep whose validation has ended (its timings.json is written last)."""
-    if source.parent.name == "periods":
+    if source.parent.name == "periods" or source.name == "validation":
         return (source / "timings.json").is_file()
     return source.is_dir() and bool(results.replication_records(source)[1])
 
@@ -583,9 +583,14 @@ def main(argv=None) -> int:
     if args.what == "export":
         names = [f"{prefix}{m}" for prefix in SCALES.values() for m in MODELS]
         names += [f"periods/{p.name}" for p in sorted((args.source / "periods").glob("*-seed-*"))]
-        for name in names:
-            if finished(args.source / name):
-                copied = results.export(args.source / name, RESULTS / name)
+        copies = {name: args.source / name for name in names}
+        # the transfer re-tests of docs/physics.md: each a validation folder in a copy of a seed's run directory
+        copies |= {
+            f"transfer/{p.parent.name}": p for p in sorted((args.source / "transfer").glob("*-seed-*/validation"))
+        }
+        for name, source in copies.items():
+            if finished(source):
+                copied = results.export(source, RESULTS / name, figures=not name.startswith("transfer/"))
                 print(f"{name}: {len(copied)} files")
         return 0
     studies = all_studies()

@@ -4,6 +4,7 @@ every number of the page is read from them, none typed (docs/results/README.md).
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
 import re
@@ -125,6 +126,16 @@ def test_export_copies_the_tables_and_lists_and_leaves_the_bulk(tmp_path):
         assert (tmp_path / "copy" / rel).read_bytes() == (source / rel).read_bytes()
 
 
+def test_export_without_figures_copies_the_tables_alone(tmp_path):
+    """A copy kept for one experiment's numbers (docs/physics.md's transfer re-tests) leaves out even
+    the figures the top checksum list names, and still proves itself."""
+    source = _study(tmp_path / "study")
+    copied = results.export(source, tmp_path / "copy", figures=False)
+    assert "figures/forest.png" not in copied and "seed-1/validation/a/episodes.csv" in copied
+    assert results.problems(tmp_path / "copy") == []
+    assert ".png" not in json.loads((tmp_path / "copy" / results.RECORD).read_text(encoding="utf-8"))["rule"]
+
+
 def test_problems_names_a_changed_a_missing_and_a_stray_file(tmp_path):
     results.export(_study(tmp_path / "study"), tmp_path / "copy")
     copy = tmp_path / "copy"
@@ -188,3 +199,34 @@ def test_export_refuses_with_one_line_and_writes_nothing(tmp_path, case, message
         assert [p.name for p in dest.iterdir()] == ["mine.txt"]
     elif case != "inside":
         assert not dest.exists()
+
+
+def read_csv_rows(path: Path) -> list[dict]:
+    with path.open(encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _signed(x: float) -> str:
+    return f"{x:+.3f}".replace("-", "−")  # docs/physics.md writes a minus sign
+
+
+@pytest.mark.parametrize("copy", sorted((RESULTS / "transfer").glob("*-seed-*")), ids=lambda p: p.name)
+def test_the_transfer_tables_of_docs_physics_are_the_copied_summaries(copy):
+    """Each row of docs/physics.md's measured transfer gap (fitness and order, kinematic and mujoco,
+    the paired gap with its interval and p) is the copied `transfer/summary.csv` of its re-test."""
+    rows = {(r["variant"], r["metric"]): r for r in read_csv_rows(copy / "transfer" / "summary.csv")}
+    page = (ROOT / "docs" / "physics.md").read_text(encoding="utf-8")
+    for variant in dict.fromkeys(v for v, _ in rows):
+        cells = []
+        for metric in ("fitness", "order"):
+            r = {k: float(v) for k, v in rows[(variant, metric)].items() if k not in ("variant", "metric")}
+            if metric == "fitness":
+                cells += [
+                    f"{r['kinematic_mean']:.3f} ± {r['kinematic_sd']:.3f}",
+                    f"{r['mujoco_mean']:.3f} ± {r['mujoco_sd']:.3f}",
+                ]
+            cells.append(
+                f"{_signed(r['gap'])} [{_signed(r['gap_low'])}, {_signed(r['gap_high'])}], {r['p_paired']:#.2g}"
+            )
+        row = f"| {variant} | " + " | ".join(cells) + " |"
+        assert row in page, row

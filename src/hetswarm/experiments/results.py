@@ -32,6 +32,7 @@ RULE = (
     "files named in a checksum list, with suffix .json, .csv, .md or .toml; .png only where the "
     "top directory's checksum list names it; every checksums.json as it is"
 )
+RULE_TABLES = "files named in a checksum list, with suffix .json, .csv, .md or .toml; every checksums.json as it is"
 
 
 def _lists(root: Path) -> dict[Path, dict[str, dict]]:
@@ -39,15 +40,17 @@ def _lists(root: Path) -> dict[Path, dict[str, dict]]:
     return {f.parent: integrity.read_manifest(f.parent) for f in sorted(root.rglob(integrity.FILE))}
 
 
-def _kept(root: Path, folder: Path, rel: str) -> bool:
+def _kept(root: Path, folder: Path, rel: str, figures: bool) -> bool:
     suffix = Path(rel).suffix
-    return suffix in TABLES or (suffix == ".png" and folder == root)
+    return suffix in TABLES or (figures and suffix == ".png" and folder == root)
 
 
-def export(source, dest) -> list[str]:
+def export(source, dest, *, figures: bool = True) -> list[str]:
     """Copy SOURCE's small files to DEST (see the module's docstring); returns the copied paths
     relative to DEST. DEST must be new, empty or an earlier copy of the same SOURCE, whose files are
-    then brought up to date (a file SOURCE no longer lists is removed)."""
+    then brought up to date (a file SOURCE no longer lists is removed). `figures=False`: the tables
+    alone, not even the figures the top checksum list names (a copy kept for one experiment's
+    numbers)."""
     source, dest = Path(source), Path(dest)
     if not source.is_dir():
         raise UserError(f"study directory {str(source)!r} does not exist")
@@ -67,7 +70,7 @@ def export(source, dest) -> list[str]:
     copied, problems = [], []
     for folder, files in lists.items():
         problems += [f"{folder / rel}" for rel, e in files.items() if "pending" in e or "sha256" not in e]
-        for rel in [integrity.FILE, *(r for r in files if _kept(source, folder, r))]:
+        for rel in [integrity.FILE, *(r for r in files if _kept(source, folder, r, figures))]:
             copied.append(str((folder / rel).relative_to(source)))
     if problems:
         raise UserError(f"{str(source)!r} is being written ({problems[0]} is pending); copy it when it is done")
@@ -79,7 +82,7 @@ def export(source, dest) -> list[str]:
             "version": VERSION,
             "source": str(source.resolve()),
             "copied": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "rule": RULE,
+            "rule": RULE if figures else RULE_TABLES,
             "files": sorted(copied),
         },
     )
