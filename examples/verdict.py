@@ -183,6 +183,7 @@ def context(studies: dict | None = None) -> dict[str, str]:
         ctx[f"{m}.order"] = interval_text(pooled.get("order_g0_g1"))
         ctx[f"{m}.order_i2"] = i2(pooled.get("order_g0_g1"))
         ctx |= reading(s, m)
+        ctx |= tau_reading(studies, m)
         ctx[f"{m}.forest"] = (
             f"![Forest plot, {m} model](results/{m}/figures/forest.png)"
             if s and (s["folder"] / "figures" / "forest.png").is_file()
@@ -479,6 +480,30 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
     out[f"{m}.first_best"] = span((float(e["first"].mean()) for e in evo), sep="–")
     out[f"{m}.plateau"] = span((e["plateau"] for e in evo), "{:g}", sep="–")
     out[f"{m}.rising"] = f"{sum(e['rising'] for e in evo)} of {sum(e['runs'] for e in evo)}"
+    return out
+
+
+def tau_reading(studies: dict, m: str) -> dict[str, str]:
+    """For model m: of the effects with τ² at both budgets, how many spread more between seeds at
+    the paper's than at the quick one, and the headline's τ² at each ("–" until both are complete)."""
+    pooled = {}
+    for scale in SCALES:
+        s = studies[(scale, m)]
+        pooled[scale] = s["summary"]["pooled"] if s and s["complete"] else None
+    out = {f"{m}.tau_larger": "–", f"{m}.tau_headline": "–"}
+    if not all(pooled.values()):
+        return out
+    both = [
+        k
+        for k in replication.EFFECTS
+        if all(pooled[scale].get(k) and math.isfinite(pooled[scale][k]["tau2"]) for scale in SCALES)
+    ]
+    larger = sum(pooled["paper"][k]["tau2"] > pooled["quick"][k]["tau2"] for k in both)
+    out[f"{m}.tau_larger"] = f"{larger} of {len(both)}"
+    out[f"{m}.tau_headline"] = (
+        f"{tau(pooled['paper'].get('adaptive_training'))} at the paper's budget against "
+        f"{tau(pooled['quick'].get('adaptive_training'))} at the quick one"
+    )
     return out
 
 
