@@ -448,8 +448,8 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
     head = {r["seed"]: r["effects"]["adaptive_training"] for r in recs if r["effects"].get("adaptive_training")}
     if head:
         lo, hi = min(head, key=lambda k: head[k]["estimate"]), max(head, key=lambda k: head[k]["estimate"])
-        out[f"{m}.headline_range"] = (
-            f"{head[lo]['estimate']:+.3f} (seed {lo}) to {head[hi]['estimate']:+.3f} (seed {hi})"
+        out[f"{m}.headline_range"] = f"{head[lo]['estimate']:+.3f} (seed {lo})" + (
+            f" to {head[hi]['estimate']:+.3f} (seed {hi})" if hi != lo else ", the only seed so far"
         )
         above = sum(e["low"] > 0 for e in head.values())
         below = sum(e["high"] < 0 for e in head.values())
@@ -466,7 +466,8 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
     regs = [
         load_regulator(s["folder"] / f"seed-{r['seed']}" / "validation" / "regulator" / "regulator.toml") for r in recs
     ]
-    out[f"{m}.regulators"] = f"{len({r.p_green for r in regs})} different regulators from {n} seeds"
+    kinds = len({r.p_green for r in regs})
+    out[f"{m}.regulators"] = f"{kinds} different regulator{'s' * (kinds > 1)} from {n} seed{'s' * (n > 1)}"
     out[f"{m}.one_network"] = f"{sum(len(set(r.p_green)) == 1 and r.p_green[0] in (0.0, 1.0) for r in regs)} of {n}"
     biases = [b for b in (bias(s["folder"], r["seed"]) for r in recs) if b]
     if biases:
