@@ -228,7 +228,7 @@ def test_laned_sensing_takes_the_scalar_way_in_the_lanes_that_need_it():
         inputs,
         light,
         phi,
-        np.empty((9, lanes.LANES)),
+        np.empty((lanes.SCRATCH, lanes.LANES)),
         np.ones(lanes.LANES, dtype=np.bool_),
         np.empty((n, n), dtype=np.int64),
     )
@@ -266,7 +266,7 @@ def test_listed_collision_passes_are_the_all_pairs_passes(seed, spread, moved):
         np.empty((width, n, 9)),
         np.empty((n, width)),
         np.empty((n, width)),
-        np.empty((9, width)),
+        np.empty((lanes.SCRATCH, width)),
         np.ones(width, dtype=np.bool_),
         partners,
     )
@@ -326,3 +326,64 @@ def test_the_laned_networks_run_in_packed_ieee_operations_without_libm_or_fma(ki
     assert not re.search(r"call\w*\s+\S*\b(tanh|exp|log|log1p|expm1)\b", asm), "no C-library call"
     assert not re.search(r"\bv?fn?m(add|sub)", asm), "no fused multiply-add may appear"
     assert re.search(r"\bv(mul|add)pd\s+%ymm", asm), "the lanes should run in packed (ymm) instructions"
+
+
+@njit(cache=False)
+def _lit_lanes(grid, cell, ceiling, xs, ys, rows):
+    out = np.empty((xs.shape[0], lanes.LANES, 2))
+    for i in range(xs.shape[0]):
+        lanes.light_lanes(grid, cell, ceiling, lanes.load(xs, i), lanes.load(ys, i), rows)
+        for ln in range(lanes.LANES):
+            out[i, ln, 0] = rows[11, ln]
+            out[i, ln, 1] = rows[10, ln]
+    return out
+
+
+@pytest.mark.parametrize("ceiling", [False, True])
+def test_the_laned_light_lookup_is_the_scalar_one_inside_outside_and_on_the_edges(ceiling):
+    """§1 (and the released lookup of docs/fidelity.md): the light and its §4 input in lanes are
+    `rules._light`'s and `_finish`'s, bit for bit, for points inside the arena, on cell edges, on its
+    border, outside it on every side, far outside, and NaN."""
+    from hetswarm.sim.rules import _light
+
+    rng = np.random.default_rng(4)
+    grid = rng.uniform(0.0, 255.0, (40, 50))
+    cell = 0.1
+    points = [rng.uniform(-1.0, 6.0, 2) for _ in range(200)]
+    points += [np.array(p) for p in [(0.0, 0.0), (0.1, 0.2), (4.999, 3.999), (5.0, 4.0), (-0.0, 2.0), (-1e-12, 1.0)]]
+    points += [np.array(p) for p in [(1e300, 1.0), (1.0, -1e300), (math.inf, 1.0), (math.nan, 1.0), (1.0, math.nan)]]
+    while len(points) % lanes.LANES:
+        points.append(np.array((2.5, 2.0)))
+    pts = np.array(points).reshape(-1, lanes.LANES, 2)
+    xs, ys = np.ascontiguousarray(pts[..., 0]), np.ascontiguousarray(pts[..., 1])
+    got = _lit_lanes(grid, cell, ceiling, xs, ys, np.zeros((lanes.SCRATCH, lanes.LANES)))
+    for i in range(xs.shape[0]):
+        for ln in range(lanes.LANES):
+            want = _light(grid, cell, ceiling, xs[i, ln], ys[i, ln])
+            assert got[i, ln, 0] == want, (xs[i, ln], ys[i, ln])
+            assert got[i, ln, 1] == want / 127.5 - 1.0
+
+
+def test_a_laned_sensing_scratch_too_small_is_refused():
+    """numba checks no bounds, so `sense_lanes` refuses a scratch with fewer than SCRATCH rows rather
+    than write past it."""
+    n = 3
+    z = np.zeros((n, lanes.LANES))
+    with pytest.raises(ValueError, match="SCRATCH"):
+        lanes.sense_lanes(
+            z,
+            z,
+            z,
+            z,
+            z,
+            np.zeros((4, 4)),
+            0.1,
+            False,
+            kernel.robot_vector(hs.Task.from_dict({}).robot),
+            np.zeros((lanes.LANES, n, 9)),
+            z.copy(),
+            z.copy(),
+            np.zeros((9, lanes.LANES)),
+            np.ones(lanes.LANES, dtype=np.bool_),
+            np.zeros((n, n), dtype=np.int64),
+        )

@@ -200,6 +200,7 @@ def _unary(llvm_name):
 sqrt = _unary(f"llvm.sqrt.v{WIDTH}f64")  # IEEE: correctly rounded, as math.sqrt
 absolute = _unary(f"llvm.fabs.v{WIDTH}f64")
 floor = _unary(f"llvm.floor.v{WIDTH}f64")  # exact, as math.floor
+ceil = _unary(f"llvm.ceil.v{WIDTH}f64")  # exact, as np.ceil
 
 
 @njit(cache=True, inline="always")

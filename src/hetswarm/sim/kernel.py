@@ -677,6 +677,7 @@ _SOURCES = (
     *sorted(Path(statistics.__file__).parent.glob("*.py")),
     Path(__file__),
     Path(__file__).with_name("lanes.py"),
+    Path(__file__).with_name("lanes_light.py"),
     Path(__file__).with_name("lanes_motion.py"),
     Path(__file__).with_name("rules.py"),
     Path(__file__).parent.parent / "simd.py",

@@ -10,13 +10,13 @@ any lane needs the rare side. So every number is the scalar kernel's, bit for bi
 (`tests/test_lanes.py`, `tests/test_golden.py`).
 
 What runs in lanes: the all-pairs sensing of §4 and φ of §6 (the N² part, here), the wheels of §3,
-the arcs' arithmetic and the collision passes (hetswarm.sim.lanes_motion), sin, cos and tanh
-(`hetswarm.fmath` on `simd.vec`: the scalar code's bits in every lane; numba's SVML and the C
-library are never asked, see `tests/test_lanes.py`), and the network of a kind that brings its own
-laned step (the reservoir's and the released code's). What stays one episode at a time, in the
-lane loop: the act step of any other kind (plugins included: it is called per lane exactly as the
-scalar kernel calls it), the adaptive controller's draws, the light lookup, the §6 metrics and the
-trace. The grid (N ≥ `grid_from`) runs the scalar kernel: its candidates differ per episode.
+the arcs' arithmetic and the collision passes (hetswarm.sim.lanes_motion), the light lookup but its
+read of the grid (hetswarm.sim.lanes_light), sin, cos and tanh (`hetswarm.fmath` on `simd.vec`: the
+scalar code's bits in every lane; numba's SVML and the C library are never asked, see
+`tests/test_lanes.py`), and the network of a kind that brings its own laned step (the reservoir's
+and the released code's). What stays one episode at a time, in the lane loop: the act step of any
+other kind (plugins included: called per lane as the scalar kernel calls it), the adaptive
+controller's draws, the §6 metrics and the trace. The grid (N ≥ `grid_from`) runs the scalar kernel.
 
 The divisions of the lane loops are compiled with numba's `error_model="numpy"` (IEEE division,
 no ZeroDivisionError check: the check is a branch that stops vectorisation); every division whose
@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from hetswarm import fmath
+from hetswarm.sim.lanes_light import SCRATCH, light_lanes
 from hetswarm.sim.lanes_motion import arcs_lanes, collide_lanes, collide_listed_lanes, lane_jit, wheels_lanes
 from hetswarm.sim.rules import (
     CONTROL_DT,
@@ -168,7 +169,7 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     no rows: no period follows in the block's call).
 
     x, y, h, cos_h, sin_h, light, phi (N, LANES); inputs (LANES, N, 9), one (N, 9) per lane (what the
-    act step reads); scratch (9, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
+    act step reads); scratch (SCRATCH, LANES) floats. Robot i meets j = 0 … N − 1 in index order in every
     lane, as `kernel._sense_rows` does: φ's sums take cos h_j, sin h_j where j is in range (a
     select, so an out-of-range neighbour leaves the sum as it was, bit for bit), and each quadrant
     keeps a strictly nearer neighbour's squared distance and heading (ties to the lower index, §4;
@@ -179,9 +180,10 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
     The loops have no branch on the data: a lane where some neighbour lies within 1e-9 of the range
     (where the scalar code asks sqrt) or on the robot's own centre (q2 = 0: its quadrant needs cos
     and sin of −h) is marked, and that robot and lane are sensed again by `_sense_one`, the scalar
-    way: as rarely as the scalar code takes those branches. (Measured and dropped: each pair once
-    for both robots, the second robot's side kept in scratch: 1.4 times slower, benchmarks/NOTES.md.)
+    way: as rarely as the scalar code takes those branches (benchmarks/NOTES.md, steps 7 and 9).
     """
+    if scratch.shape[0] < SCRATCH:  # numba checks no bounds: a smaller one would be written past
+        raise ValueError("sense_lanes: scratch needs SCRATCH rows")
     n = x.shape[0]
     rng = p[RANGE]
     surely_in = splat(rng * rng * (1.0 - 1e-9))
@@ -247,18 +249,18 @@ def sense_lanes(x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs, light, phi, 
         store(scratch, 7, select(eq(bq3, inf), zero, div(wrap(sub(bh3, hi)), pi)))
         order = div(sqrt(add(mul(sum_c, sum_c), mul(sum_s, sum_s))), add(seen, one))
         store(scratch, 8, select(gt(seen, zero), order, zero))
+        light_lanes(grid, cell, ceil, xi, yi, scratch)  # rows 10 and 11: §4's light input, the light
         for ln in range(_L):
             if not fresh[ln]:
                 continue
-            lane_inputs = inputs[ln]
             if lane_of(rare, ln) != 0.0:
-                _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, lane_inputs, light, phi)
+                _sense_one(i, ln, x, y, h, cos_h, sin_h, grid, cell, ceil, p, inputs[ln], light, phi)
                 continue
             for q in range(8):
-                lane_inputs[i, q] = scratch[q, ln]
+                inputs[ln, i, q] = scratch[q, ln]
             phi[i, ln] = scratch[8, ln]
-            light[i, ln] = _light(grid, cell, ceil, x[i, ln], y[i, ln])
-            lane_inputs[i, 8] = light[i, ln] / 127.5 - 1.0
+            light[i, ln] = scratch[11, ln]
+            inputs[ln, i, 8] = scratch[10, ln]
     return listing
 
 
@@ -300,7 +302,7 @@ def _block(b, ctrl, world, st, sw, tr, out, t0, t1):
     inputs = np.empty((_L, n, st.inputs.shape[2]))
     network = np.empty((_L, n), dtype=np.int64)
     outputs = np.zeros((_L, n, 2))
-    scratch = np.empty((9, _L))
+    scratch = np.empty((SCRATCH, _L))
     fresh = np.zeros(_L, dtype=np.bool_)
     any_fresh = False
     for ln in range(_L):
