@@ -65,6 +65,20 @@ def test_laned_batches_give_the_scalar_kernels_bits(episodes, counts):
     _same(*_both(lambda: simulate_states(task, res, genomes, pos0, head0)))
 
 
+@pytest.mark.parametrize("n_robots", [1, 3, 7])
+def test_an_odd_swarm_gives_the_scalar_kernels_bits(n_robots):
+    """The reservoir's laned step takes robots two at a time; with an odd count the last goes with
+    itself: the same bits as the scalar kernel, fixed and adaptive (§5, §8.4)."""
+    counts = (n_robots,) if n_robots == 1 else (n_robots // 2, n_robots - n_robots // 2)
+    task = hs.Task(n_robots=n_robots, counts=counts, duration=3.0)
+    res = hs.draw_networks(task.controller, generator(5, len(counts)), len(counts))
+    genomes = random_genomes(res, 5)
+    seeds = [seed_sequence(8, e) for e in range(5)]
+    reg = hs.regulator_preset("paper").with_period(0.5)
+    for regulator in (None, reg) if len(counts) == 2 else (None,):
+        _same(*_both(lambda r=regulator: hs.run_batch(task, res, genomes, seeds, regulator=r)))
+
+
 @pytest.mark.parametrize("model", ["paper", "released", *(f"paper+{a}" for a in ASPECTS)])
 def test_every_model_aspect_gives_the_same_bits_in_lanes(model):
     """§11 (docs/fidelity.md): the released code's network, wheels, empty quadrant, light lookup,
