@@ -509,8 +509,9 @@ def tau_reading(studies: dict, m: str) -> dict[str, str]:
 
 
 def periods_reading(s: dict | None) -> dict[str, str]:
-    """Per regulator, the mean over the paper model's seeds at its own period, at 5 s and at 100 s
-    (and how many seeds have the sweep), and the fixed split's mean: what the prose cites."""
+    """Per regulator, the mean over the paper model's seeds at its own period, at the paper's and at
+    the sweep's longest (and how many seeds have the sweep), and the fixed split's mean: what the
+    prose cites."""
     regs = (*REGULATORS, "fixed")
     out = {f"periods.{reg}": "–" for reg in regs}
     if not s or not s["records"]:
@@ -524,8 +525,8 @@ def periods_reading(s: dict | None) -> dict[str, str]:
         if reg == "fixed":
             out[f"periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in have])))
             continue
-        own = REGULATOR_PRESETS[reg].period if reg in REGULATOR_PRESETS else 5.0
-        points = sorted({own, 5.0, 100.0})
+        paper_period = REGULATOR_PRESETS["paper"].period  # the derived regulator's too
+        points = sorted({REGULATOR_PRESETS.get(reg, REGULATOR_PRESETS["paper"]).period, paper_period, max(PERIODS)})
         texts = []
         for period in points:
             values = [sweeps[(reg, seed)][period] for seed in have if period in sweeps[(reg, seed)]]

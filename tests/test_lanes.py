@@ -67,8 +67,8 @@ def test_laned_batches_give_the_scalar_kernels_bits(episodes, counts):
 
 @pytest.mark.parametrize("n_robots", [1, 3, 7])
 def test_an_odd_swarm_gives_the_scalar_kernels_bits(n_robots):
-    """The reservoir's laned step takes robots two at a time; with an odd count the last goes with
-    itself: the same bits as the scalar kernel, fixed and adaptive (§5, §8.4)."""
+    """Swarms of odd size (a single robot too) in lanes: the same bits as the scalar kernel, fixed
+    and adaptive (§5, §8.4)."""
     counts = (n_robots,) if n_robots == 1 else (n_robots // 2, n_robots - n_robots // 2)
     task = hs.Task(n_robots=n_robots, counts=counts, duration=3.0)
     res = hs.draw_networks(task.controller, generator(5, len(counts)), len(counts))

@@ -28,11 +28,10 @@ RECORD = "results.json"
 # what is copied: the tables and settings; a figure only where the study's own checksum list at its
 # top names it (the replication's forest plot); never histories, traces, replays, videos or PDFs
 TABLES = (".json", ".csv", ".md", ".toml")
-RULE = (
-    "files named in a checksum list, with suffix .json, .csv, .md or .toml; .png only where the "
-    "top directory's checksum list names it; every checksums.json as it is"
-)
-RULE_TABLES = "files named in a checksum list, with suffix .json, .csv, .md or .toml; every checksums.json as it is"
+_NAMED = "files named in a checksum list, with suffix .json, .csv, .md or .toml"
+_LISTS = "every checksums.json as it is"
+RULE = f"{_NAMED}; .png only where the top directory's checksum list names it; {_LISTS}"
+RULE_TABLES = f"{_NAMED}; {_LISTS}"  # export(..., figures=False)
 
 
 def _lists(root: Path) -> dict[Path, dict[str, dict]]:
