@@ -82,14 +82,13 @@ def selection(folder: Path, seed: int) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def period_means(folder: Path, exp: str = "periods") -> dict[float, float]:
-    """Mean fitness per regulator period in a validation's EXP/episodes.csv ({} if absent)."""
+def period_means(folder: Path, exp: str, regulator: str) -> dict[float, float]:
+    """Mean fitness per period of REGULATOR's rows in a validation's EXP/episodes.csv ({} if absent)."""
     path = folder / exp / "episodes.csv"
     if not path.is_file():
         return {}
-    rows = read_rows(path)
-    periods = sorted({r["period"] for r in rows if math.isfinite(r["period"])})  # NaN: the fixed split's rows
-    return {p: float(column(rows, "fitness", period=p).mean()) for p in periods}
+    rows = [r for r in read_rows(path) if r["regulator"] == regulator]
+    return {p: float(column(rows, "fitness", period=p).mean()) for p in sorted({r["period"] for r in rows})}
 
 
 # ---- formatting -----------------------------------------------------------------------------------
@@ -157,11 +156,9 @@ def context(studies: dict | None = None) -> dict[str, str]:
     ctx["effects_table"] = effects_table(studies)
     ctx["headline_table"] = headline_table(studies)
     ctx["budget_table"] = budget_table(studies)
-    ctx["periods_table"] = periods_table(studies[("paper", "paper")])
     ctx["evolution_table"] = evolution_table(studies)
     ctx["selection_table"] = selection_table(studies)
     ctx["published.fixed_rises"] = f"{replication.EFFECTS['fixed_rises'][1]:+.2f}"
-    ctx |= periods_reading(studies[("paper", "paper")])
     for m in MODELS:
         s = studies[("paper", m)]
         pooled = s["summary"]["pooled"] if s and s["summary"] else {}
@@ -184,6 +181,8 @@ def context(studies: dict | None = None) -> dict[str, str]:
         ctx[f"{m}.order_i2"] = i2(pooled.get("order_g0_g1"))
         ctx |= reading(s, m)
         ctx |= tau_reading(studies, m)
+        ctx[f"{m}.periods_table"] = periods_table(s, m)
+        ctx |= periods_reading(s, m)
         ctx[f"{m}.forest"] = (
             f"![Forest plot, {m} model](results/{m}/figures/forest.png)"
             if s and (s["folder"] / "figures" / "forest.png").is_file()
@@ -276,38 +275,41 @@ def budget_table(studies) -> str:
     return markdown_table(head, body)
 
 
-def period_sweeps(s) -> dict:
-    """(regulator or "fixed", seed) → {period: mean fitness over the sweep's episodes} for each finished
-    seed of the paper model: the derived regulator from the seed's own validation, the paper's and the
-    released one from their sweeps (with the regulator's own period where it is outside the sweep),
+def period_sweeps(s, model: str) -> dict:
+    """(regulator or "fixed", seed) → {period: mean fitness} for each finished seed of MODEL: the sweep
+    of §8.4 from the seed's own validation (its regulator's) and from periods/MODEL-seed-S-R/ (the
+    others'), with a regulator's own period from the adaptive experiment where it is outside the sweep;
     the fixed 1:1 split under the key None."""
     seeds = [r["seed"] for r in s["records"]]
     sweeps = {}
     for seed in seeds:
         val = s["folder"] / f"seed-{seed}" / "validation"
-        sweeps[("derived", seed)] = period_means(val)
-        for reg in ("paper", "released"):
-            sweeps[(reg, seed)] = period_means(RESULTS / "periods" / f"paper-seed-{seed}-{reg}")
-            own = period_means(RESULTS / "periods" / f"paper-seed-{seed}-{reg}", "adaptive")
-            sweeps[(reg, seed)] |= {p: v for p, v in own.items() if p not in PERIODS}
+        for reg in REGULATORS:
+            sweeps[(reg, seed)] = {}
+            for folder in (val, RESULTS / "periods" / f"{model}-seed-{seed}-{reg}"):
+                own = period_means(folder, "adaptive", reg)
+                sweeps[(reg, seed)] |= period_means(folder, "periods", reg)
+                sweeps[(reg, seed)] |= {p: v for p, v in own.items() if p not in PERIODS}
         rows = read_rows(val / "adaptive" / "episodes.csv")
         sweeps[("fixed", seed)] = {None: float(column(rows, "fitness", controller="fixed").mean())}
     return sweeps
 
 
-def periods_table(s) -> str:
+def periods_table(s, model: str) -> str:
     """Per regulator and period: each seed's mean fitness over the sweep's episodes, and their mean."""
     if not s or not s["records"]:
-        return "(no seed validated yet)"
+        return f"(no seed of the {model} model validated yet)"
     seeds = [r["seed"] for r in s["records"]]
-    sweeps = period_sweeps(s)
+    sweeps = period_sweeps(s, model)
     body = []
     for reg in (*REGULATORS, "fixed"):
         periods = sorted({p for seed in seeds for p in sweeps[(reg, seed)]}, key=lambda p: p or 0.0)
         for p in periods:
             values = [sweeps[(reg, seed)].get(p, math.nan) for seed in seeds]
             label = "fixed 1:1 (no switching)" if reg == "fixed" else f"{reg}, every {p:g} s"
-            body.append([label, *(f3(v) for v in values), f3(float(np.mean(values)))])
+            finite = [v for v in values if math.isfinite(v)]
+            mean = f3(float(np.mean(finite))) + ("" if len(finite) == len(values) else f" ({len(finite)} seeds)")
+            body.append([label, *(f3(v) for v in values), mean])
     return markdown_table(["regulator", *(f"seed {seed}" for seed in seeds), "mean over seeds"], body)
 
 
@@ -508,31 +510,34 @@ def tau_reading(studies: dict, m: str) -> dict[str, str]:
     return out
 
 
-def periods_reading(s: dict | None) -> dict[str, str]:
-    """Per regulator, the mean over the paper model's seeds at its own period, at the paper's and at
+def periods_reading(s: dict | None, model: str) -> dict[str, str]:
+    """Per regulator, the mean over MODEL's seeds at its own period, at the paper's and at
     the sweep's longest (and how many seeds have the sweep), and the fixed split's mean: what the
     prose cites."""
     regs = (*REGULATORS, "fixed")
-    out = {f"periods.{reg}": "–" for reg in regs}
+    out = {f"{model}.periods.{reg}": "–" for reg in regs}
     if not s or not s["records"]:
         return out
-    sweeps = period_sweeps(s)
+    sweeps = period_sweeps(s, model)
     seeds = [r["seed"] for r in s["records"]]
     for reg in regs:
         have = [seed for seed in seeds if sweeps[(reg, seed)]]
         if not have:
             continue
         if reg == "fixed":
-            out[f"periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in have])))
+            out[f"{model}.periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in have])))
             continue
-        paper_period = REGULATOR_PRESETS["paper"].period  # the derived regulator's too
-        points = sorted({REGULATOR_PRESETS.get(reg, REGULATOR_PRESETS["paper"]).period, paper_period, max(PERIODS)})
+        # its own period where that lies outside the sweep (the released regulator's 0.1 s; under the
+        # released model the derived one's too), the paper's, the sweep's longest
+        own = {p for seed in have for p in sweeps[(reg, seed)] if p not in PERIODS}
+        points = sorted(own | {REGULATOR_PRESETS["paper"].period, max(PERIODS)})
         texts = []
         for period in points:
             values = [sweeps[(reg, seed)][period] for seed in have if period in sweeps[(reg, seed)]]
             few = f" ({len(values)} seeds)" if len(values) < len(have) else ""
-            texts.append(f"{f3(float(np.mean(values))) if values else '–'} every {period:g} s{few}")
-        out[f"periods.{reg}"] = ", ".join(texts) + f" ({len(have)} of {len(seeds)} seeds)"
+            if values:  # a sweep still computing has only the validation's own period
+                texts.append(f"{f3(float(np.mean(values)))} every {period:g} s{few}")
+        out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({len(have)} of {len(seeds)} seeds)"
     return out
 
 
