@@ -251,15 +251,28 @@ def headline_table(studies) -> str:
             s = studies[("paper", m)]
             r = next((r for r in s["records"] if r["seed"] == seed), None) if s else None
             row += (
-                [interval_text(r["effects"].get("adaptive_training")), p_text(r.get("adaptive_p", math.nan))]
+                [
+                    levels(s["folder"] / f"seed-{seed}" / "validation", r["regulator"]),
+                    interval_text(r["effects"].get("adaptive_training")),
+                    p_text(r.get("adaptive_p", math.nan)),
+                ]
                 if r
-                else ["–"] * 2
+                else ["–"] * 3
             )
         body.append(row)
     head = ["evolution seed"]
     for m in MODELS:
-        head += [f"{m} model: adaptive − fixed [95 % CI]", "p (§8)"]
+        head += [f"{m} model: fixed → adaptive", "adaptive − fixed [95 % CI]", "p (§8)"]
     return markdown_table(head, body)
+
+
+def levels(val: Path, regulator: str) -> str:
+    """The fixed 1:1 split's and the adaptive controller's (the validation's own regulator) mean
+    fitness at the training configuration: the levels the paper's "0.39 vs 0.43" compares."""
+    rows = read_rows(val / "adaptive" / "episodes.csv")
+    fixed = column(rows, "fitness", controller="fixed").mean()
+    adaptive = column(rows, "fitness", controller="adaptive", regulator=regulator).mean()
+    return f"{f3(float(fixed))} → {f3(float(adaptive))}"
 
 
 def budget_table(studies) -> str:
