@@ -126,6 +126,26 @@ def test_export_copies_the_tables_and_lists_and_leaves_the_bulk(tmp_path):
         assert (tmp_path / "copy" / rel).read_bytes() == (source / rel).read_bytes()
 
 
+def test_export_again_leaves_an_unchanged_copy_as_it_was(tmp_path):
+    """Exporting a study again rewrites nothing, its record's date included, until a file changes:
+    a repository that keeps the copy sees only what the study changed."""
+    source = _study(tmp_path / "study")
+    results.export(source, tmp_path / "copy")
+    record = tmp_path / "copy" / results.RECORD
+    before = {p: p.read_bytes() for p in (tmp_path / "copy").rglob("*") if p.is_file()}
+    stamped = json.loads(record.read_text(encoding="utf-8"))
+    stamped["copied"] = "2000-01-01T00:00:00Z"  # as if copied long ago
+    record.write_text(json.dumps(stamped), encoding="utf-8")
+    before[record] = record.read_bytes()
+    results.export(source, tmp_path / "copy")
+    assert {p: p.read_bytes() for p in (tmp_path / "copy").rglob("*") if p.is_file()} == before
+    integrity.write_files(source / "seed-1", {"best.json": b'{"fitness": 1}'})
+    results.export(source, tmp_path / "copy")
+    assert json.loads(record.read_text(encoding="utf-8"))["copied"] != "2000-01-01T00:00:00Z"
+    assert (tmp_path / "copy" / "seed-1" / "best.json").read_bytes() == b'{"fitness": 1}'
+    assert results.problems(tmp_path / "copy") == []
+
+
 def test_export_without_figures_copies_the_tables_alone(tmp_path):
     """A copy kept for one experiment's numbers (docs/physics.md's transfer re-tests) leaves out even
     the figures the top checksum list names, and still proves itself."""

@@ -73,27 +73,33 @@ def export(source, dest, *, figures: bool = True) -> list[str]:
             copied.append(str((folder / rel).relative_to(source)))
     if problems:
         raise UserError(f"{str(source)!r} is being written ({problems[0]} is pending); copy it when it is done")
-    _copy(source, dest, copied, previous)
-    write_json(
-        dest / RECORD,
-        {
-            "format": FORMAT,
-            "version": VERSION,
-            "source": str(source.resolve()),
-            "copied": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "rule": RULE if figures else RULE_TABLES,
-            "files": sorted(copied),
-        },
-    )
+    changed = _copy(source, dest, copied, previous)
+    record = {
+        "format": FORMAT,
+        "version": VERSION,
+        "source": str(source.resolve()),
+        "copied": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "rule": RULE if figures else RULE_TABLES,
+        "files": sorted(copied),
+    }
+    if changed or previous is None or any(previous.get(k) != v for k, v in record.items() if k != "copied"):
+        write_json(dest / RECORD, record)  # else the copy is as it was, and so is its date
     return sorted(copied)
 
 
-def _copy(source: Path, dest: Path, rels: list[str], previous: dict | None) -> None:
-    """Each file written atomically (`io.write_bytes`), then the stale ones of an earlier copy removed."""
+def _copy(source: Path, dest: Path, rels: list[str], previous: dict | None) -> bool:
+    """Each file that differs written atomically (`io.write_bytes`), then the stale ones of an earlier
+    copy removed; whether anything changed."""
+    changed = False
     for rel in rels:
-        write_bytes(dest / rel, (source / rel).read_bytes())
+        data = (source / rel).read_bytes()
+        if not (dest / rel).is_file() or (dest / rel).read_bytes() != data:
+            write_bytes(dest / rel, data)
+            changed = True
     for rel in set((previous or {}).get("files", ())) - set(rels):
+        changed |= (dest / rel).is_file()
         (dest / rel).unlink(missing_ok=True)
+    return changed
 
 
 def problems(dest) -> list[str]:
