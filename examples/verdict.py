@@ -601,9 +601,11 @@ def figures(studies: dict) -> None:
         ax.axhline(paper.RETEST_FITNESS, color="k", ls="--", lw=1, label="paper: re-test")
         ax.axvline(paper.PLATEAU_GENERATION, color="0.5", ls=":", lw=1, label="paper: plateau")
         ax.set(title=f"{m} model", xlabel="generation")
-        ax.legend(fontsize=7, loc="lower right")
     axes[0].set_ylabel("best fitness so far")
-    fig.tight_layout()
+    # one legend below both panels, off the curves: the seeds keep their colour in both (settings' order)
+    handles, labels = max((ax.get_legend_handles_labels() for ax in axes), key=lambda hl: len(hl[1]))
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.savefig(FIGURES / "evolution.png", dpi=110)
     plt.close(fig)
 
