@@ -139,6 +139,8 @@ def context(studies: dict | None = None) -> dict[str, str]:
         "published.plateau_generation": str(paper.PLATEAU_GENERATION),
         "published.headline": f"{replication.EFFECTS['adaptive_training'][1]:+.2f}",
         "published.scalability_20": "{1[0]:.2f} vs {0[0]:.2f}".format(*paper.SCALABILITY[20]),
+        "published.fixed_20": f"{paper.SCALABILITY[20][0][0]:.2f}",
+        "published.adaptive_20": f"{paper.SCALABILITY[20][1][0]:.2f}",
         "plateau_tolerance": f"{PLATEAU_TOLERANCE:g}",
         "rising_window": str(RISING_WINDOW),
         "periods": ", ".join(f"{p:g}" for p in PERIODS),
@@ -252,7 +254,7 @@ def headline_table(studies) -> str:
             r = next((r for r in s["records"] if r["seed"] == seed), None) if s else None
             row += (
                 [
-                    levels(s["folder"] / f"seed-{seed}" / "validation", r["regulator"]),
+                    "{} → {}".format(*map(f3, levels(s["folder"] / f"seed-{seed}" / "validation", r["regulator"]))),
                     interval_text(r["effects"].get("adaptive_training")),
                     p_text(r.get("adaptive_p", math.nan)),
                 ]
@@ -266,13 +268,13 @@ def headline_table(studies) -> str:
     return markdown_table(head, body)
 
 
-def levels(val: Path, regulator: str) -> str:
+def levels(val: Path, regulator: str) -> tuple[float, float]:
     """The fixed 1:1 split's and the adaptive controller's (the validation's own regulator) mean
     fitness at the training configuration: the levels the paper's "0.39 vs 0.43" compares."""
     rows = read_rows(val / "adaptive" / "episodes.csv")
     fixed = column(rows, "fitness", controller="fixed").mean()
     adaptive = column(rows, "fitness", controller="adaptive", regulator=regulator).mean()
-    return f"{f3(float(fixed))} → {f3(float(adaptive))}"
+    return float(fixed), float(adaptive)
 
 
 def budget_table(studies) -> str:
@@ -440,6 +442,8 @@ READING = (
     "first_best",
     "plateau",
     "rising",
+    "fixed_level",
+    "adaptive_level",
 )
 
 
@@ -492,6 +496,9 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
             f"{span((b['rank'] for b in biases), '{:d}')} of {biases[0]['candidates']}, the best of them in "
             f"{sum(b['rank'] == 1 for b in biases)} of {len(biases)} seeds"
         )
+    level = [levels(s["folder"] / f"seed-{r['seed']}" / "validation", r["regulator"]) for r in recs]
+    out[f"{m}.fixed_level"] = span(f for f, _ in level)
+    out[f"{m}.adaptive_level"] = span(a for _, a in level)
     evo = [evolution(s["folder"], r["seed"]) for r in recs]
     out[f"{m}.first_best"] = span((float(e["first"].mean()) for e in evo), sep="–")
     out[f"{m}.plateau"] = span((e["plateau"] for e in evo), "{:g}", sep="–")
