@@ -24,6 +24,7 @@ import numpy as np
 
 from hetswarm.experiments import paper, replication, results
 from hetswarm.experiments.tidy import column, markdown_table, read_rows
+from hetswarm.io import read_json
 from hetswarm.model.regulator import PRESETS as REGULATOR_PRESETS
 from hetswarm.report.replication import MARK, interval_text
 
@@ -152,6 +153,8 @@ def context(studies: dict | None = None) -> dict[str, str]:
         config = tomllib.loads((s["folder"] / f"seed-{s['settings']['seeds'][0]}" / "config.toml").read_text("utf-8"))
         seen = config["runs"] * config["optimiser"]["generations"] * config["optimiser"]["popsize"]
         ctx["paper.candidates_seen"] = f"{seen:,}".replace(",", " ")
+    ctx |= transfer_reading()
+    ctx["validation_seed"] = validation_seed([studies[("paper", m)] for m in MODELS])
     ctx["status"] = status(studies)
     ctx["status_short"] = "; ".join(f"{m} model: {ctx_done(studies[('paper', m)])}" for m in MODELS)
     ctx["findings_table"] = findings_table(studies)
@@ -191,6 +194,17 @@ def context(studies: dict | None = None) -> dict[str, str]:
             else f"(the forest plot of the {m} model comes with its last seed)"
         )
     return ctx
+
+
+def validation_seed(studies: list) -> str:
+    """The validation seed(s) the seeds of these replications were validated with (SPEC §9)."""
+    seeds = {
+        read_json(s["folder"] / f"seed-{r['seed']}" / "validation" / "manifest.json")["seed"]
+        for s in studies
+        if s
+        for r in s["records"]
+    }
+    return ", ".join(str(v) for v in sorted(seeds)) or "–"
 
 
 def ctx_done(s: dict | None) -> str:
@@ -559,6 +573,30 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
                 texts.append(f"{f3(float(np.mean(values)))} every {period:g} s{few}")
         out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({len(have)} of {len(seeds)} seeds)"
     return out
+
+
+def transfer_reading() -> dict[str, str]:
+    """docs/physics.md's MuJoCo re-tests as the page cites them: how many, the largest fitness gap
+    between the engines, and in how many adaptive − fixed has the same sign under both."""
+    rows = []
+    for path in sorted((RESULTS / "transfer").glob("*/transfer/summary.csv")):
+        with path.open(encoding="utf-8") as f:
+            fit = {r["variant"]: r for r in csv.DictReader(f) if r["metric"] == "fitness"}
+        rows.append(fit)
+    if not rows:
+        return {"transfer.count": "none yet", "transfer.largest_gap": "–", "transfer.same_sign": "–"}
+    gaps = [abs(float(r["gap"])) for fit in rows for r in fit.values()]
+    same = 0
+    for fit in rows:
+        fixed = fit["10:10"]
+        adaptive = next(r for v, r in fit.items() if v.startswith("adaptive"))
+        signs = [np.sign(float(adaptive[f"{e}_mean"]) - float(fixed[f"{e}_mean"])) for e in ("kinematic", "mujoco")]
+        same += signs[0] == signs[1]
+    return {
+        "transfer.count": str(len(rows)),
+        "transfer.largest_gap": f"{max(gaps):.3f}",
+        "transfer.same_sign": f"{same} of {len(rows)}",
+    }
 
 
 # ---- the page -------------------------------------------------------------------------------------
