@@ -336,8 +336,7 @@ def periods_table(s, model: str) -> str:
         for p in periods:
             values = [sweeps[(reg, seed)].get(p, math.nan) for seed in seeds]
             label = "fixed 1:1 (no switching)" if reg == "fixed" else f"{reg}, every {p:g} s"
-            finite = [v for v in values if math.isfinite(v)]
-            mean = f3(float(np.mean(finite))) + ("" if len(finite) == len(values) else f" ({len(finite)} seeds)")
+            mean = f3(float(np.mean(values)))  # "–" until every seed has the row: seeds' levels differ
             body.append([label, *(f3(v) for v in values), mean])
     return markdown_table(["regulator", *(f"seed {seed}" for seed in seeds), "mean over seeds"], body)
 
@@ -555,23 +554,29 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
     sweeps = period_sweeps(s, model)
     seeds = [r["seed"] for r in s["records"]]
     for reg in regs:
-        have = [seed for seed in seeds if sweeps[(reg, seed)]]
-        if not have:
-            continue
         if reg == "fixed":
-            out[f"{model}.periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in have])))
+            out[f"{model}.periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in seeds])))
             continue
-        # its own period where that lies outside the sweep (the released regulator's 0.1 s; under the
-        # released model the derived one's too), the paper's, the sweep's longest
-        own = {p for seed in have for p in sweeps[(reg, seed)] if p not in PERIODS}
-        points = sorted(own | {REGULATOR_PRESETS["paper"].period, max(PERIODS)})
+        # the seeds whose sweep is complete, so that every period's mean is over the same seeds (the
+        # seeds' levels differ more than the periods do); before any, the validation's own period
+        have = [seed for seed in seeds if all(p in sweeps[(reg, seed)] for p in PERIODS)]
+        own = sorted({p for seed in seeds for p in sweeps[(reg, seed)] if p not in PERIODS})
+        points = own + sorted({REGULATOR_PRESETS["paper"].period, max(PERIODS)}) if have else own
         texts = []
         for period in points:
-            values = [sweeps[(reg, seed)][period] for seed in have if period in sweeps[(reg, seed)]]
-            few = f" ({len(values)} seeds)" if len(values) < len(have) else ""
-            if values:  # a sweep still computing has only the validation's own period
-                texts.append(f"{f3(float(np.mean(values)))} every {period:g} s{few}")
-        out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({len(have)} of {len(seeds)} seeds)"
+            with_it = [seed for seed in (have or seeds) if period in sweeps[(reg, seed)]]
+            if with_it:
+                texts.append(
+                    f"{f3(float(np.mean([sweeps[(reg, seed)][period] for seed in with_it])))} every {period:g} s"
+                )
+        if texts:
+            counted = len(have) if have else len([seed for seed in seeds if sweeps[(reg, seed)]])
+            sweep = "" if have else ", its sweep still computing"
+            if have and len(have) < len(seeds):  # the fixed split on the same seeds, to compare with
+                sweep = (
+                    f"; the fixed split {f3(float(np.mean([sweeps[('fixed', seed)][None] for seed in have])))} on them"
+                )
+            out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({counted} of {len(seeds)} seeds{sweep})"
     return out
 
 
