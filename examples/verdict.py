@@ -548,11 +548,12 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
     the sweep's longest (and how many seeds have the sweep), and the fixed split's mean: what the
     prose cites."""
     regs = (*REGULATORS, "fixed")
-    out = {f"{model}.periods.{reg}": "–" for reg in regs}
+    out = {f"{model}.periods.{reg}": "–" for reg in regs} | {f"{model}.periods_span": "–"}
     if not s or not s["records"]:
         return out
     sweeps = period_sweeps(s, model)
     seeds = [r["seed"] for r in s["records"]]
+    spans = []  # per regulator, its shortest period's mean and its longest's
     for reg in regs:
         if reg == "fixed":
             out[f"{model}.periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in seeds])))
@@ -577,6 +578,11 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
                     f"; the fixed split {f3(float(np.mean([sweeps[('fixed', seed)][None] for seed in have])))} on them"
                 )
             out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({counted} of {len(seeds)} seeds{sweep})"
+        if have:
+            ends = [min(sweeps[(reg, have[0])]), max(PERIODS)]
+            means = [float(np.mean([sweeps[(reg, seed)][period] for seed in have])) for period in ends]
+            spans.append(f"{reg} {f3(means[0])} → {f3(means[1])}")
+    out[f"{model}.periods_span"] = "; ".join(spans) if spans else "–"
     return out
 
 
