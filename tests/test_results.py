@@ -250,3 +250,29 @@ def test_the_transfer_tables_of_docs_physics_are_the_copied_summaries(copy):
             )
         row = f"| {variant} | " + " | ".join(cells) + " |"
         assert row in page, row
+
+
+@pytest.mark.parametrize("seed_dir", ["paper/seed-3", "released/seed-1"])
+def test_a_documented_seed_evolves_again_to_its_first_generation(capsys, tmp_path, seed_dir):
+    """§9: run 0 of a documented paper-scale seed, evolved again here from its own config.toml, gives
+    its first generation's row of progress.csv character for character: the copies are this code's
+    numbers (the replication ran on earlier trees of the same bits), on whatever CPU runs the test."""
+    from conftest import run_cli
+
+    folder = RESULTS / seed_dir
+    code, _, err = run_cli(
+        capsys,
+        "evolve",
+        str(folder / "config.toml"),
+        "--generations",
+        "1",
+        "--runs",
+        "1",
+        "--out",
+        str(tmp_path / "r"),
+        "-q",
+    )
+    assert code == 0, err
+    again = (tmp_path / "r" / "runs" / "run_000" / "progress.csv").read_text(encoding="utf-8").splitlines()
+    documented = (folder / "runs" / "run_000" / "progress.csv").read_text(encoding="utf-8").splitlines()
+    assert again == documented[:2]
