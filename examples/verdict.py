@@ -581,7 +581,13 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
         if have:
             ends = [min(sweeps[(reg, have[0])]), max(PERIODS)]
             means = [float(np.mean([sweeps[(reg, seed)][period] for seed in have])) for period in ends]
-            spans.append(f"{reg} {f3(means[0])} → {f3(means[1])}")
+            some = (
+                f" ({len(have)} of {len(seeds)} seeds, the fixed split "
+                f"{f3(float(np.mean([sweeps[('fixed', seed)][None] for seed in have])))} on them)"
+                if len(have) < len(seeds)
+                else ""
+            )
+            spans.append(f"{reg} {f3(means[0])} → {f3(means[1])}{some}")
     out[f"{model}.periods_span"] = "; ".join(spans) if spans else "–"
     return out
 
