@@ -154,6 +154,7 @@ def context(studies: dict | None = None) -> dict[str, str]:
         seen = config["runs"] * config["optimiser"]["generations"] * config["optimiser"]["popsize"]
         ctx["paper.candidates_seen"] = f"{seen:,}".replace(",", " ")
     ctx |= transfer_reading()
+    ctx |= level_reading(studies)
     ctx["validation_seed"] = validation_seed([studies[("paper", m)] for m in MODELS])
     ctx["status"] = status(studies)
     ctx["status_short"] = "; ".join(f"{m} model: {ctx_done(studies[('paper', m)])}" for m in MODELS)
@@ -193,6 +194,7 @@ def context(studies: dict | None = None) -> dict[str, str]:
             if s and (s["folder"] / "figures" / "forest.png").is_file()
             else f"(the forest plot of the {m} model comes with its last seed)"
         )
+    ctx["redraw_reading"] = redraw_reading(ctx)
     return ctx
 
 
@@ -445,6 +447,7 @@ def selection_table(studies) -> str:
 
 READING = (
     "headline_range",
+    "headline_reading",
     "headline_signs",
     "order_signs",
     "regulators",
@@ -469,6 +472,19 @@ def span(values, fmt: str = "{:.3f}", sep: str = " to ") -> str:
     return lo if lo == hi else f"{lo}{sep}{hi}"
 
 
+def interval_reading(pooled: dict, published: float) -> str:
+    """What a pooled interval says of an effect the paper reports as `published`."""
+    low, high = pooled["low"], pooled["high"]
+    if low > 0:
+        where = "above zero"
+    elif high < 0:
+        where = "below zero"
+    else:
+        where = "across zero"
+    paper_in = low <= published <= high
+    return f"an interval {where}, {'holding' if paper_in else 'not holding'} the paper's {published:+.2f}"
+
+
 def reading(s: dict | None, m: str) -> dict[str, str]:
     """The values the page's reading of model m cites, from its finished seeds ("–" before any)."""
     out = {f"{m}.{k}": "–" for k in READING}
@@ -489,6 +505,9 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
             f"{above} of {len(head)} seeds have an interval above zero, {below} below it, "
             f"{len(head) - above - below} across it"
         )
+    pooled = s["summary"]["pooled"].get("adaptive_training")
+    if pooled and len(head) > 1:
+        out[f"{m}.headline_reading"] = interval_reading(pooled, replication.EFFECTS["adaptive_training"][1])
     order = [r["effects"]["order_g0_g1"]["estimate"] for r in recs if r["effects"].get("order_g0_g1")]
     if order:
         out[f"{m}.order_signs"] = (
@@ -509,7 +528,7 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
             f"{span((b['rank'] for b in biases), '{:d}')} of {biases[0]['candidates']}, the best of them in "
             f"{sum(b['rank'] == 1 for b in biases)} of {len(biases)} seeds"
         )
-    level = [levels(s["folder"] / f"seed-{r['seed']}" / "validation", r["regulator"]) for r in recs]
+    level = seed_levels(s)
     out[f"{m}.fixed_level"] = span(f for f, _ in level)
     out[f"{m}.adaptive_level"] = span(a for _, a in level)
     evo = [evolution(s["folder"], r["seed"]) for r in recs]
@@ -517,6 +536,27 @@ def reading(s: dict | None, m: str) -> dict[str, str]:
     out[f"{m}.plateau"] = span((e["plateau"] for e in evo), "{:g}", sep="–")
     out[f"{m}.rising"] = f"{sum(e['rising'] for e in evo)} of {sum(e['runs'] for e in evo)}"
     return out
+
+
+def seed_levels(s: dict | None) -> list[tuple[float, float]]:
+    """Each finished seed's (fixed, adaptive) mean fitness at the training configuration."""
+    recs = s["records"] if s else []
+    return [levels(s["folder"] / f"seed-{r['seed']}" / "validation", r["regulator"]) for r in recs]
+
+
+def level_reading(studies: dict) -> dict[str, str]:
+    """Where the released model's fixed split lies against the paper model's, seed by seed."""
+    rel, pap = ([f for f, _ in seed_levels(studies[("paper", m)])] for m in ("released", "paper"))
+    if not rel or not pap:
+        return {"released.level_vs_paper": "–"}
+    if min(rel) > max(pap):
+        text = "above the paper model's in every seed"
+    elif max(rel) < min(pap):
+        text = "below the paper model's in every seed"
+    else:
+        above = sum(f > max(pap) for f in rel)
+        text = f"overlapping the paper model's ({above} of {len(rel)} seeds above all of its seeds)"
+    return {"released.level_vs_paper": text}
 
 
 def tau_reading(studies: dict, m: str) -> dict[str, str]:
@@ -548,7 +588,7 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
     the sweep's longest (and how many seeds have the sweep), and the fixed split's mean: what the
     prose cites."""
     regs = (*REGULATORS, "fixed")
-    out = {f"{model}.periods.{reg}": "–" for reg in regs} | {f"{model}.periods_span": "–"}
+    out = {f"{model}.periods.{reg}": "–" for reg in regs} | {f"{model}.periods_span": "–", f"{model}.redraw_cost": "–"}
     if not s or not s["records"]:
         return out
     sweeps = period_sweeps(s, model)
@@ -589,7 +629,39 @@ def periods_reading(s: dict | None, model: str) -> dict[str, str]:
             )
             spans.append(f"{reg} {f3(means[0])} → {f3(means[1])}{some}")
     out[f"{model}.periods_span"] = "; ".join(spans) if spans else "–"
+    # the re-draw rate alone: the released regulator at the paper's period minus at its own, per seed
+    own, at_paper = REGULATOR_PRESETS["released"].period, REGULATOR_PRESETS["paper"].period
+    costs = [
+        sweeps[("released", seed)][at_paper] - sweeps[("released", seed)][own]
+        for seed in seeds
+        if own in sweeps[("released", seed)] and at_paper in sweeps[("released", seed)]
+    ]
+    out[f"{model}.redraw_cost"] = (
+        f"{float(np.mean(costs)):+.3f} on average, a loss in {sum(c > 0 for c in costs)} of {len(costs)} seeds"
+        if costs
+        else "–"
+    )
+    out[f"{model}.redraw_mean"] = float(np.mean(costs)) if costs else math.nan  # for redraw_reading
     return out
+
+
+def redraw_reading(ctx: dict) -> str:
+    """The period sweep's answer to whether the re-draw rate explains the released regulator's loss."""
+    paper_cost, released_cost = (ctx.pop(f"{m}.redraw_mean", math.nan) for m in MODELS)
+    if not (math.isfinite(paper_cost) and math.isfinite(released_cost)):
+        return "the sweeps are not all in yet"
+    where = [name for name, c in (("the paper model's", paper_cost), ("the released model's", released_cost)) if c > 0]
+    if len(where) == 2:
+        return "re-drawing often costs fitness on the controllers of both models"
+    if not where:
+        return "re-drawing often costs no fitness, on average, on the controllers of either model"
+    if where[0] == "the paper model's":
+        return (
+            "re-drawing often costs fitness, on average, only on the paper model's controllers, so the "
+            "released regulator's loss there is its period's mismatch with controllers evolved under "
+            "the paper's model, not a cost of re-drawing as such"
+        )
+    return f"re-drawing often costs fitness, on average, only on {where[0]} controllers"
 
 
 def transfer_reading() -> dict[str, str]:
