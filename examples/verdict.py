@@ -170,6 +170,11 @@ def context(studies: dict | None = None) -> dict[str, str]:
         pooled = s["summary"]["pooled"] if s and s["summary"] else {}
         head = pooled.get("adaptive_training")
         ctx[f"{m}.seeds_done"] = f"{len(s['records']) if s else 0} of {len(s['settings']['seeds']) if s else 5}"
+        ctx[f"{m}.seeds_state"] = (
+            f"all {ctx[f'{m}.seeds_done'].split(' of ')[1]} seeds"
+            if s and s["complete"]
+            else f"{ctx[f'{m}.seeds_done']} seeds validated so far"
+        )
         ctx[f"{m}.headline"] = interval_text(head)
         ctx[f"{m}.headline_i2"] = i2(head)
         ctx[f"{m}.headline_holds"] = holds_in(s, "adaptive_training")
