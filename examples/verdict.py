@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import math
 import re
 import sys
@@ -83,12 +84,18 @@ def selection(folder: Path, seed: int) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@functools.cache
+def episodes(path: Path) -> list[dict]:
+    """An episodes.csv's rows, read once per page (the period tables, readings and levels share them)."""
+    return read_rows(path)
+
+
 def period_means(folder: Path, exp: str, regulator: str) -> dict[float, float]:
     """Mean fitness per period of REGULATOR's rows in a validation's EXP/episodes.csv ({} if absent)."""
     path = folder / exp / "episodes.csv"
     if not path.is_file():
         return {}
-    rows = [r for r in read_rows(path) if r["regulator"] == regulator]
+    rows = [r for r in episodes(path) if r["regulator"] == regulator]
     return {p: float(column(rows, "fitness", period=p).mean()) for p in sorted({r["period"] for r in rows})}
 
 
@@ -165,16 +172,13 @@ def context(studies: dict | None = None) -> dict[str, str]:
     ctx["evolution_table"] = evolution_table(studies)
     ctx["selection_table"] = selection_table(studies)
     ctx["published.fixed_rises"] = f"{replication.EFFECTS['fixed_rises'][1]:+.2f}"
+    costs = {}  # model → the re-draw rate's cost per seed (redraw_costs)
     for m in MODELS:
         s = studies[("paper", m)]
         pooled = s["summary"]["pooled"] if s and s["summary"] else {}
         head = pooled.get("adaptive_training")
         ctx[f"{m}.seeds_done"] = f"{len(s['records']) if s else 0} of {len(s['settings']['seeds']) if s else 5}"
-        ctx[f"{m}.seeds_state"] = (
-            f"all {ctx[f'{m}.seeds_done'].split(' of ')[1]} seeds"
-            if s and s["complete"]
-            else f"{ctx[f'{m}.seeds_done']} seeds validated so far"
-        )
+        ctx[f"{m}.seeds_state"] = ctx_done(s)
         ctx[f"{m}.headline"] = interval_text(head)
         ctx[f"{m}.headline_i2"] = i2(head)
         ctx[f"{m}.headline_holds"] = holds_in(s, "adaptive_training")
@@ -192,14 +196,16 @@ def context(studies: dict | None = None) -> dict[str, str]:
         ctx[f"{m}.order_i2"] = i2(pooled.get("order_g0_g1"))
         ctx |= reading(s, m)
         ctx |= tau_reading(studies, m)
-        ctx[f"{m}.periods_table"] = periods_table(s, m)
-        ctx |= periods_reading(s, m)
+        sweeps = period_sweeps(s, m) if s and s["records"] else {}
+        ctx[f"{m}.periods_table"] = periods_table(s, m, sweeps)
+        ctx |= periods_reading(s, m, sweeps)
+        costs[m] = redraw_costs(s, sweeps)
         ctx[f"{m}.forest"] = (
             f"![Forest plot, {m} model](results/{m}/figures/forest.png)"
             if s and (s["folder"] / "figures" / "forest.png").is_file()
             else f"(the forest plot of the {m} model comes with its last seed)"
         )
-    ctx["redraw_reading"] = redraw_reading(ctx)
+    ctx["redraw_reading"] = redraw_reading(costs)
     return ctx
 
 
@@ -292,7 +298,7 @@ def headline_table(studies) -> str:
 def levels(val: Path, regulator: str) -> tuple[float, float]:
     """The fixed 1:1 split's and the adaptive controller's (the validation's own regulator) mean
     fitness at the training configuration: the levels the paper's "0.39 vs 0.43" compares."""
-    rows = read_rows(val / "adaptive" / "episodes.csv")
+    rows = episodes(val / "adaptive" / "episodes.csv")
     fixed = column(rows, "fitness", controller="fixed").mean()
     adaptive = column(rows, "fitness", controller="adaptive", regulator=regulator).mean()
     return float(fixed), float(adaptive)
@@ -316,9 +322,9 @@ def period_sweeps(s, model: str) -> dict:
     of §8.4 from the seed's own validation (its regulator's) and from periods/MODEL-seed-S-R/ (the
     others'), with a regulator's own period from the adaptive experiment where it is outside the sweep;
     the fixed 1:1 split under the key None."""
-    seeds = [r["seed"] for r in s["records"]]
     sweeps = {}
-    for seed in seeds:
+    for r in s["records"]:
+        seed = r["seed"]
         val = s["folder"] / f"seed-{seed}" / "validation"
         for reg in REGULATORS:
             sweeps[(reg, seed)] = {}
@@ -326,17 +332,15 @@ def period_sweeps(s, model: str) -> dict:
                 own = period_means(folder, "adaptive", reg)
                 sweeps[(reg, seed)] |= period_means(folder, "periods", reg)
                 sweeps[(reg, seed)] |= {p: v for p, v in own.items() if p not in PERIODS}
-        rows = read_rows(val / "adaptive" / "episodes.csv")
-        sweeps[("fixed", seed)] = {None: float(column(rows, "fitness", controller="fixed").mean())}
+        sweeps[("fixed", seed)] = {None: levels(val, r["regulator"])[0]}
     return sweeps
 
 
-def periods_table(s, model: str) -> str:
+def periods_table(s, model: str, sweeps: dict) -> str:
     """Per regulator and period: each seed's mean fitness over the sweep's episodes, and their mean."""
-    if not s or not s["records"]:
+    if not sweeps:
         return f"(no seed of the {model} model validated yet)"
     seeds = [r["seed"] for r in s["records"]]
-    sweeps = period_sweeps(s, model)
     body = []
     for reg in (*REGULATORS, "fixed"):
         periods = sorted({p for seed in seeds for p in sweeps[(reg, seed)]}, key=lambda p: p or 0.0)
@@ -588,79 +592,69 @@ def tau_reading(studies: dict, m: str) -> dict[str, str]:
     return out
 
 
-def periods_reading(s: dict | None, model: str) -> dict[str, str]:
-    """Per regulator, the mean over MODEL's seeds at its own period, at the paper's and at
-    the sweep's longest (and how many seeds have the sweep), and the fixed split's mean: what the
-    prose cites."""
+def periods_reading(s: dict | None, model: str, sweeps: dict) -> dict[str, str]:
+    """Per regulator, the mean over MODEL's seeds at its own period where that lies outside the sweep,
+    at the paper's and at the sweep's longest; each regulator's shortest and longest (periods_span);
+    the fixed split's mean; the re-draw rate's cost: what the prose cites. A regulator's means are
+    over the seeds whose sweep is complete (the seeds' levels differ more than the periods do), with
+    the fixed split on those seeds beside them while some are missing; before any, the validation's
+    own period alone."""
     regs = (*REGULATORS, "fixed")
-    out = {f"{model}.periods.{reg}": "–" for reg in regs} | {f"{model}.periods_span": "–", f"{model}.redraw_cost": "–"}
-    if not s or not s["records"]:
+    out = {f"{model}.periods.{reg}": "–" for reg in regs}
+    out |= {f"{model}.periods_span": "–", f"{model}.redraw_cost": "–"}
+    if not sweeps:
         return out
-    sweeps = period_sweeps(s, model)
     seeds = [r["seed"] for r in s["records"]]
-    spans = []  # per regulator, its shortest period's mean and its longest's
-    for reg in regs:
-        if reg == "fixed":
-            out[f"{model}.periods.{reg}"] = f3(float(np.mean([sweeps[(reg, seed)][None] for seed in seeds])))
-            continue
-        # the seeds whose sweep is complete, so that every period's mean is over the same seeds (the
-        # seeds' levels differ more than the periods do); before any, the validation's own period
+
+    def mean(reg, period, over):
+        return f3(float(np.mean([sweeps[(reg, seed)][period] for seed in over])))
+
+    out[f"{model}.periods.fixed"] = mean("fixed", None, seeds)
+    spans = []
+    for reg in REGULATORS:
         have = [seed for seed in seeds if all(p in sweeps[(reg, seed)] for p in PERIODS)]
-        own = sorted({p for seed in seeds for p in sweeps[(reg, seed)] if p not in PERIODS})
-        points = own + sorted({REGULATOR_PRESETS["paper"].period, max(PERIODS)}) if have else own
-        texts = []
-        for period in points:
-            with_it = [seed for seed in (have or seeds) if period in sweeps[(reg, seed)]]
-            if with_it:
-                texts.append(
-                    f"{f3(float(np.mean([sweeps[(reg, seed)][period] for seed in with_it])))} every {period:g} s"
-                )
-        if texts:
-            counted = len(have) if have else len([seed for seed in seeds if sweeps[(reg, seed)]])
-            sweep = "" if have else ", its sweep still computing"
-            if have and len(have) < len(seeds):  # the fixed split on the same seeds, to compare with
-                sweep = (
-                    f"; the fixed split {f3(float(np.mean([sweeps[('fixed', seed)][None] for seed in have])))} on them"
-                )
-            out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({counted} of {len(seeds)} seeds{sweep})"
+        some = [seed for seed in seeds if sweeps[(reg, seed)]]
+        own = sorted({p for seed in some for p in sweeps[(reg, seed)] if p not in PERIODS})
         if have:
-            ends = [min(sweeps[(reg, have[0])]), max(PERIODS)]
-            means = [float(np.mean([sweeps[(reg, seed)][period] for seed in have])) for period in ends]
-            some = (
-                f" ({len(have)} of {len(seeds)} seeds, the fixed split "
-                f"{f3(float(np.mean([sweeps[('fixed', seed)][None] for seed in have])))} on them)"
-                if len(have) < len(seeds)
-                else ""
-            )
-            spans.append(f"{reg} {f3(means[0])} → {f3(means[1])}{some}")
-    out[f"{model}.periods_span"] = "; ".join(spans) if spans else "–"
-    # the re-draw rate alone: the released regulator at the paper's period minus at its own, per seed
-    own, at_paper = REGULATOR_PRESETS["released"].period, REGULATOR_PRESETS["paper"].period
-    costs = [
-        sweeps[("released", seed)][at_paper] - sweeps[("released", seed)][own]
-        for seed in seeds
-        if own in sweeps[("released", seed)] and at_paper in sweeps[("released", seed)]
-    ]
-    out[f"{model}.redraw_cost"] = (
-        f"{float(np.mean(costs)):+.3f} on average, a loss in {sum(c > 0 for c in costs)} of {len(costs)} seeds"
-        if costs
-        else "–"
-    )
-    out[f"{model}.redraw_mean"] = float(np.mean(costs)) if costs else math.nan  # for redraw_reading
+            points, over = own + sorted({REGULATOR_PRESETS["paper"].period, max(PERIODS)}), have
+            note = "" if len(have) == len(seeds) else f"; the fixed split {mean('fixed', None, have)} on them"
+        elif own:
+            points, over, note = own, some, ", its sweep still computing"
+        else:
+            continue
+        texts = [f"{mean(reg, p, over)} every {p:g} s" for p in points]
+        out[f"{model}.periods.{reg}"] = ", ".join(texts) + f" ({len(over)} of {len(seeds)} seeds{note})"
+        if have:
+            shortest = min(sweeps[(reg, have[0])])
+            part = f" ({len(have)} of {len(seeds)} seeds, {note[2:]})" if note else ""
+            spans.append(f"{reg} {mean(reg, shortest, have)} → {mean(reg, max(PERIODS), have)}{part}")
+    out[f"{model}.periods_span"] = "; ".join(spans) or "–"
+    costs = redraw_costs(s, sweeps)
+    if costs:
+        out[f"{model}.redraw_cost"] = (
+            f"{float(np.mean(costs)):+.3f} on average, a loss in {sum(c > 0 for c in costs)} of {len(costs)} seeds"
+        )
     return out
 
 
-def redraw_reading(ctx: dict) -> str:
+def redraw_costs(s: dict | None, sweeps: dict) -> list[float]:
+    """The re-draw rate alone, per seed: the released regulator at the paper's period minus at its own."""
+    own, at_paper = REGULATOR_PRESETS["released"].period, REGULATOR_PRESETS["paper"].period
+    runs = [sweeps[("released", r["seed"])] for r in s["records"]] if sweeps else []
+    return [sweep[at_paper] - sweep[own] for sweep in runs if own in sweep and at_paper in sweep]
+
+
+def redraw_reading(costs: dict[str, list[float]]) -> str:
     """The period sweep's answer to whether the re-draw rate explains the released regulator's loss."""
-    paper_cost, released_cost = (ctx.pop(f"{m}.redraw_mean", math.nan) for m in MODELS)
-    if not (math.isfinite(paper_cost) and math.isfinite(released_cost)):
+    if not all(costs.get(m) for m in MODELS):
         return "the sweeps are not all in yet"
-    where = [name for name, c in (("the paper model's", paper_cost), ("the released model's", released_cost)) if c > 0]
+    names = {"paper": "the paper model's", "released": "the released model's"}
+    where = [names[m] for m in MODELS if np.mean(costs[m]) > 0]
     if len(where) == 2:
         return "re-drawing often costs fitness on the controllers of both models"
     if not where:
         return "re-drawing often costs no fitness, on average, on the controllers of either model"
-    if where[0] == "the paper model's":
+    if where[0] == names["paper"]:
         return (
             "re-drawing often costs fitness, on average, only on the paper model's controllers, so the "
             "released regulator's loss there is its period's mismatch with controllers evolved under "
