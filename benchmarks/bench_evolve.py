@@ -47,8 +47,8 @@ def paper_run(generations: int, workdir: Path) -> dict:
     original = batch.kernel_for
     kernel = Timed(None)  # the time inside the kernel calls, whatever kind's kernel runs
 
-    def timed_kernel_for(kind):
-        kernel.fn = original(kind)
+    def timed_kernel_for(*args, **kwargs):  # whatever `kernel_for` takes (the kind, the statistics)
+        kernel.fn = original(*args, **kwargs)
         return kernel
 
     batch.kernel_for = timed_kernel_for

@@ -1,16 +1,24 @@
-"""What float32 lanes would buy: the sensing's two passes over the neighbours in float64 × 4 lanes
-against float32 × 8, alternating in one process (benchmarks/NOTES.md, "Float32 lanes, measured").
+"""What float32 lanes would buy: the sensing's two passes over the neighbours and the reservoir
+network's layers in float64 × 4 lanes against float32 × 8, alternating in one process
+(benchmarks/NOTES.md, "Float32 lanes, measured").
 
     python benchmarks/bench_float32.py [--rounds 7] [--robots 20,50]
 
 The kernel is float64 (its bits are the golden test's). This asks, before anything is built, how
-much the one option left to the laned kernel would pay where it costs most: `lanes.sense_lanes`'s
-two j-passes (φ's sums and the rare-lane marks; the nearest neighbour per quadrant), the arithmetic
-that takes ≈ 42 of the ≈ 60 ns per robot and lane of the sensing. The float32 intrinsics are
-`hetswarm.simd` retyped (<8 x float>, masks of <8 x i32>), written to a temporary folder; the
-quadrant rules are `lanes._offers` and `lanes._nearer` themselves, compiled against either. Printed
-as JSON: per swarm size the median ns per robot and lane of each and their ratio, and the packed
-compares, blends and multiplies of each compiled loop (…pd against …ps: both really vectorised).
+much the one option left to the laned kernel would pay where it costs most:
+
+- `sensing`: `lanes.sense_lanes`'s two j-passes (φ's sums and the rare-lane marks; the nearest
+  neighbour per quadrant), ≈ 42 of the ≈ 60 ns per robot and lane of the sensing; the quadrant
+  rules are `lanes._offers` and `lanes._nearer` themselves;
+- `network`: the reservoir's two ReLU layers (`reservoir._relu_layer` itself), one network per
+  robot as in the fixed split, ≈ 15 of `reservoir.act_lanes`' ≈ 38 ns; the output sums (a tenth
+  of the layers' arithmetic) and the two tanh (≈ 11 ns) are left out: float32 tanh would be new
+  code (`hetswarm.fmath` is float64's).
+
+The float32 intrinsics are `hetswarm.simd` retyped (<8 x float>, masks of <8 x i32>), written to a
+temporary folder, and each part is compiled against either. Printed as JSON: per part and swarm
+size the median ns per robot and lane of each and their ratio, and the packed compares, blends and
+multiplies of each compiled loop (…pd against …ps: both really vectorised).
 """
 
 from __future__ import annotations
@@ -119,6 +127,37 @@ def passes(S):
     return ns["blocks"]
 
 
+def network(S):
+    """The reservoir's two layers for every robot of every block, on S's vectors."""
+    from hetswarm.model.controllers import reservoir
+
+    ns = {name: getattr(S, name) for name in NAMES} | {"njit": njit}
+    exec(textwrap.dedent(inspect.getsource(reservoir._relu_layer.py_func)).replace("cache=True, ", ""), ns)
+    exec(
+        textwrap.dedent(
+            """
+            @njit
+            def blocks(w1t, w2t, inputs, hid1, hid2, reps):
+                for _ in range(reps):
+                    for b in range(inputs.shape[0]):
+                        for i in range(inputs.shape[1]):
+                            _relu_layer(w1t, inputs[b, i], hid1)
+                            _relu_layer(w2t, hid1, hid2)
+            """
+        ),
+        ns,
+    )
+    return ns["blocks"]
+
+
+def network_data(n: int, width: int, dtype, episodes: int = 256, hidden: int = 9):
+    """A reservoir (W_1, W_2 of §5) and every robot's inputs, as `network`'s arrays."""
+    rng = np.random.Generator(np.random.PCG64(n))
+    w1t, w2t = rng.uniform(-1.0, 1.0, (2, hidden, hidden))
+    inputs = rng.uniform(-1.0, 1.0, (episodes // width, n, hidden, width))
+    return [a.astype(dtype) for a in (w1t, w2t, inputs, np.zeros((hidden, width)), np.zeros((hidden, width)))]
+
+
 def swarm(n: int, width: int, dtype, episodes: int = 256):
     """`episodes` episodes of n robots scattered over a 10 m square, as (blocks, n, width) arrays."""
     rng = np.random.Generator(np.random.PCG64(n))
@@ -141,35 +180,37 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=50, help="sweeps over the episodes per timed call")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        kinds = {
-            "float64x4": (passes(simd64), 4, np.float64),
-            "float32x8": (passes(simd32(Path(folder))), 8, np.float32),
-        }
-        for n in (int(v) for v in args.robots.split(",")):
-            data = {name: swarm(n, width, dtype) for name, (_, width, dtype) in kinds.items()}
-            times = {name: [] for name in kinds}
-            for name, (fn, _, _) in kinds.items():
-                fn(*data[name], 2.0, 1)  # compile
-            for r in range(args.rounds):
-                for name in kinds if r % 2 == 0 else reversed(kinds):
-                    fn = kinds[name][0]
-                    start = time.perf_counter()
-                    fn(*data[name], 2.0, args.reps)
-                    times[name].append((time.perf_counter() - start) / (args.reps * 256 * n) * 1e9)
-            med = {name: statistics.median(t) for name, t in times.items()}
-            print(
-                json.dumps(
-                    {
-                        "robots": n,
-                        "ns_per_robot_lane": {name: round(v, 2) for name, v in med.items()},
-                        "float64_over_float32": round(med["float64x4"] / med["float32x8"], 2),
-                        "packed": {
-                            "float64x4": packed(kinds["float64x4"][0], "pd"),
-                            "float32x8": packed(kinds["float32x8"][0], "ps"),
-                        },
-                    }
+        simds = {"float64x4": (simd64, 4, np.float64), "float32x8": (simd32(Path(folder)), 8, np.float32)}
+        parts = {"sensing": (passes, swarm, (2.0,)), "network": (network, network_data, ())}
+        for part, (build, make_data, extra) in parts.items():
+            kinds = {name: (build(S), width, dtype) for name, (S, width, dtype) in simds.items()}
+            for n in (int(v) for v in args.robots.split(",")):
+                data = {name: [*make_data(n, width, dtype), *extra] for name, (_, width, dtype) in kinds.items()}
+                times = {name: [] for name in kinds}
+                for name, (fn, _, _) in kinds.items():
+                    fn(*data[name], 1)  # compile
+                for r in range(args.rounds):
+                    for name in kinds if r % 2 == 0 else reversed(kinds):
+                        fn = kinds[name][0]
+                        start = time.perf_counter()
+                        fn(*data[name], args.reps)
+                        times[name].append((time.perf_counter() - start) / (args.reps * 256 * n) * 1e9)
+                med = {name: statistics.median(t) for name, t in times.items()}
+                print(
+                    json.dumps(
+                        {
+                            "part": part,
+                            "robots": n,
+                            "ns_per_robot_lane": {name: round(v, 2) for name, v in med.items()},
+                            "float64_over_float32": round(med["float64x4"] / med["float32x8"], 2),
+                            "packed": {
+                                "float64x4": packed(kinds["float64x4"][0], "pd"),
+                                "float32x8": packed(kinds["float32x8"][0], "ps"),
+                            },
+                        }
+                    ),
+                    flush=True,
                 )
-            )
 
 
 if __name__ == "__main__":

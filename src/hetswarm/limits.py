@@ -15,7 +15,7 @@ import numpy as np
 from hetswarm.errors import UserError
 
 MAX_ROBOTS = 10_000  # N: the spawn grows faster than N, and a heap sends collisions over all pairs
-# The refusal's reason. The kernel is not it: from 150 robots its neighbour grid costs ∝ N per control
+# The refusal's reason. The kernel is not it: from 400 robots its neighbour grid costs ∝ N per control
 # period at a fixed density (docs/performance.md, "How the cost grows"); the spawn grows faster than N,
 # and a heap of robots (more than 16 collision partners each) sends collisions over all pairs.
 ROBOTS_WHY = "placing the robots grows faster than N, and a heap of robots sends collisions over all pairs"

@@ -59,7 +59,8 @@ from hetswarm.sim.rules import (
 # the robot-parameter vector built by `robot_vector`: its indices are `hetswarm.sim.rules`'
 
 NEIGHBOURS = ("auto", "grid", "all-pairs")  # how the kernel finds neighbours (`grid_from`)
-GRID_FROM = 150  # robots from which `auto` searches neighbours through the grid (benchmarks/NOTES.md)
+GRID_FROM = 400  # robots from which `auto` searches neighbours through the grid: the measured crossover
+# with all pairs in lanes (benchmarks/NOTES.md, "The grid", step 10)
 
 # `laned`: whether blocks of episodes run in SIMD lanes (`hetswarm.sim.lanes`) where they can: the
 # same numbers either way; False selects the scalar kernel (for benchmarks and tests)
