@@ -69,14 +69,22 @@ def simd32(folder: Path):
     return module
 
 
+def compiled(S, functions, source: str):
+    """`blocks` of `source`, compiled against S's intrinsics beside the hetswarm `functions` it calls
+    (their own source, compiled against S too)."""
+    ns = {name: getattr(S, name) for name in NAMES} | {"njit": njit, "math": math}
+    for fn in functions:
+        exec(textwrap.dedent(inspect.getsource(fn.py_func)).replace("cache=True, ", ""), ns)
+    exec(textwrap.dedent(source), ns)
+    return ns["blocks"]
+
+
 def passes(S):
     """sense_lanes's two j-passes on S's vectors; the quadrant rules are lanes.py's own source."""
-    ns = {name: getattr(S, name) for name in NAMES} | {"njit": njit, "math": math}
-    for fn in (lanes._offers, lanes._nearer):
-        exec(textwrap.dedent(inspect.getsource(fn.py_func)).replace("cache=True, ", ""), ns)
-    exec(
-        textwrap.dedent(
-            """
+    return compiled(
+        S,
+        (lanes._offers, lanes._nearer),
+        """
             @njit
             def sense(x, y, h, cos_h, sin_h, out, rng):
                 n = x.shape[0]
@@ -120,34 +128,27 @@ def passes(S):
                 for _ in range(reps):
                     for b in range(x.shape[0]):
                         sense(x[b], y[b], h[b], cos_h[b], sin_h[b], out, rng)
-            """
-        ),
-        ns,
+        """,
     )
-    return ns["blocks"]
 
 
 def network(S):
     """The reservoir's two layers for every robot of every block, on S's vectors."""
     from hetswarm.model.controllers import reservoir
 
-    ns = {name: getattr(S, name) for name in NAMES} | {"njit": njit}
-    exec(textwrap.dedent(inspect.getsource(reservoir._relu_layer.py_func)).replace("cache=True, ", ""), ns)
-    exec(
-        textwrap.dedent(
-            """
-            @njit
-            def blocks(w1t, w2t, inputs, hid1, hid2, reps):
-                for _ in range(reps):
-                    for b in range(inputs.shape[0]):
-                        for i in range(inputs.shape[1]):
-                            _relu_layer(w1t, inputs[b, i], hid1)
-                            _relu_layer(w2t, hid1, hid2)
-            """
-        ),
-        ns,
+    return compiled(
+        S,
+        (reservoir._relu_layer,),
+        """
+        @njit
+        def blocks(w1t, w2t, inputs, hid1, hid2, reps):
+            for _ in range(reps):
+                for b in range(inputs.shape[0]):
+                    for i in range(inputs.shape[1]):
+                        _relu_layer(w1t, inputs[b, i], hid1)
+                        _relu_layer(w2t, hid1, hid2)
+        """,
     )
-    return ns["blocks"]
 
 
 def network_data(n: int, width: int, dtype, episodes: int = 256, hidden: int = 9):

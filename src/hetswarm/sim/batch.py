@@ -41,9 +41,12 @@ CHUNK_WORK = 2_000_000
 
 
 def chunk_steps(n_episodes: int, n_robots: int, n_steps: int) -> int:
-    """Control periods per kernel call: about CHUNK_WORK robot-periods, weighted by what a robot
-    costs: growing with N over all pairs, flat (≈ 4 × 20 robots', benchmarks/NOTES.md) on the grid."""
-    per_step = n_episodes * n_robots * (max(1.0, n_robots / 20.0) if n_robots < GRID_FROM else 4.0)
+    """Control periods per kernel call: about CHUNK_WORK robot-periods of the paper's 20 robots,
+    weighted by what a robot costs against one of them (docs/performance.md, "Scaling"): over all
+    pairs in lanes ≈ N / 50 (50 robots 1.4×, 100 2.2×, 200 3.9×, 400 ≈ 8×), on the grid flat at
+    ≈ 9× (500 … 2 000 robots: 8–10×). A weight too high cuts an episode into needlessly short
+    calls, each of whose blocks starts its collisions over all pairs."""
+    per_step = n_episodes * n_robots * (max(1.0, n_robots / 50.0) if n_robots < GRID_FROM else 9.0)
     return int(min(n_steps, max(1, CHUNK_WORK // per_step)))
 
 
